@@ -1,0 +1,3 @@
+"""CLI commands (plan). Filled in by its issue."""
+
+from occplan.cli.app import app  # noqa: F401

@@ -1,0 +1,27 @@
+"""Errors that reach the user as one line (no traceback) with a documented exit code."""
+
+from __future__ import annotations
+
+
+class OccplanError(Exception):
+    """Base of every error the CLI reports as a single line.
+
+    `exit_code` is the process exit status the CLI uses (2 = bad input).
+    """
+
+    exit_code: int = 2
+
+
+class RoomError(OccplanError):
+    """A room file (or room dict) is invalid: names the file, the field path and the reason."""
+
+    def __init__(self, source: str, field: str, reason: str) -> None:
+        self.source = source
+        self.field = field
+        self.reason = reason
+        where = f"{source}: {field}" if field else source
+        super().__init__(f"{where}: {reason}")
+
+
+class InputError(OccplanError):
+    """Any other bad user input (a CLI option, a store file, an import file)."""
