@@ -10,6 +10,7 @@ import difflib
 import hashlib
 import json
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
@@ -328,11 +329,29 @@ class _Reader:
         if len(pts) < 3:
             raise self.fail(path, f"a polygon needs at least 3 vertices, got {len(pts)}")
         poly = Polygon(pts)
+        if poly.convex_hull.area <= 0:
+            raise self.fail(path, "polygon has zero area (all its vertices lie on one line)")
+        if not poly.is_valid:
+            raise self.fail(path, _validity_reason(poly))
         if poly.area <= 0:
             raise self.fail(path, "polygon has zero area")
-        if not poly.is_valid:
-            raise self.fail(path, f"polygon is not simple ({explain_validity(poly)})")
         return shapely.normalize(poly)
+
+
+def _validity_reason(poly: Polygon) -> str:
+    """Why a polygon is not simple, in words (shapely says e.g. 'Self-intersection[0.5 0.5]')."""
+    why = explain_validity(poly)
+    m = re.match(r"(Ring )?Self-intersection\[([-0-9.e+]+) ([-0-9.e+]+)\]", why)
+    if m:
+        return f"polygon crosses or touches itself near ({float(m[2]):g}, {float(m[3]):g})"
+    return f"polygon is not simple ({why})"
+
+
+def _canonical_heading(radians: float) -> float:
+    """A heading wrapped to [-pi, pi] and rounded to 14 significant digits, so that writing it in
+    degrees (`Room.to_dict`) and reading it back gives the same float (and the same content hash)."""
+    h = math.remainder(radians, math.tau)
+    return float(f"{h:.14g}") + 0.0  # + 0.0 turns -0.0 into 0.0
 
 
 def _join(path: str, key: str) -> str:
@@ -371,23 +390,22 @@ def load_room(path: str | Path) -> Room:
     )
     if is_json:
         try:
-            data = json.loads(text, parse_constant=_reject_constant)
+            data = json.loads(text)  # NaN / Infinity become floats, rejected with their field path
         except json.JSONDecodeError as exc:
             raise RoomError(
-                source, "", f"JSON syntax error at line {exc.lineno}: {exc.msg}"
+                source, "", f"JSON syntax error at line {exc.lineno}, column {exc.colno}: {exc.msg}"
             ) from None
-        except ValueError as exc:
-            raise RoomError(source, "", f"JSON syntax error: {exc}") from None
+        except RecursionError:
+            raise RoomError(source, "", "JSON syntax error: nested too deeply") from None
     else:
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
-            raise RoomError(source, "", f"TOML syntax error: {exc}") from None
+            msg = str(exc)
+            if "line" not in msg:  # e.g. '(at end of document)'
+                msg = f"{msg} (last line is {text.count(chr(10)) + 1})"
+            raise RoomError(source, "", f"TOML syntax error: {msg}") from None
     return room_from_dict(data, source=source)
-
-
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"{name} is not a finite number")
 
 
 def room_from_dict(data: Any, source: str = "<dict>") -> Room:
@@ -399,7 +417,7 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
     if fmt != FORMAT:
         raise r.fail("format", f"unsupported format {fmt!r} (expected {FORMAT!r})")
     name = r.string(r.required(doc, "name", ""), "name")
-    units = doc.get("units", "unit")
+    units = r.string(doc.get("units", "unit"), "units")
     if units not in UNITS:
         close = difflib.get_close_matches(str(units), UNITS, n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
@@ -412,6 +430,8 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
 
     occluders = _read_occluders(r, doc.get("static_occluders", []), outline)
     occ_union = shapely.union_all([o.polygon for o in occluders]) if occluders else Polygon()
+    if not occ_union.is_empty and shapely.difference(outline, occ_union).area <= 0:
+        raise r.fail("static_occluders", "the static occluders cover the whole floor")
 
     model = _read_model(r, doc.get("camera_model", {}), "camera_model", CameraModel())
 
@@ -426,6 +446,10 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
         m = r.table(m_raw, path)
         r.keys(m, _MOUNT_KEYS, path)
         mid = r.string(r.required(m, "id", path), f"{path}.id")
+        if "," in mid or mid != mid.strip():
+            raise r.fail(
+                f"{path}.id", f"mount id {mid!r} must not contain commas or spaces at its ends"
+            )
         if mid in seen_ids:
             raise r.fail(f"{path}.id", f"duplicate mount id {mid!r}")
         seen_ids.add(mid)
@@ -448,6 +472,7 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
         else:
             heading = math.radians(r.number(m["heading_deg"], f"{path}.heading_deg"))
         overrides = {k: v for k, v in m.items() if k in _MODEL_KEYS}
+        heading = _canonical_heading(heading)
         mounts.append(Mount(mid, pos, heading, _read_model(r, overrides, path, model)))
 
     camera_sets: dict[str, tuple[str, ...]] = {}
@@ -461,10 +486,18 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
         sid = r.string(r.required(s, "id", path), f"{path}.id")
         if sid in camera_sets:
             raise r.fail(f"{path}.id", f"duplicate camera set id {sid!r}")
+        if sid in seen_ids:
+            raise r.fail(f"{path}.id", f"camera set id {sid!r} is also a mount id (ambiguous)")
+        if sid.strip().isdigit() or "," in sid or sid.strip() == "all":
+            raise r.fail(
+                f"{path}.id",
+                f"camera set id {sid!r} reads as a --cameras count, list or 'all'; rename it",
+            )
         ids = r.required(s, "mounts", path)
         if not isinstance(ids, list) or not ids:
             raise r.fail(f"{path}.mounts", "expected a non-empty list of mount ids")
         for j, mid in enumerate(ids):
+            r.string(mid, f"{path}.mounts[{j}]")
             if mid not in seen_ids:
                 close = difflib.get_close_matches(str(mid), sorted(seen_ids), n=1)
                 hint = f" (did you mean '{close[0]}'?)" if close else ""
@@ -517,7 +550,8 @@ def _read_occluders(r: _Reader, raw: Any, outline: Polygon) -> list[StaticOcclud
         else:
             raise r.fail(path, "missing required key 'polygon' (or 'center' and 'radius')")
         if not outline.buffer(tol).contains(poly):
-            raise r.fail(path, f"static occluder {name!r} is not inside the floor")
+            where = "extends outside" if outline.intersection(poly).area > 0 else "is outside"
+            raise r.fail(path, f"static occluder {name!r} {where} the floor")
         out.append(StaticOccluder(name, poly))
     return out
 
@@ -652,3 +686,21 @@ def evenly_spaced_mounts(room: Room, n: int) -> tuple[Mount, ...]:
     k = len(order)
     picks = [order[int(math.floor(i * k / n))] for i in range(n)]
     return tuple(room.mounts[i] for i in picks)
+
+
+def room_summary(room: Room) -> str:
+    """One line about a room: name, floor area (free area when occluders take part), mounts,
+    static occluders and camera sets."""
+    u = "unit" if room.units == "unit" else room.units
+    area = f"{room.outline.area:.6g} {u}²"
+    if room.static_occluders:
+        area += f" ({room.free_floor.area:.6g} free)"
+    n_occ = len(room.static_occluders)
+    parts = [
+        f"{room.name!r}",
+        f"floor {area}",
+        f"{len(room.mounts)} mounts",
+        f"{n_occ} static occluder{'s' if n_occ != 1 else ''}",
+        f"{len(room.camera_sets)} camera sets",
+    ]
+    return ", ".join(parts)
