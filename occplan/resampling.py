@@ -1,0 +1,91 @@
+"""Resampling schemes for the particle filter (the "Resample" procedure of the paper's Fig. 4).
+
+Every scheme has the same signature: normalised weights (L,) and a `numpy.random.Generator` in,
+L ancestor indices out. The cumulative sum of the weights is forced to end at exactly 1, so round-off
+can never produce an index past the last particle, and a particle of weight 0 is never chosen.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from occplan.errors import InputError
+
+Resampler = Callable[[np.ndarray, np.random.Generator], np.ndarray]
+
+
+def _cumulative(weights: np.ndarray) -> np.ndarray:
+    w = np.asarray(weights, dtype=float)
+    if w.ndim != 1 or len(w) == 0:
+        raise ValueError("weights must be a non-empty 1-D array")
+    c = np.cumsum(w)
+    total = c[-1]
+    if not np.isfinite(total) or total <= 0 or w.min() < 0:
+        raise ValueError("weights must be finite, non-negative and not all zero")
+    c /= total
+    c[-1] = 1.0  # exactly: u < 1 always finds an index
+    return c
+
+
+def _pick(c: np.ndarray, u: np.ndarray) -> np.ndarray:
+    # side="right": u equal to c[k] goes past k, so zero-weight particles (c[k] == c[k-1]) are skipped.
+    return np.searchsorted(c, u, side="right").astype(np.intp)
+
+
+def systematic(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One uniform offset, L evenly spaced points: each particle gets floor(Lw) or ceil(Lw) copies."""
+    c = _cumulative(weights)
+    n = len(c)
+    u = (rng.random() + np.arange(n)) / n
+    return _pick(c, u)
+
+
+def stratified(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One independent uniform in each of the L strata [k/L, (k+1)/L)."""
+    c = _cumulative(weights)
+    n = len(c)
+    u = (rng.random(n) + np.arange(n)) / n
+    return _pick(c, u)
+
+
+def multinomial(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """L independent draws from the weights (sorted, so that children of a parent are adjacent)."""
+    c = _cumulative(weights)
+    u = np.sort(rng.random(len(c)))
+    return _pick(c, u)
+
+
+def residual(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """floor(L w) copies of each particle, the remaining R draws multinomially on the residuals."""
+    c = _cumulative(weights)
+    n = len(c)
+    w = np.diff(c, prepend=0.0)
+    counts = np.floor(n * w).astype(np.intp)
+    rest = n - int(counts.sum())
+    idx = np.repeat(np.arange(n), counts)
+    if rest > 0:
+        resid = n * w - counts
+        resid = np.clip(resid, 0.0, None)
+        extra = _pick(_cumulative(resid), np.sort(rng.random(rest)))
+        idx = np.sort(np.concatenate([idx, extra]))
+    return idx
+
+
+RESAMPLERS: dict[str, Resampler] = {
+    "systematic": systematic,
+    "stratified": stratified,
+    "residual": residual,
+    "multinomial": multinomial,
+}
+
+
+def get_resampler(name: str) -> Resampler:
+    """The scheme called `name` (one of RESAMPLERS); InputError naming the choices otherwise."""
+    try:
+        return RESAMPLERS[name]
+    except KeyError:
+        raise InputError(
+            f"--resampler: unknown scheme {name!r} (choose from {', '.join(RESAMPLERS)})"
+        ) from None
