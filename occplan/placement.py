@@ -1,0 +1,372 @@
+"""Camera placement from Fisher information (eqs. 1-2): convex sensor selection and a predicted error map.
+
+For a floor point g and camera i, the scan-line measurement z_i = f h_i(g)/d_i(g) + v_i (eq. 1) carries
+the Fisher information
+
+    J_i(g) = ∇z_i ∇z_iᵀ / σ_v_i(g)²,   ∇z_i = f / d² (d ∇h - h ∇d),   σ_v_i from eq. 2,
+
+about the object's position. Camera i delivers it with probability p_i(g): 0/1 from walls, static
+occluders, FOV and range (`VisibilityMap.sees`), times `p_detect`, times the chance that no person of
+the crowd blocks the line of sight, exp(-ρ D ℓ), with ρ = M / free floor area and ℓ the distance from
+the camera to g (people as a Poisson field: a cylinder of diameter D hides g when its centre lies in
+the D-wide strip along the line of sight, of area D ℓ).
+
+The expected information of a camera set S at g is P0 + Σ_{i∈S} p_i(g) J_i(g), with the small prior
+information P0 = (2 / RMSE_max²) I, where RMSE_max is the RMS distance of the free floor from its
+centroid: a point no camera sees is "known" as well as guessing the room centre, i.e. its predicted
+error is RMSE_max. Sensor selection (Joshi and Boyd 2009) maximises mean_g log det of it over a grid
+of floor points; its convex relaxation over 0 <= z <= 1, Σ z = N, is solved with cvxpy, rounded to
+the N largest z, improved by 1-swaps, and certified by a Frank-Wolfe duality bound.
+
+The predicted error map sqrt(trace((P0 + Σ p_i J_i)^-1)) is a Cramér-Rao-type bound with the
+information-reduction factors p_i (a snapshot bound: it ignores what the motion model carries over
+from step to step, and Jensen makes it optimistic about occlusions). Its RMS over the floor is the
+predicted RMSE; docs/planner.md says how well it predicts the simulated RMSE_tr.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import cvxpy as cp
+import numpy as np
+import shapely
+
+from occplan.camera import Cameras, camera_frame, measurement_std
+from occplan.errors import InputError
+from occplan.room import Mount, Room
+from occplan.visibility import VisibilityMap
+
+DEFAULT_GRID_POINTS = 200
+
+
+# ---------------------------------------------------------------------------------------------
+# The floor grid and per-camera information
+# ---------------------------------------------------------------------------------------------
+
+
+def floor_grid(room: Room, n_points: int = DEFAULT_GRID_POINTS) -> np.ndarray:
+    """About `n_points` cell centres of a square grid covering the free floor, (G, 2).
+
+    Every point stands for the same floor area, so plain means over the grid are floor averages."""
+    free = room.free_floor
+    xmin, ymin, xmax, ymax = free.bounds
+    spacing = math.sqrt(free.area / max(n_points, 1))
+    for _ in range(8):  # shrink the spacing until enough cells fall on a thin or odd-shaped floor
+        xs = np.arange(xmin + spacing / 2, xmax, spacing)
+        ys = np.arange(ymin + spacing / 2, ymax, spacing)
+        gx, gy = np.meshgrid(xs, ys)
+        gx, gy = gx.ravel(), gy.ravel()
+        inside = shapely.contains_xy(free, gx, gy)
+        if inside.sum() >= 0.7 * n_points:
+            break
+        spacing /= 1.25
+    return np.column_stack([gx[inside], gy[inside]])
+
+
+def fisher_information(cameras: Cameras, points: np.ndarray) -> np.ndarray:
+    """J_i(g) = ∇z ∇zᵀ / σ_v² for z = f h/d (eqs. 1-2), (G, N, 2, 2); zero behind a camera."""
+    lateral, depth = camera_frame(cameras, points)
+    c, s = np.cos(cameras.headings), np.sin(cameras.headings)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = cameras.focal_px / depth**2
+        # ∇h = (-sin ψ, cos ψ), ∇d = (cos ψ, sin ψ)
+        gx = scale * (depth * -s - lateral * c)
+        gy = scale * (depth * c - lateral * s)
+        var = measurement_std(cameras, points) ** 2
+    grad = np.stack([gx, gy], axis=-1)  # (G, N, 2)
+    info = grad[..., :, None] * grad[..., None, :] / var[..., None, None]
+    return np.where((depth > 0)[..., None, None], np.nan_to_num(info), 0.0)
+
+
+def clear_view_probability(
+    room: Room, cameras: Cameras, points: np.ndarray, n_occluders: int
+) -> np.ndarray:
+    """p_i(g), (G, N): static visibility and FOV (0/1) x p_detect x exp(-ρ D ℓ), ρ = M / free area."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    sees = VisibilityMap(room, cameras).sees(pts)
+    dist = np.linalg.norm(pts[:, None, :] - cameras.positions[None, :, :], axis=-1)
+    density = n_occluders / room.free_floor.area
+    no_person = np.exp(-density * room.crowd.diameter * dist)
+    return sees * cameras.p_detect * no_person
+
+
+def worst_case_rmse(points: np.ndarray) -> float:
+    """RMSE_max on the grid: RMS distance of the floor points from their centroid (guessing the centre)."""
+    pts = np.asarray(points, dtype=float)
+    return float(np.sqrt(np.mean(np.sum((pts - pts.mean(axis=0)) ** 2, axis=1))))
+
+
+def _det2(a: np.ndarray) -> np.ndarray:
+    return a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]
+
+
+def _inv2(a: np.ndarray) -> np.ndarray:
+    out = np.empty_like(a)
+    out[..., 0, 0], out[..., 1, 1] = a[..., 1, 1], a[..., 0, 0]
+    out[..., 0, 1], out[..., 1, 0] = -a[..., 0, 1], -a[..., 1, 0]
+    return out / _det2(a)[..., None, None]
+
+
+@dataclass(frozen=True, eq=False)
+class InformationModel:
+    """Expected Fisher information of every candidate mount over a floor grid, at one crowd size.
+
+    `weighted[g, i] = p_i(g) J_i(g)`; `prior` is P0 (2x2). Selections are index arrays into `mounts`.
+    """
+
+    room: Room
+    mounts: tuple[Mount, ...]
+    points: np.ndarray  # (G, 2)
+    n_occluders: int
+    visible: np.ndarray  # (G, K) p_i(g), the chance that camera i measures the object at g
+    weighted: np.ndarray  # (G, K, 2, 2)
+    prior: np.ndarray  # (2, 2)
+    rmse_max: float
+
+    @property
+    def mount_ids(self) -> tuple[str, ...]:
+        return tuple(m.id for m in self.mounts)
+
+    def index(self, mount_ids: Sequence[str]) -> np.ndarray:
+        """Indices of these mount ids in `mounts`."""
+        lookup = {m: i for i, m in enumerate(self.mount_ids)}
+        try:
+            return np.array([lookup[m] for m in mount_ids], dtype=int)
+        except KeyError as exc:
+            raise InputError(f"mount {exc.args[0]!r} is not a candidate of this room") from None
+
+    def information(self, z: np.ndarray) -> np.ndarray:
+        """P0 + Σ_i z_i p_i J_i per grid point, (G, 2, 2), for weights z over the mounts (K,)."""
+        return self.prior + np.einsum("k,gkab->gab", np.asarray(z, dtype=float), self.weighted)
+
+    def _weights(self, selection: Sequence[int] | np.ndarray) -> np.ndarray:
+        z = np.zeros(len(self.mounts))
+        z[np.asarray(selection, dtype=int)] = 1.0
+        return z
+
+    def objective(self, selection: Sequence[int] | np.ndarray) -> float:
+        """mean_g log det(P0 + Σ_{i∈S} p_i J_i) for a camera set S (indices)."""
+        return self.relaxed_objective(self._weights(selection))
+
+    def relaxed_objective(self, z: np.ndarray) -> float:
+        """The same objective at fractional weights z (concave in z)."""
+        return float(np.mean(np.log(_det2(self.information(z)))))
+
+    def gradient(self, z: np.ndarray) -> np.ndarray:
+        """∂/∂z_i of the relaxed objective: mean_g trace(A_g(z)^-1 p_i J_i), (K,)."""
+        inv = _inv2(self.information(z))
+        return np.einsum("gab,gkba->k", inv, self.weighted) / len(self.points)
+
+    def error_map(self, selection: Sequence[int] | np.ndarray) -> np.ndarray:
+        """Predicted error per grid point, sqrt(trace((P0 + Σ p_i J_i)^-1)), (G,)."""
+        a = self.information(self._weights(selection))
+        return np.sqrt((a[:, 0, 0] + a[:, 1, 1]) / _det2(a))
+
+    def predicted_rmse(self, selection: Sequence[int] | np.ndarray) -> float:
+        """RMS of the predicted error map over the floor."""
+        return float(np.sqrt(np.mean(self.error_map(selection) ** 2)))
+
+    @cached_property
+    def _relaxation(self) -> tuple[cp.Problem, cp.Variable, cp.Parameter]:
+        return _relaxation_problem(self)
+
+    def coverage(self, selection: Sequence[int] | np.ndarray) -> np.ndarray:
+        """Number of selected cameras with a static line of sight to each grid point, (G,)."""
+        idx = np.asarray(selection, dtype=int)
+        return (self.visible[:, idx] > 0).sum(axis=1)
+
+
+def information_model(
+    room: Room,
+    n_occluders: int | None = None,
+    n_grid: int = DEFAULT_GRID_POINTS,
+    mounts: Sequence[Mount] | None = None,
+) -> InformationModel:
+    """Build the information model of the room's mounts (or `mounts`) at crowd size M (default: the room's)."""
+    cand = tuple(room.mounts if mounts is None else mounts)
+    m = room.crowd.count if n_occluders is None else int(n_occluders)
+    pts = floor_grid(room, n_grid)
+    cams = Cameras.from_mounts(cand)
+    p = clear_view_probability(room, cams, pts, m)
+    weighted = p[..., None, None] * fisher_information(cams, pts)
+    rmse_max = worst_case_rmse(pts)
+    prior = (2.0 / rmse_max**2) * np.eye(2)
+    return InformationModel(room, cand, pts, m, p, weighted, prior, rmse_max)
+
+
+# ---------------------------------------------------------------------------------------------
+# Convex sensor selection (Joshi and Boyd 2009)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Selection:
+    """An optimised camera set of size N and its certificate.
+
+    `bound` is an upper bound on the objective of every N-camera set (the relaxed optimum, certified by
+    the Frank-Wolfe duality gap at the solver's point, so it holds whatever the solver's accuracy);
+    `gap = bound - value` (nats of mean log det). exp(gap / 2) bounds how much smaller the geometric
+    mean error-ellipse area of any other N-camera set can be.
+    """
+
+    n_cameras: int
+    indices: tuple[int, ...]
+    mount_ids: tuple[str, ...]
+    value: float  # objective after rounding and swaps
+    rounded_value: float  # objective of the top-N rounding
+    relaxed_value: float  # objective at the relaxed solution z
+    bound: float
+    z: tuple[float, ...] = field(repr=False)
+    swaps: int = 0
+    solver: str = ""
+    solve_seconds: float = 0.0
+
+    @property
+    def gap(self) -> float:
+        return self.bound - self.value
+
+
+def relaxed_selection(
+    model: InformationModel, n_cameras: int, solver: str | None = None
+) -> tuple[np.ndarray, str, float]:
+    """Solve max mean_g log det(P0 + Σ z_i p_i J_i(g)), Σ z = N, 0 <= z <= 1 with cvxpy.
+
+    Returns (z, solver name, seconds). The problem is built once per model with N as a parameter, so
+    solving for several N compiles once. The matrices are scaled by one common factor for conditioning
+    (log det(sA) = 2 log s + log det A does not move the optimum)."""
+    problem, z, n_param = model._relaxation
+    n_param.value = float(n_cameras)
+    names = [solver] if solver else [s for s in ("CLARABEL", "SCS") if s in cp.installed_solvers()]
+    t0 = time.perf_counter()
+    last: Exception | str = "no solver installed"
+    for name in names:
+        try:
+            problem.solve(solver=name)
+        except cp.SolverError as exc:
+            last = exc
+            continue
+        last = problem.status
+        if z.value is not None and problem.status in ("optimal", "optimal_inaccurate"):
+            return _project(np.asarray(z.value), n_cameras), name, time.perf_counter() - t0
+    raise InputError(f"placement: the convex relaxation did not solve ({last})")
+
+
+def _relaxation_problem(model: InformationModel) -> tuple[cp.Problem, cp.Variable, cp.Parameter]:
+    g, k = model.weighted.shape[:2]
+    scale = 1.0 / model.prior[0, 0]
+    stacked = (model.weighted * scale).transpose(0, 2, 3, 1).reshape(g * 4, k)  # rows (g, a, b)
+    p0 = np.tile((model.prior * scale).reshape(4), g)
+    z = cp.Variable(k)
+    n_param = cp.Parameter(nonneg=True)
+    entries = stacked @ z + p0
+    terms = [
+        cp.log_det(cp.reshape(entries[4 * i : 4 * i + 4], (2, 2), order="C")) for i in range(g)
+    ]
+    problem = cp.Problem(cp.Maximize(cp.sum(terms) / g), [cp.sum(z) == n_param, z >= 0, z <= 1])
+    return problem, z, n_param
+
+
+def _project(z: np.ndarray, n: int) -> np.ndarray:
+    """Euclidean projection onto {0 <= z <= 1, Σ z = n} (bisection on the shift), to clean solver output."""
+    lo, hi = z.min() - 1.0, z.max()
+    for _ in range(100):
+        mid = (lo + hi) / 2
+        if np.clip(z - mid, 0.0, 1.0).sum() > n:
+            lo = mid
+        else:
+            hi = mid
+    return np.clip(z - (lo + hi) / 2, 0.0, 1.0)
+
+
+def relaxation_bound(model: InformationModel, z: np.ndarray, n_cameras: int) -> float:
+    """Certified upper bound on the relaxed (hence on every integer) optimum from a feasible z:
+    f(z) + max_{s feasible} ∇f(z)ᵀ(s - z), the max being the sum of the N largest gradient entries."""
+    grad = model.gradient(z)
+    top = np.sort(grad)[::-1][:n_cameras].sum()
+    return model.relaxed_objective(z) + float(top - grad @ z)
+
+
+def improve_by_swaps(
+    model: InformationModel, selection: Sequence[int], max_swaps: int = 1000
+) -> tuple[np.ndarray, int]:
+    """Greedy 1-swap local search on the true objective: swap in the best outside mount for an inside
+    one while that improves; returns (selection, swaps made). Never makes the objective worse."""
+    sel = np.array(sorted(selection), dtype=int)
+    k = len(model.mounts)
+    best = model.objective(sel)
+    swaps = 0
+    while swaps < max_swaps:
+        outside = np.setdiff1d(np.arange(k), sel)
+        if len(outside) == 0 or len(sel) == 0:
+            break
+        base = model.information(model._weights(sel))  # (G, 2, 2)
+        # every (leave a, enter b) pair at once: base - W_a + W_b, (G, |sel|, |outside|, 2, 2)
+        cand = (
+            base[:, None, None]
+            - model.weighted[:, sel][:, :, None]
+            + model.weighted[:, outside][:, None, :]
+        )
+        values = np.mean(np.log(_det2(cand)), axis=0)
+        a, b = np.unravel_index(np.argmax(values), values.shape)
+        if values[a, b] <= best + 1e-12:
+            break
+        sel = np.sort(np.concatenate([np.delete(sel, a), [outside[b]]]))
+        best = model.objective(sel)
+        swaps += 1
+    return sel, swaps
+
+
+def select_cameras(model: InformationModel, n_cameras: int, solver: str | None = None) -> Selection:
+    """The optimised N-camera set: convex relaxation, top-N rounding, 1-swaps, certified bound."""
+    k = len(model.mounts)
+    if not 1 <= n_cameras <= k:
+        raise InputError(f"placement: {n_cameras} cameras asked for, the room has {k} mounts")
+    if n_cameras == k:
+        z = np.ones(k)
+        name, seconds = "", 0.0
+    else:
+        z, name, seconds = relaxed_selection(model, n_cameras, solver)
+    order = np.lexsort((np.arange(k), -z))  # largest z first, ties by file order
+    rounded = np.sort(order[:n_cameras])
+    rounded_value = model.objective(rounded)
+    sel, swaps = improve_by_swaps(model, rounded)
+    value = model.objective(sel)
+    bound = relaxation_bound(model, z, n_cameras)
+    return Selection(
+        n_cameras=n_cameras,
+        indices=tuple(int(i) for i in sel),
+        mount_ids=tuple(model.mounts[i].id for i in sel),
+        value=value,
+        rounded_value=rounded_value,
+        relaxed_value=model.relaxed_objective(z),
+        bound=bound,
+        z=tuple(float(v) for v in z),
+        swaps=swaps,
+        solver=name,
+        solve_seconds=seconds,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """Predicted error map of one camera set: per grid point, and its RMS (the predicted RMSE)."""
+
+    mount_ids: tuple[str, ...]
+    points: np.ndarray
+    error: np.ndarray
+    coverage: np.ndarray
+
+    @cached_property
+    def rmse(self) -> float:
+        return float(np.sqrt(np.mean(self.error**2)))
+
+
+def predict(model: InformationModel, mount_ids: Sequence[str]) -> Prediction:
+    """The predicted error map and RMSE of the camera set `mount_ids`."""
+    idx = model.index(mount_ids)
+    return Prediction(tuple(mount_ids), model.points, model.error_map(idx), model.coverage(idx))
