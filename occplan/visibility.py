@@ -1,29 +1,130 @@
-"""Visibility (paper 4.3): per-camera visible polygons, the regions they partition the floor into,
-and the point query the tracker and the world use: which cameras see each point, through static
-occluders, walls and FOV.
+"""Visibility (paper 4.3): per-camera visible polygons, the regions they partition the free floor
+into, and the point query the world and the tracker use: which cameras see each point, through
+static occluders, walls (non-convex floors included) and the field of view.
 
-NOTE: this first version is a simple exact reference (shapely line-of-sight tests); the visibility
-issue replaces the internals with the fast query, keeping this interface.
+Visible polygon of camera i (`VisibilityMap.visible_polygons[i]`): the FOV wedge (and range disk)
+inside the free floor, minus the shadow every front-facing boundary edge casts (edges of static
+occluders and of the floor outline, so the reflex corners of a non-convex floor shadow too). It
+is star-shaped from the camera. Cameras mounted on a wall or in a corner sit on the boundary: for
+polygon construction only, the apex is nudged `APEX_NUDGE` x room size into the free floor.
+
+Regions (`VisibilityMap.regions`): the arrangement of the visible polygons over the free floor.
+Each `Region` is a connected part of the free floor seen by exactly one camera set (the empty set
+included); together they tile the free floor. `region_of(points)` gives each point's region.
+
+Point query (`VisibilityMap.sees(points) -> (L, N) bool`): each visible polygon is stored in polar
+form around its apex: the boundary vertices sorted by bearing, with the far boundary edge of every
+angular sector. The bearing is the slope h/d in the camera frame (monotone inside a < 180 deg
+wedge), so a query is one division, a binary search and one cross product.
+
+Numba-callable form, for compiled kernels (the tracker's likelihood loops)::
+
+    from occplan.visibility import visible
+    pv = vis.polar                         # PolarVisibility: a NamedTuple of arrays
+    ok = visible(x, y, i, *pv)             # inside an @njit function: bool, camera i sees (x, y)
+
+    visible(x: float64, y: float64, i: int64,
+            origin: f8[N, 2], axis: f8[N, 2], tan_half_fov: f8[N], range2: f8[N],
+            offsets: i8[N + 1], slopes: f8[S], edges: f8[S, 4]) -> bool
+
+`origin` is each camera's apex, `axis` its (cos, sin) heading, `range2` the squared max range (inf
+when unlimited); camera i's sectors are `offsets[i]:offsets[i+1]`, sector k starts at slope
+`slopes[k]` (h/d) and is bounded by the edge `edges[k] = (ax, ay, bx, by)`, visible side on its
+left. `sees_kernel(points, *pv) -> (L, N) bool` is the batched form.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 import shapely
+from numba import njit
+from shapely.geometry import Polygon
 
-from occplan.camera import Cameras, in_field_of_view
+from occplan.camera import Cameras
 from occplan.room import Room
+
+APEX_NUDGE = 1e-10  # x room size: how far a boundary-mounted camera's apex moves into the floor
+RANGE_QUAD_SEGS = 64  # polygon approximation of a range disk (the point query uses the exact disk)
+SLIVER = 1e-12  # x free-floor area: pieces of the arrangement smaller than this are numerical noise
 
 
 @dataclass(frozen=True)
 class Region:
-    """A maximal part of the free floor seen by exactly the same set of cameras."""
+    """A maximal connected part of the free floor seen by exactly the same set of cameras."""
 
     id: int
     cameras: tuple[int, ...]  # indices into the VisibilityMap's cameras
     polygon: shapely.Geometry
+
+    @property
+    def area(self) -> float:
+        return float(self.polygon.area)
+
+    @property
+    def centroid(self) -> tuple[float, float]:
+        c = self.polygon.centroid
+        return (float(c.x), float(c.y))
+
+
+class PolarVisibility(NamedTuple):
+    """Every camera's visible polygon in polar form (see the module docstring)."""
+
+    origin: np.ndarray  # (N, 2) apex (the camera, nudged into the floor when on the boundary)
+    axis: np.ndarray  # (N, 2) cos, sin of the heading
+    tan_half_fov: np.ndarray  # (N,)
+    range2: np.ndarray  # (N,) squared max range, inf when unlimited
+    offsets: np.ndarray  # (N + 1,) int64: camera i's sectors are offsets[i]:offsets[i+1]
+    slopes: np.ndarray  # (S,) slope h/d where each sector starts, increasing per camera
+    edges: np.ndarray  # (S, 4) boundary edge (ax, ay, bx, by) of each sector, visible side left
+
+
+@njit(cache=True, nogil=True)
+def visible(x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges):  # noqa: PLR0913
+    """Camera i sees point (x, y) through static occluders, walls, FOV and range (numba-callable)."""
+    dx = x - origin[i, 0]
+    dy = y - origin[i, 1]
+    c = axis[i, 0]
+    s = axis[i, 1]
+    depth = c * dx + s * dy
+    if not depth > 0.0:
+        return False
+    lateral = c * dy - s * dx
+    if abs(lateral) > tan_half_fov[i] * depth:
+        return False
+    if dx * dx + dy * dy > range2[i]:
+        return False
+    lo = offsets[i]
+    hi = offsets[i + 1] - 1
+    if hi < lo:
+        return False
+    slope = lateral / depth
+    while lo < hi:  # last sector starting at or before this bearing
+        mid = (lo + hi + 1) >> 1
+        if slopes[mid] <= slope:
+            lo = mid
+        else:
+            hi = mid - 1
+    ax = edges[lo, 0]
+    ay = edges[lo, 1]
+    return (edges[lo, 2] - ax) * (y - ay) - (edges[lo, 3] - ay) * (x - ax) >= 0.0
+
+
+@njit(cache=True, nogil=True)
+def sees_kernel(points, origin, axis, tan_half_fov, range2, offsets, slopes, edges):
+    """(L, N) bool: `visible` for every point and camera."""
+    n = origin.shape[0]
+    out = np.empty((points.shape[0], n), dtype=np.bool_)
+    for l in range(points.shape[0]):  # noqa: E741
+        x = points[l, 0]
+        y = points[l, 1]
+        for i in range(n):
+            out[l, i] = visible(x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges)
+    return out
 
 
 class VisibilityMap:
@@ -32,21 +133,290 @@ class VisibilityMap:
     def __init__(self, room: Room, cameras: Cameras) -> None:
         self.room = room
         self.cameras = cameras
-        self._free = room.free_floor
-        shapely.prepare(self._free)
+        self._free = shapely.normalize(room.free_floor)
+        minx, miny, maxx, maxy = self._free.bounds
+        self._size = max(math.hypot(maxx - minx, maxy - miny), 1e-300)
+        self._edges = _boundary_edges(self._free)
+        apexes, polys = [], []
+        for i in range(len(cameras)):
+            apex = _apex(self._free, cameras, i, APEX_NUDGE * self._size)
+            apexes.append(apex)
+            polys.append(self._visible_polygon(i, apex))
+        self._apexes = np.array(apexes, dtype=float).reshape(-1, 2)
+        self._unbounded = tuple(polys)  # without the range disk: the polar form's source
+        self.visible_polygons: tuple[shapely.Geometry, ...] = tuple(
+            self._clip_to_range(i, p) for i, p in enumerate(polys)
+        )
+        self.polar: PolarVisibility = self._polar()
+
+    # -- the query ----------------------------------------------------------------------------
 
     def sees(self, points: np.ndarray) -> np.ndarray:
         """(L, N) bool: camera i has a clear line of sight to point l (static occluders, walls, FOV,
         range). Moving occluders are not considered here."""
+        pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2))
+        return sees_kernel(pts, *self.polar)
+
+    @cached_property
+    def regions(self) -> tuple[Region, ...]:
+        """The arrangement of the visible polygons over the free floor, sorted by camera set."""
+        regions = _arrangement(self._free, self.visible_polygons)
+        for r in regions:
+            shapely.prepare(r.polygon)
+        return regions
+
+    def region_of(self, points: np.ndarray) -> np.ndarray:
+        """(L,) int: index into `regions` of each point's region, -1 off the free floor."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
-        ok = in_field_of_view(self.cameras, pts)
-        li, ci = np.nonzero(ok)
-        if len(li):
-            coords = np.stack([self.cameras.positions[ci], pts[li]], axis=1)
-            lines = shapely.linestrings(coords)
-            ok[li, ci] = shapely.covers(self._free, lines)
-        return ok
+        out = np.full(len(pts), -1, dtype=np.int64)
+        if not len(pts):
+            return out
+        seen = self.sees(pts)
+        n = seen.shape[1]
+        if n <= 62:  # one int64 code per camera set, looked up in a sorted table
+            codes = seen.astype(np.int64) @ (np.int64(1) << np.arange(n, dtype=np.int64))
+            table_codes, table_ids = self._code_table
+            pos = np.minimum(np.searchsorted(table_codes, codes), max(len(table_codes) - 1, 0))
+            rid = np.full(len(pts), -2, dtype=np.int64)
+            if len(table_codes):
+                rid = np.where(table_codes[pos] == codes, table_ids[pos], -2)
+        else:
+            rows, codes = np.unique(seen, axis=0, return_inverse=True)
+            codes = codes.reshape(-1)
+            single = [self._regions_by_set.get(tuple(np.flatnonzero(r).tolist()), []) for r in rows]
+            rid = np.array(
+                [
+                    ids[0] if len(ids) == 1 and r.any() else -2
+                    for ids, r in zip(single, rows, strict=True)
+                ]
+            )[codes]
+        hit = rid >= 0
+        out[hit] = rid[hit]
+        pending = np.flatnonzero(~hit)
+        todo = []
+        for code in np.unique(codes[pending]):  # several components, the unseen set, or noise
+            members = pending[codes[pending] == code]
+            key = tuple(np.flatnonzero(seen[members[0]]).tolist())
+            todo.append((self._regions_by_set.get(key, []), members))
+        for ids, members in todo:
+            rest = members
+            for rid in ids:
+                hit = shapely.intersects_xy(self.regions[rid].polygon, *pts[rest].T)
+                out[rest[hit]] = rid
+                rest = rest[~hit]
+            if len(rest):  # within rounding of a region edge: any region holding the point
+                out[rest] = self._locate_slow(pts[rest])
+        return out
+
+    def coverage_areas(self) -> np.ndarray:
+        """(N + 1,) free-floor area seen by exactly k cameras, k = 0..N."""
+        out = np.zeros(len(self.cameras) + 1)
+        for r in self.regions:
+            out[len(r.cameras)] += r.area
+        return out
+
+    @property
+    def free_floor(self) -> shapely.Geometry:
+        return self._free
+
+    # -- construction -------------------------------------------------------------------------
+
+    @cached_property
+    def _regions_by_set(self) -> dict[tuple[int, ...], list[int]]:
+        out: dict[tuple[int, ...], list[int]] = {}
+        for r in self.regions:
+            out.setdefault(r.cameras, []).append(r.id)
+        return out
+
+    @cached_property
+    def _code_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """Sorted camera-set codes (bit i = camera i) of the sets that form exactly one region."""
+        pairs = sorted(
+            (sum(1 << i for i in key), ids[0])
+            for key, ids in self._regions_by_set.items()
+            if len(ids) == 1 and key
+        )
+        codes = np.array([c for c, _ in pairs], dtype=np.int64)
+        return codes, np.array([r for _, r in pairs], dtype=np.int64)
+
+    def _locate_slow(self, pts: np.ndarray) -> np.ndarray:
+        polys = np.array([r.polygon for r in self.regions], dtype=object)
+        tol = 1e-9 * self._size
+        out = np.full(len(pts), -1, dtype=np.int64)
+        near = shapely.points(pts)
+        on_floor = shapely.distance(self._free, near) <= tol
+        for j in np.flatnonzero(on_floor):
+            d = shapely.distance(polys, near[j])
+            k = int(np.argmin(d))
+            if d[k] <= tol:
+                out[j] = k
+        return out
+
+    def _visible_polygon(self, i: int, apex: np.ndarray) -> shapely.Geometry:
+        cam = self.cameras
+        far = 4.0 * self._size + float(np.hypot(*(apex - self._free.centroid.coords[0])))
+        psi, hf = float(cam.headings[i]), float(cam.half_fov[i])
+        ang = np.linspace(psi - hf, psi + hf, 2 + int(math.ceil(2 * hf / (math.pi / 8))))
+        wedge = Polygon(np.vstack([apex, apex + far * np.column_stack([np.cos(ang), np.sin(ang)])]))
+        base = shapely.intersection(wedge, self._free)
+        shadows = _shadows(self._edges, apex, far)
+        vis = shapely.difference(base, shadows) if shadows is not None else base
+        return _part_at(vis, apex, 1e-6 * self._size)
+
+    def _clip_to_range(self, i: int, poly: shapely.Geometry) -> shapely.Geometry:
+        r = float(self.cameras.max_range[i])
+        if not np.isfinite(r):
+            return poly
+        disk = shapely.Point(self._apexes[i]).buffer(r, quad_segs=RANGE_QUAD_SEGS)
+        return _part_at(shapely.intersection(poly, disk), self._apexes[i], 1e-6 * self._size)
+
+    def _polar(self) -> PolarVisibility:
+        cam = self.cameras
+        axis = np.column_stack([np.cos(cam.headings), np.sin(cam.headings)])
+        offsets = [0]
+        slopes, edges = [], []
+        for i, poly in enumerate(self._unbounded):
+            s, e = _polar_sectors(poly, self._apexes[i], axis[i])
+            slopes.append(s)
+            edges.append(e)
+            offsets.append(offsets[-1] + len(s))
+        return PolarVisibility(
+            origin=np.ascontiguousarray(self._apexes),
+            axis=np.ascontiguousarray(axis),
+            tan_half_fov=np.tan(cam.half_fov).astype(float),
+            range2=(cam.max_range**2).astype(float),
+            offsets=np.array(offsets, dtype=np.int64),
+            slopes=np.concatenate(slopes) if slopes else np.zeros(0),
+            edges=np.ascontiguousarray(np.concatenate(edges)) if edges else np.zeros((0, 4)),
+        )
 
 
 def build_visibility(room: Room, cameras: Cameras) -> VisibilityMap:
+    """The visibility geometry of `cameras` in `room` (paper 4.3)."""
     return VisibilityMap(room, cameras)
+
+
+# ---------------------------------------------------------------------------------------------
+# Geometry helpers
+# ---------------------------------------------------------------------------------------------
+
+
+def _boundary_edges(free: shapely.Geometry) -> np.ndarray:
+    """(E, 4) every boundary edge of the free floor, oriented with the free floor on its left."""
+    free = shapely.orient_polygons(free, exterior_cw=False)
+    out = []
+    for poly in shapely.get_parts(free):
+        for ring in [poly.exterior, *poly.interiors]:
+            c = np.asarray(ring.coords)
+            out.append(np.hstack([c[:-1], c[1:]]))
+    return np.vstack(out) if out else np.zeros((0, 4))
+
+
+def _apex(free: shapely.Geometry, cam: Cameras, i: int, nudge: float) -> np.ndarray:
+    """The camera position, or a point `nudge` from it inside the free floor when it sits on the
+    boundary (wall, corner): tried along the heading, then fanning out across the FOV."""
+    c = cam.positions[i].astype(float)
+    if shapely.distance(free.boundary, shapely.Point(c)) > 10 * nudge and shapely.contains_xy(
+        free, *c
+    ):
+        return c
+    psi, hf = float(cam.headings[i]), float(cam.half_fov[i])
+    for frac in (0.0, 0.5, -0.5, 0.9, -0.9, 0.25, -0.25, 0.75, -0.75):
+        for scale in (1.0, 10.0, 100.0):
+            a = psi + frac * hf
+            p = c + scale * nudge * np.array([math.cos(a), math.sin(a)])
+            if shapely.contains_xy(free, *p):
+                return p
+    return c  # no inward direction inside the FOV: the camera sees (almost) nothing
+
+
+def _shadows(edges: np.ndarray, apex: np.ndarray, far: float) -> shapely.Geometry | None:
+    """Union of the shadows the front-facing edges cast from `apex`, out to distance `far`."""
+    a, b = edges[:, :2] - apex, edges[:, 2:] - apex
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    la, lb = np.hypot(*a.T), np.hypot(*b.T)
+    front = cross > 1e-14 * np.maximum(la * lb, 1e-300)  # apex strictly on the free side
+    polys = []
+    for (ax, ay), (bx, by) in zip(a[front], b[front], strict=True):
+        aa, ab = math.atan2(ay, ax), math.atan2(by, bx)
+        span = (ab - aa) % (2 * math.pi)  # in (0, pi): the edge runs CCW around the apex
+        n = 1 + int(math.ceil(span / (math.pi / 4)))
+        arc = ab - np.linspace(0.0, span, n + 1)[1:-1]
+        ring = np.vstack(
+            [
+                [
+                    [ax, ay],
+                    [bx, by],
+                    [bx * far / math.hypot(bx, by), by * far / math.hypot(bx, by)],
+                ],
+                far * np.column_stack([np.cos(arc), np.sin(arc)]),
+                [[ax * far / math.hypot(ax, ay), ay * far / math.hypot(ax, ay)]],
+            ]
+        )
+        polys.append(Polygon(ring + apex))
+    if not polys:
+        return None
+    return shapely.union_all(polys)
+
+
+def _part_at(geom: shapely.Geometry, apex: np.ndarray, tol: float) -> shapely.Geometry:
+    """The polygon of `geom` touching the apex (drops numerical crumbs); empty if none."""
+    parts = [p for p in shapely.get_parts(geom) if isinstance(p, Polygon) and not p.is_empty]
+    if not parts:
+        return Polygon()
+    pt = shapely.Point(apex)
+    d = np.array([p.distance(pt) for p in parts])
+    k = int(np.argmin(d))
+    return parts[k] if d[k] <= tol else Polygon()
+
+
+def _polar_sectors(
+    poly: shapely.Geometry, apex: np.ndarray, axis: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sector start slopes (h/d) and far edges of a polygon star-shaped from its vertex `apex`."""
+    if poly.is_empty or poly.area == 0:
+        return np.zeros(0), np.zeros((0, 4))
+    ring = np.asarray(poly.exterior.coords)[:-1]
+    if not poly.exterior.is_ccw:
+        ring = ring[::-1]
+    k0 = int(np.argmin(np.hypot(*(ring - apex).T)))
+    ring = np.roll(ring, -k0, axis=0)[1:]  # apex first, then dropped: right wedge ray first
+    rel = ring - apex
+    depth = rel @ axis
+    lateral = rel[:, 1] * axis[0] - rel[:, 0] * axis[1]
+    slope = np.maximum.accumulate(lateral / np.maximum(depth, 1e-300))
+    start, end = slope[:-1], slope[1:]
+    keep = end > start  # radial edges (shadow boundaries) span no bearing
+    edges = np.hstack([ring[:-1], ring[1:]])[keep]
+    return start[keep].copy(), edges
+
+
+def _arrangement(
+    free: shapely.Geometry, visible: tuple[shapely.Geometry, ...]
+) -> tuple[Region, ...]:
+    """Overlay the visible polygons on the free floor; connected pieces labelled by camera set."""
+    tiny = SLIVER * free.area
+    geoms = np.array([free], dtype=object)
+    sets: list[tuple[int, ...]] = [()]
+    for i, v in enumerate(visible):
+        if v.is_empty:
+            continue
+        inside = shapely.intersection(geoms, v)
+        outside = shapely.difference(geoms, v)
+        new_g, new_s = [], []
+        for g_in, g_out, s in zip(inside, outside, sets, strict=True):
+            if g_in.area > tiny:
+                new_g.append(g_in)
+                new_s.append((*s, i))
+            if g_out.area > tiny:
+                new_g.append(g_out)
+                new_s.append(s)
+        geoms = np.array(new_g, dtype=object)
+        sets = new_s
+    pieces = []
+    for g, s in zip(geoms, sets, strict=True):
+        for part in shapely.get_parts(g):
+            if isinstance(part, Polygon) and part.area > tiny:
+                pieces.append((s, part))
+    pieces.sort(key=lambda sp: (len(sp[0]), sp[0], -sp[1].area))
+    return tuple(Region(k, s, p) for k, (s, p) in enumerate(pieces))
