@@ -1,0 +1,167 @@
+"""Executors: same numbers on every executor and worker count; interrupted sweeps resume."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from test_experiments import FakeResult, comparable, fake_run, small_sweep
+
+from occplan.errors import InputError
+from occplan.executors import DaskExecutor, LocalExecutor, make_executor
+from occplan.experiments import run_sweep
+from occplan.room import load_room
+from occplan.store import ResultStore
+
+ROOMS = Path(__file__).resolve().parent.parent / "rooms"
+TESTS = Path(__file__).resolve().parent
+
+
+@pytest.fixture(scope="module")
+def room():
+    return load_room(ROOMS / "paper-sim-open.toml")
+
+
+@pytest.fixture(scope="module")
+def reference(room):
+    return run_sweep(room, small_sweep(room), workers=1, run_fn=fake_run, result_type=FakeResult)
+
+
+def test_process_pool_matches_in_process(room, reference):
+    with LocalExecutor(2) as ex:
+        res = run_sweep(
+            room, small_sweep(room), executor=ex, run_fn=fake_run, result_type=FakeResult
+        )
+        # the pool is reused by a second sweep
+        again = run_sweep(
+            room, small_sweep(room, runs=1), executor=ex, run_fn=fake_run, result_type=FakeResult
+        )
+    assert comparable(res) == comparable(reference)
+    assert comparable(again) == comparable(reference)[: len(again.records)]
+
+
+def test_dask_local_cluster_matches_local_executor(room, reference):
+    with DaskExecutor(workers=2, processes=False) as ex:
+        res = run_sweep(
+            room, small_sweep(room), executor=ex, run_fn=fake_run, result_type=FakeResult
+        )
+    assert comparable(res) == comparable(reference)
+
+
+def test_dask_over_tls(room, reference):
+    pytest.importorskip("cryptography")
+    from distributed import Security
+
+    with DaskExecutor(workers=1, processes=False, security=Security.temporary()) as ex:
+        assert ex.client.scheduler.address.startswith("tls://")
+        res = run_sweep(
+            room, small_sweep(room, runs=1), executor=ex, run_fn=fake_run, result_type=FakeResult
+        )
+    assert comparable(res) == comparable(reference)[: len(res.records)]
+
+
+def test_executor_options_are_checked():
+    with pytest.raises(InputError, match="--workers"):
+        LocalExecutor(0)
+    with pytest.raises(InputError, match="--executor"):
+        make_executor("slurm")
+    with pytest.raises(InputError, match="--scheduler"):
+        make_executor("local", scheduler="tcp://127.0.0.1:1")
+
+
+# A sweep in a child process, slow enough to be stopped part-way.
+_CHILD = textwrap.dedent(
+    """
+    import sys
+    sys.path.insert(0, {tests!r})
+    from test_experiments import FakeResult, fake_run, small_sweep
+    from occplan.executors import LocalExecutor
+    from occplan.experiments import SweepInterrupted, run_sweep
+    from occplan.room import load_room
+    from occplan.store import ResultStore
+
+    room = load_room({room!r})
+    with ResultStore(sys.argv[1]) as store:
+        try:
+            run_sweep(room, small_sweep(room), store=store, executor=LocalExecutor(2),
+                      run_fn=fake_run, result_type=FakeResult)
+        except SweepInterrupted as exc:
+            print(exc.done, exc.total, flush=True)
+            sys.exit(130)
+    """
+)
+
+
+def _start_child(store: Path, room_path: Path) -> subprocess.Popen:
+    code = _CHILD.format(tests=str(TESTS), room=str(room_path))
+    env = {**os.environ, "OCCPLAN_FAKE_DELAY": "0.15"}
+    return subprocess.Popen(
+        [sys.executable, "-c", code, str(store)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group: the signal reaches only the sweep
+    )
+
+
+def _wait_rows(store: Path, n: int, proc: subprocess.Popen, timeout: float = 60) -> int:
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.1)
+        if not store.exists():
+            continue
+        try:
+            with sqlite3.connect(store, timeout=5) as db:
+                k = db.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+        except sqlite3.OperationalError:
+            continue
+        if k >= n:
+            return k
+    raise AssertionError("the sweep wrote too few rows")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
+def test_an_interrupted_sweep_resumes_with_nothing_lost(room, reference, tmp_path, sig):
+    store_path = tmp_path / "r.sqlite"
+    proc = _start_child(store_path, ROOMS / "paper-sim-open.toml")
+    try:
+        _wait_rows(store_path, 6, proc)
+        if sig == signal.SIGKILL:
+            os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers
+        else:
+            os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the whole foreground group gets it
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    total = len(reference.records)
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130, err
+        done, reported_total = map(int, out.split())
+        assert reported_total == total
+    with ResultStore(store_path) as store:
+        kept = len(store)
+        assert 6 <= kept < total
+        if sig == signal.SIGINT:
+            assert kept == done
+        calls: list[str] = []
+
+        def counting(*args, **kw):
+            calls.append(args[5])
+            return fake_run(*args, **kw)
+
+        resumed = run_sweep(
+            room, small_sweep(room), store=store, workers=1, run_fn=counting, result_type=FakeResult
+        )
+        assert resumed.computed == len(calls) == total - kept
+        assert comparable(resumed) == comparable(reference)
