@@ -1,0 +1,314 @@
+"""The simulated world of section 5: the object and M people walking by random waypoints, and every
+camera's measurement z_i = f h(x)/d(x) + v_i (eq. 1, σ_v_i(x) of eq. 2) or NaN, with the cause of each
+NaN kept.
+
+A `WorldTrace` is a pure function of (room, camera set, crowd size, steps, seed). Randomness comes
+from `occplan.seeding.streams(seed)`: the object's motion from "object", the people's from "crowd",
+measurement noise and detection from "camera_noise" (one child stream per camera, keyed by the mount
+id). Motion never looks at the cameras, so changing the camera set changes neither the trajectories
+(common random numbers) nor the noise of the cameras that stay.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from occplan.camera import Cameras, in_field_of_view, measurement_std, project
+from occplan.errors import InputError
+from occplan.motion import free_space, walk
+from occplan.room import Mount, Room, select_mounts
+from occplan.seeding import streams
+from occplan.visibility import VisibilityMap, build_visibility
+
+__all__ = [
+    "Motion",
+    "NaNCause",
+    "WorldTrace",
+    "measure",
+    "resolve_cameras",
+    "simulate_motion",
+    "simulate_world",
+]
+
+TRACE_FORMAT = "occplan-trace/1"
+
+
+class NaNCause(IntEnum):
+    """Why camera i reported z_i = NaN at a step (SEEN: it did not)."""
+
+    SEEN = 0
+    FOV = 1  # outside the field of view or beyond max_range
+    STATIC = 2  # behind a static occluder or a wall
+    PEOPLE = 3  # a moving occluder's cylinder crosses the line of sight
+    MISSED = 4  # clear view, not detected (p_detect < 1)
+
+
+_STAT_KEYS = ("seen", "fov", "static", "people", "missed")
+
+
+@dataclass(frozen=True, eq=False)
+class WorldTrace:
+    """True positions and measurements of one simulated run (T steps, M people, N cameras)."""
+
+    object_positions: np.ndarray  # (T, 2)
+    occluder_positions: np.ndarray  # (T, M, 2)
+    measurements: np.ndarray  # (T, N) pixels, NaN when unseen
+    causes: np.ndarray  # (T, N) int8 NaNCause
+    camera_ids: tuple[str, ...]
+    diameter: float
+    seed: int
+    steps: int
+    room_hash: str = ""
+    events: dict[str, int] = field(default_factory=dict)  # motion counters (not saved)
+
+    @property
+    def seen(self) -> np.ndarray:
+        """η of section 3.1: (T, N) bool, camera i sees the object at step t."""
+        return self.causes == NaNCause.SEEN
+
+    @property
+    def n_occluders(self) -> int:
+        return int(self.occluder_positions.shape[1])
+
+    @property
+    def n_cameras(self) -> int:
+        return len(self.camera_ids)
+
+    def visibility_stats(self) -> dict[str, dict[str, float]]:
+        """Per camera id, the share of steps with each outcome: seen, fov, static, people, missed."""
+        out: dict[str, dict[str, float]] = {}
+        T = max(self.steps, 1)
+        for i, cid in enumerate(self.camera_ids):
+            counts = np.bincount(self.causes[:, i].astype(np.int64), minlength=len(NaNCause))
+            out[cid] = {k: float(counts[c]) / T for k, c in zip(_STAT_KEYS, NaNCause, strict=True)}
+        return out
+
+    def unseen_share(self) -> float:
+        """Share of steps where no camera sees the object."""
+        if self.n_cameras == 0:
+            return 1.0
+        return float(np.mean(~self.seen.any(axis=1)))
+
+    def save_npz(self, path: str | Path) -> None:
+        """Write the trace as a compressed .npz of plain arrays (no pickle)."""
+        np.savez_compressed(
+            path,
+            format=np.array(TRACE_FORMAT),
+            object_positions=self.object_positions,
+            occluder_positions=self.occluder_positions,
+            measurements=self.measurements,
+            causes=self.causes,
+            camera_ids=np.array(self.camera_ids, dtype=str),
+            diameter=np.array(self.diameter),
+            seed=np.array(self.seed, dtype=np.int64),
+            steps=np.array(self.steps, dtype=np.int64),
+            room_hash=np.array(self.room_hash),
+        )
+
+    @classmethod
+    def load_npz(cls, path: str | Path) -> WorldTrace:
+        """Read a trace written by `save_npz` (allow_pickle=False); bad files raise InputError."""
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                if "format" not in f or str(f["format"]) != TRACE_FORMAT:
+                    raise InputError(f"{path}: not an occplan trace ({TRACE_FORMAT})")
+                return cls(
+                    object_positions=f["object_positions"],
+                    occluder_positions=f["occluder_positions"],
+                    measurements=f["measurements"],
+                    causes=f["causes"].astype(np.int8),
+                    camera_ids=tuple(str(s) for s in f["camera_ids"]),
+                    diameter=float(f["diameter"]),
+                    seed=int(f["seed"]),
+                    steps=int(f["steps"]),
+                    room_hash=str(f["room_hash"]),
+                )
+        except (OSError, ValueError, KeyError) as exc:
+            raise InputError(f"{path}: cannot read trace ({exc})") from None
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """True trajectories only (no cameras): reusable across camera sets."""
+
+    object_positions: np.ndarray  # (T, 2)
+    occluder_positions: np.ndarray  # (T, M, 2)
+    diameter: float
+    seed: int
+    events: dict[str, int]
+
+
+def simulate_motion(room: Room, n_occluders: int, steps: int, seed: int) -> Motion:
+    """The object and `n_occluders` people walking `steps` steps (section 5 rules, see motion.walk).
+
+    People keep their cylinder (diameter D = room.crowd.diameter) inside the free floor and apart from
+    each other; the object is a point that keeps out of every cylinder."""
+    if n_occluders < 0:
+        raise InputError(f"--occluders: must not be negative, got {n_occluders}")
+    if steps < 0:
+        raise InputError(f"--steps: must not be negative, got {steps}")
+    rng = streams(seed)
+    D = room.crowd.diameter
+    obj_space = free_space(room, 0.0)
+    people_space = free_space(room, D / 2.0) if n_occluders else obj_space
+    A = n_occluders + 1
+    space_of = np.ones(A, dtype=np.int64)
+    space_of[0] = 0
+    radius = np.full(A, D / 2.0)
+    radius[0] = 0.0
+    speed = np.full(A, room.crowd.speed)
+    speed[0] = room.target.speed
+    noise = np.full(A, room.crowd.motion_noise)
+    noise[0] = room.target.motion_noise
+    pos, events = walk(
+        (obj_space, people_space),
+        space_of,
+        radius,
+        speed,
+        noise,
+        steps,
+        (rng["object"], rng["crowd"]),
+    )
+    return Motion(
+        object_positions=np.ascontiguousarray(pos[:, 0]),
+        occluder_positions=np.ascontiguousarray(pos[:, 1:]),
+        diameter=D,
+        seed=seed,
+        events=events,
+    )
+
+
+def resolve_cameras(room: Room, cameras: Cameras | Sequence[Mount] | str | int | None) -> Cameras:
+    """A `Cameras` from a Cameras object, a sequence of mounts, or a `--cameras` spec."""
+    if isinstance(cameras, Cameras):
+        return cameras
+    if cameras is None or isinstance(cameras, str | int):
+        return Cameras.from_mounts(select_mounts(room, cameras))
+    return Cameras.from_mounts(list(cameras))
+
+
+@numba.njit(cache=True)
+def _people_block(cam, obj, occ, radius):
+    """(T, N) bool: some occluder centre lies closer than `radius` to the segment camera-object."""
+    T, N, M = obj.shape[0], cam.shape[0], occ.shape[1]
+    out = np.zeros((T, N), dtype=np.bool_)
+    r2 = radius * radius
+    for t in range(T):
+        for i in range(N):
+            cx, cy = cam[i, 0], cam[i, 1]
+            vx, vy = obj[t, 0] - cx, obj[t, 1] - cy
+            vv = vx * vx + vy * vy
+            for m in range(M):
+                wx, wy = occ[t, m, 0] - cx, occ[t, m, 1] - cy
+                s = 0.0
+                if vv > 0.0:
+                    s = min(max((wx * vx + wy * vy) / vv, 0.0), 1.0)
+                dx, dy = wx - s * vx, wy - s * vy
+                if dx * dx + dy * dy < r2:
+                    out[t, i] = True
+                    break
+    return out
+
+
+def camera_noise_streams(seed: int, camera_ids: Sequence[str]) -> list[np.random.Generator]:
+    """One generator per camera, children of the "camera_noise" stream keyed by the mount id, so a
+    camera's noise does not depend on which other cameras are in the set."""
+    ss = streams(seed)["camera_noise"].bit_generator.seed_seq
+    return [
+        np.random.Generator(
+            np.random.PCG64(
+                np.random.SeedSequence(
+                    ss.entropy, spawn_key=(*ss.spawn_key, zlib.crc32(cid.encode()))
+                )
+            )
+        )
+        for cid in camera_ids
+    ]
+
+
+def measure(
+    room: Room,
+    cameras: Cameras,
+    object_positions: np.ndarray,
+    occluder_positions: np.ndarray,
+    diameter: float,
+    seed: int,
+    visibility: VisibilityMap | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Measurements (T, N) and NaN causes (T, N) int8 for given trajectories (eqs. 1-2).
+
+    Causes in order of precedence: FOV (outside the wedge or range), STATIC (walls and static
+    occluders, via the visibility map), PEOPLE (a cylinder centre closer than D/2 to the line of
+    sight), MISSED (clear view, not detected w.p. 1 - p_detect), else SEEN with
+    z = f h/d + σ_v(x) w, w ~ N(0, 1)."""
+    x = np.ascontiguousarray(object_positions, dtype=np.float64).reshape(-1, 2)
+    occ = np.ascontiguousarray(occluder_positions, dtype=np.float64)
+    T, N = len(x), len(cameras)
+    if visibility is None:
+        visibility = build_visibility(room, cameras)
+    elif tuple(visibility.cameras.ids) != tuple(cameras.ids):
+        raise InputError("visibility map was built for other cameras")
+    fov = in_field_of_view(cameras, x)
+    clear = visibility.sees(x) & fov
+    people = _people_block(
+        np.ascontiguousarray(cameras.positions, dtype=np.float64), x, occ, diameter / 2.0
+    )
+    causes = np.full((T, N), NaNCause.SEEN, dtype=np.int8)
+    causes[~fov] = NaNCause.FOV
+    causes[fov & ~clear] = NaNCause.STATIC
+    blocked = clear & people
+    causes[blocked] = NaNCause.PEOPLE
+    gens = camera_noise_streams(seed, cameras.ids)
+    w = np.empty((T, N))
+    u = np.empty((T, N))
+    for i, g in enumerate(gens):
+        w[:, i] = g.standard_normal(T)
+        u[:, i] = g.random(T)
+    missed = clear & ~people & (u >= cameras.p_detect)
+    causes[missed] = NaNCause.MISSED
+    seen = causes == NaNCause.SEEN
+    with np.errstate(invalid="ignore"):
+        z = project(cameras, x) + measurement_std(cameras, x) * w
+    z[~seen] = np.nan
+    return z, causes
+
+
+def simulate_world(
+    room: Room,
+    cameras: Cameras | Sequence[Mount] | str | int | None,
+    n_occluders: int,
+    steps: int,
+    seed: int,
+    visibility: VisibilityMap | None = None,
+) -> WorldTrace:
+    """One run of the world: `simulate_motion` then `measure` (a pure function of its arguments)."""
+    cams = resolve_cameras(room, cameras)
+    motion = simulate_motion(room, n_occluders, steps, seed)
+    z, causes = measure(
+        room,
+        cams,
+        motion.object_positions,
+        motion.occluder_positions,
+        motion.diameter,
+        seed,
+        visibility,
+    )
+    return WorldTrace(
+        object_positions=motion.object_positions,
+        occluder_positions=motion.occluder_positions,
+        measurements=z,
+        causes=causes,
+        camera_ids=tuple(cams.ids),
+        diameter=motion.diameter,
+        seed=seed,
+        steps=steps,
+        room_hash=room.content_hash,
+        events=motion.events,
+    )
