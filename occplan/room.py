@@ -276,8 +276,14 @@ class _Reader:
     def keys(self, table: dict[str, Any], allowed: set[str], path: str) -> None:
         for key in table:
             if key not in allowed:
+                key = str(key)
                 close = difflib.get_close_matches(key, sorted(allowed), n=1)
                 hint = f" (did you mean '{close[0]}'?)" if close else ""
+                if not close and path and "." not in path and "[" not in path and key in _TOP_KEYS:
+                    hint = (
+                        f" ('{key}' is a top-level key: in TOML, write it before the first"
+                        " [table] header, or as [[...]] blocks)"
+                    )
                 raise self.fail(_join(path, key), f"unknown key{hint}")
 
     def required(self, table: dict[str, Any], key: str, path: str) -> Any:
@@ -348,10 +354,19 @@ def _validity_reason(poly: Polygon) -> str:
 
 
 def _canonical_heading(radians: float) -> float:
-    """A heading wrapped to [-pi, pi] and rounded to 14 significant digits, so that writing it in
-    degrees (`Room.to_dict`) and reading it back gives the same float (and the same content hash)."""
-    h = math.remainder(radians, math.tau)
-    return float(f"{h:.14g}") + 0.0  # + 0.0 turns -0.0 into 0.0
+    """A heading with its degrees rounded to 12 significant digits and wrapped to (-180, 180], so
+    that writing it in degrees (`Room.to_dict`) and reading it back gives the same float (and the same
+    content hash). The rounding moves a heading by at most ~1e-11 rad."""
+
+    def snap(deg: float) -> float:
+        return float(f"{deg:.12g}") + 0.0  # + 0.0 turns -0.0 into 0.0
+
+    d = math.fmod(snap(math.degrees(radians)), 360.0)  # fmod is exact
+    if d > 180.0:
+        d -= 360.0
+    elif d <= -180.0:
+        d += 360.0
+    return math.radians(snap(d))
 
 
 def _join(path: str, key: str) -> str:
@@ -366,6 +381,7 @@ def _type_name(value: Any) -> str:
         bool: "a boolean",
         int: "an integer",
         float: "a number",
+        type(None): "null",
     }.get(type(value), type(value).__name__)
 
 
@@ -614,7 +630,7 @@ def _read_costs(r: _Reader, raw: Any) -> Costs:
         path = f"costs.prior_modes[{i}]"
         p = r.table(p_raw, path)
         r.keys(p, _PRIOR_COST_KEYS, path)
-        mode = r.required(p, "mode", path)
+        mode = r.string(r.required(p, "mode", path), f"{path}.mode")
         if mode not in PRIOR_MODE_KINDS:
             close = difflib.get_close_matches(str(mode), PRIOR_MODE_KINDS, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
@@ -679,13 +695,13 @@ def select_mounts(room: Room, spec: str | int | None) -> tuple[Mount, ...]:
 
 def evenly_spaced_mounts(room: Room, n: int) -> tuple[Mount, ...]:
     """N mounts spread evenly along the outline: order mounts by the arc length of their projection on
-    the outline and take every (len/N)-th, starting at the first."""
+    the outline and take every (len/N)-th, starting at the first; returned in the room's mount order."""
     ring = room.outline.exterior
     s = np.array([ring.project(Point(m.position)) for m in room.mounts])
     order = np.argsort(s, kind="stable")
     k = len(order)
-    picks = [order[int(math.floor(i * k / n))] for i in range(n)]
-    return tuple(room.mounts[i] for i in picks)
+    picks = sorted(int(order[int(math.floor(i * k / n))]) for i in range(n))
+    return tuple(room.mounts[i] for i in picks)  # in the room's mount order
 
 
 def room_summary(room: Room) -> str:
