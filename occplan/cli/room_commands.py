@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
+from rich.markup import escape
 
 from occplan.cli.app import app, console, err_console
 
@@ -33,9 +34,15 @@ def validate(
             room = load_room(path)
         except RoomError as exc:
             failed += 1
-            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+            err_console.print(
+                f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True
+            )
             continue
-        console.print(f"[green]OK[/] {path}: {room_summary(room)}", highlight=False, soft_wrap=True)
+        console.print(
+            f"[green]OK[/] {escape(f'{path}: {room_summary(room)}')}",
+            highlight=False,
+            soft_wrap=True,
+        )
     if failed:
         raise typer.Exit(code=2)
 
