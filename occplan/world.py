@@ -287,21 +287,33 @@ def simulate_world(
     steps: int,
     seed: int,
     visibility: VisibilityMap | None = None,
+    object_path: np.ndarray | None = None,
 ) -> WorldTrace:
-    """One run of the world: `simulate_motion` then `measure` (a pure function of its arguments)."""
+    """One run of the world: `simulate_motion` then `measure` (a pure function of its arguments).
+
+    `object_path` ((steps, 2), optional): a scripted path for the object in place of its random
+    waypoints (the paper's experiment, section 6: a predefined path, virtual people walking by
+    random waypoints who do not avoid it)."""
     cams = resolve_cameras(room, cameras)
     motion = simulate_motion(room, n_occluders, steps, seed)
+    object_positions = motion.object_positions
+    if object_path is not None:
+        object_positions = np.ascontiguousarray(np.asarray(object_path, dtype=float))
+        if object_positions.shape != (steps, 2):
+            raise InputError(
+                f"object_path: expected {steps} points (x, y), got shape {object_positions.shape}"
+            )
     z, causes = measure(
         room,
         cams,
-        motion.object_positions,
+        object_positions,
         motion.occluder_positions,
         motion.diameter,
         seed,
         visibility,
     )
     return WorldTrace(
-        object_positions=motion.object_positions,
+        object_positions=object_positions,
         occluder_positions=motion.occluder_positions,
         measurements=z,
         causes=causes,
