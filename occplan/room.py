@@ -717,6 +717,6 @@ def room_summary(room: Room) -> str:
         f"floor {area}",
         f"{len(room.mounts)} mounts",
         f"{n_occ} static occluder{'s' if n_occ != 1 else ''}",
-        f"{len(room.camera_sets)} camera sets",
+        f"{len(room.camera_sets)} camera set{'s' if len(room.camera_sets) != 1 else ''}",
     ]
     return ", ".join(parts)

@@ -1,0 +1,71 @@
+"""Load a room through the Python API and print its visibility regions (paper section 4.3).
+
+    python examples/room_regions.py                       # rooms/paper-sim.toml, all mounts
+    python examples/room_regions.py rooms/retail-store.toml --cameras aisles
+
+A region is a maximal part of the free floor seen by exactly the same set of cameras; the tracker
+assigns each particle the cameras of its region. The paper notes there are at most O(N^2) of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from occplan.camera import Cameras
+from occplan.room import load_room, room_summary, select_mounts
+from occplan.visibility import build_visibility
+
+ROOMS = Path(__file__).resolve().parent.parent / "rooms"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("room", nargs="?", default=str(ROOMS / "paper-sim.toml"))
+    parser.add_argument("--cameras", default=None, help="camera-set id, count N or id,id,...")
+    args = parser.parse_args()
+
+    room = load_room(args.room)  # raises occplan.errors.RoomError with file, field and reason
+    mounts = select_mounts(room, args.cameras)
+    cameras = Cameras.from_mounts(mounts)
+    vis = build_visibility(room, cameras)
+    u = room.units
+    print(room_summary(room))
+    print(f"cameras: {', '.join(cameras.ids)}")
+
+    regions = getattr(vis, "regions", None)
+    if regions is not None:
+        print(f"\n{'region':>6}  {'area':>10}  {'centroid':>18}  cameras")
+        for r in sorted(regions, key=lambda r: -r.area):
+            names = ", ".join(cameras.ids[i] for i in r.cameras) or "(none)"
+            cx, cy = r.centroid
+            print(f"{r.id:>6}  {r.area:>10.2f}  ({cx:>7.2f}, {cy:>7.2f})  {names}")
+        by_count = np.zeros(len(cameras) + 1)
+        for r in regions:
+            by_count[len(r.cameras)] += r.area
+        print(f"\n{len(regions)} regions over {room.free_floor.area:.2f} {u}² of free floor")
+    else:  # an older occplan without regions: sample the free floor on a grid instead
+        minx, miny, maxx, maxy = room.free_floor.bounds
+        xs, ys = np.meshgrid(np.linspace(minx, maxx, 200), np.linspace(miny, maxy, 200))
+        pts = np.column_stack([xs.ravel(), ys.ravel()])
+        pts = pts[shapely.contains_xy(room.free_floor, pts[:, 0], pts[:, 1])]
+        seen = vis.sees(pts)
+        for i, cid in enumerate(cameras.ids):
+            print(f"{cid:>8} sees {seen[:, i].mean():6.1%} of the free floor")
+        counts = seen.sum(axis=1)
+        by_count = np.bincount(counts, minlength=len(cameras) + 1) / len(pts)
+        by_count = by_count * room.free_floor.area
+        print(f"\nfree floor: {room.free_floor.area:.2f} {u}² (sampled on a grid)")
+    shares = [by_count[0], by_count[1], by_count[2], by_count[3:].sum()]
+    total = max(by_count.sum(), 1e-300)
+    print(
+        "seen by 0 / 1 / 2 / 3+ cameras: "
+        + " / ".join(f"{a:.2f} {u}² ({a / total:.0%})" for a in shares)
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,43 @@
+"""Every script in examples/ runs to completion (exit 0) with its default arguments."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.py"))
+
+
+def test_there_are_examples() -> None:
+    assert any(p.name == "room_regions.py" for p in EXAMPLES)
+
+
+@pytest.mark.parametrize("script", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_example_runs(script: Path, tmp_path: Path) -> None:
+    out = subprocess.run(
+        [sys.executable, str(script)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,  # examples must not depend on the working directory
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip(), "an example should print what it shows"
+    assert "Traceback" not in out.stderr
+
+
+def test_room_regions_example_on_every_sample_room() -> None:
+    script = next(p for p in EXAMPLES if p.name == "room_regions.py")
+    rooms = sorted((script.parent.parent / "rooms").glob("*.toml"))
+    for room in rooms:
+        out = subprocess.run(
+            [sys.executable, str(script), str(room), "--cameras", "4"],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert out.returncode == 0, f"{room.name}: {out.stderr[-2000:]}"
+        assert "seen by 0 / 1 / 2 / 3+ cameras" in out.stdout
