@@ -5,8 +5,9 @@ static occluders, walls (non-convex floors included) and the field of view.
 Visible polygon of camera i (`VisibilityMap.visible_polygons[i]`): the FOV wedge (and range disk)
 inside the free floor, minus the shadow every front-facing boundary edge casts (edges of static
 occluders and of the floor outline, so the reflex corners of a non-convex floor shadow too). It
-is star-shaped from the camera. Cameras mounted on a wall or in a corner sit on the boundary: for
-polygon construction only, the apex is nudged `APEX_NUDGE` x room size into the free floor.
+is star-shaped from the camera. Cameras mounted on a wall or in a corner sit on the boundary: their
+apex (the polygon's vertex and the polar query's origin) is nudged `APEX_NUDGE` x room size into
+the free floor, so a point closer than that to a wedge or shadow edge may go either way.
 
 Regions (`VisibilityMap.regions`): the arrangement of the visible polygons over the free floor.
 Each `Region` is a connected part of the free floor seen by exactly one camera set (the empty set
@@ -19,10 +20,13 @@ wedge), so a query is one division, a binary search and one cross product.
 
 Numba-callable form, for compiled kernels (the tracker's likelihood loops)::
 
-    from occplan.visibility import visible
-    pv = vis.polar                         # PolarVisibility: a NamedTuple of arrays
-    ok = visible(x, y, i, *pv)             # inside an @njit function: bool, camera i sees (x, y)
+    from occplan.visibility import polar_sees, visible
+    pv = vis.polar                     # PolarVisibility: a NamedTuple of arrays, passed to the kernel
+    ok = polar_sees(pv, x, y, i)       # inside an @njit function: bool, camera i sees point (x, y)
+    ok = visible(x, y, i, pv.origin, pv.axis, pv.tan_half_fov, pv.range2,
+                 pv.offsets, pv.slopes, pv.edges)      # the same with the arrays spelled out
 
+    polar_sees(pv: PolarVisibility, x: float64, y: float64, i: int64) -> bool
     visible(x: float64, y: float64, i: int64,
             origin: f8[N, 2], axis: f8[N, 2], tan_half_fov: f8[N], range2: f8[N],
             offsets: i8[N + 1], slopes: f8[S], edges: f8[S, 4]) -> bool
@@ -112,6 +116,14 @@ def visible(x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges)
     ax = edges[lo, 0]
     ay = edges[lo, 1]
     return (edges[lo, 2] - ax) * (y - ay) - (edges[lo, 3] - ay) * (x - ax) >= 0.0
+
+
+@njit(cache=True, nogil=True)
+def polar_sees(pv, x, y, i):
+    """`visible` taking the PolarVisibility tuple itself (numba-callable)."""
+    return visible(
+        x, y, i, pv.origin, pv.axis, pv.tan_half_fov, pv.range2, pv.offsets, pv.slopes, pv.edges
+    )
 
 
 @njit(cache=True, nogil=True)

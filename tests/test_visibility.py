@@ -1,0 +1,285 @@
+"""Visibility (paper 4.3): the fast point query against an exact line-of-sight oracle, the visible
+polygons, and the regions (they tile the free floor, one camera set each)."""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from numba import njit
+
+from occplan.camera import Cameras, in_field_of_view
+from occplan.room import Room, load_room, room_from_dict, select_mounts
+from occplan.visibility import VisibilityMap, build_visibility, polar_sees, visible
+
+ROOMS = sorted((Path(__file__).parent.parent / "rooms").glob("*.toml"))
+
+# An L-shaped floor (reflex corner at (30, 30)) with two pillars, a shelf and a pillar against the
+# wall; cameras in a corner, at the reflex corner, on walls, looking along a wall, in the open with
+# a range limit and on an occluder's corner.
+L_ROOM = {
+    "format": "occplan-room/1",
+    "name": "L with pillars",
+    "floor": {"outline": [[0, 0], [60, 0], [60, 30], [30, 30], [30, 60], [0, 60]]},
+    "static_occluders": [
+        {"name": "pillar 1", "center": [15, 15], "radius": 2},
+        {"name": "pillar 2", "center": [45, 12], "radius": 3},
+        {"name": "shelf", "polygon": [[10, 40], [20, 40], [20, 42], [10, 42]]},
+        {"name": "wall pillar", "polygon": [[0, 25], [3, 25], [3, 28], [0, 28]]},
+    ],
+    "mounts": [
+        {"id": "corner", "position": [0, 0], "aim_at": [30, 30]},
+        {"id": "reflex", "position": [30, 30], "aim_at": [10, 10]},
+        {"id": "reflex-wide", "position": [30, 30], "heading_deg": 225, "fov_deg": 170},
+        {"id": "east-wall", "position": [60, 15], "heading_deg": 180},
+        {"id": "north-wall", "position": [15, 60], "heading_deg": -90, "fov_deg": 120},
+        {"id": "open-ranged", "position": [25, 10], "heading_deg": 30, "max_range": 20},
+        {"id": "along-wall", "position": [0, 10], "heading_deg": 90, "fov_deg": 60},
+        {"id": "occluder-corner", "position": [3, 25], "aim_at": [20, 5]},
+        {"id": "se-corner", "position": [60, 0], "heading_deg": 135},
+    ],
+}
+
+
+@cache
+def room_named(name: str) -> Room:
+    if name == "l-pillars":
+        return room_from_dict(L_ROOM, source="<L_ROOM>")
+    return load_room(next(p for p in ROOMS if p.stem == name))
+
+
+@cache
+def vis_of(name: str, spec: str | None = None) -> VisibilityMap:
+    room = room_named(name)
+    return build_visibility(room, Cameras.from_mounts(select_mounts(room, spec)))
+
+
+ROOM_NAMES = ["l-pillars", *(p.stem for p in ROOMS)]
+
+
+def size_of(room: Room) -> float:
+    minx, miny, maxx, maxy = room.outline.bounds
+    return math.hypot(maxx - minx, maxy - miny)
+
+
+def line_of_sight(room: Room, cameras: Cameras, points: np.ndarray) -> np.ndarray:
+    """The oracle: in the FOV (and range) and the straight segment camera -> point stays on the
+    free floor (touching its boundary is allowed)."""
+    ok = in_field_of_view(cameras, points)
+    li, ci = np.nonzero(ok)
+    segments = shapely.linestrings(np.stack([cameras.positions[ci], points[li]], axis=1))
+    ok[li, ci] = shapely.covers(room.free_floor, segments)
+    return ok
+
+
+def stress_points(room: Room, cameras: Cameras, rng: np.random.Generator) -> np.ndarray:
+    """Uniform points over the outline's bounding box (a margin outside it too), points close to
+    every camera, and points just either side of every shadow ray (camera through a vertex)."""
+    s = size_of(room)
+    minx, miny, maxx, maxy = room.outline.bounds
+    uniform = rng.uniform(
+        [minx - 0.02 * s, miny - 0.02 * s], [maxx + 0.02 * s, maxy + 0.02 * s], (4000, 2)
+    )
+    near = []
+    for c in cameras.positions:
+        r = s * 10 ** rng.uniform(-6, -1.5, 100)
+        a = rng.uniform(0, 2 * math.pi, 100)
+        near.append(c + np.column_stack([r * np.cos(a), r * np.sin(a)]))
+    vertices = np.vstack(
+        [np.asarray(room.outline.exterior.coords)]
+        + [np.asarray(o.polygon.exterior.coords) for o in room.static_occluders]
+    )
+    rays = []
+    for c in cameras.positions:
+        v = vertices[rng.choice(len(vertices), min(len(vertices), 60), replace=False)]
+        d = v - c
+        dist = np.hypot(*d.T)[:, None]
+        ok = dist[:, 0] > 1e-6 * s
+        u, dist = d[ok] / dist[ok], dist[ok]
+        t = dist * rng.uniform(0.5, 3.0, (len(u), 1))
+        side = rng.choice([-1.0, 1.0], (len(u), 1)) * 1e-6 * s
+        rays.append(c + u * t + side * np.column_stack([-u[:, 1], u[:, 0]]))
+    return np.vstack([uniform, *near, *rays])
+
+
+@pytest.mark.parametrize("name", ROOM_NAMES)
+def test_query_agrees_with_exact_line_of_sight(name: str) -> None:
+    vis = vis_of(name)
+    room, cams = vis.room, vis.cameras
+    pts = stress_points(room, cams, np.random.default_rng(11))
+    fast = vis.sees(pts)
+    exact = line_of_sight(room, cams, pts)
+    assert fast.shape == exact.shape == (len(pts), len(cams))
+    tol = 1e-9 * size_of(room)
+    for li, ci in np.argwhere(fast != exact):  # allowed only on a shadow / wedge / range edge
+        p = shapely.Point(pts[li])
+        near_edge = vis.visible_polygons[ci].boundary.distance(p) <= tol
+        near_range = abs(np.hypot(*(pts[li] - cams.positions[ci])) - cams.max_range[ci]) <= tol
+        assert near_edge or near_range, (cams.ids[ci], pts[li].tolist(), fast[li, ci])
+    assert fast.any() and not fast.all()
+
+
+def test_reflex_corner_and_pillar_shadows() -> None:
+    vis = vis_of("l-pillars")
+    ids = vis.cameras.ids
+
+    def seen(camera: str, *points: tuple[float, float]) -> list[bool]:
+        return vis.sees(np.array(points))[:, ids.index(camera)].tolist()
+
+    # Corner camera at (0, 0): pillar 1 (centre (15, 15), radius 2) lies on the line of sight to
+    # (25, 25); the line to (25, 21) passes |25*15 - 21*15| / |(25, 21)| = 1.84 from the centre
+    # (hidden); the line to (25, 18) passes 105 / |(25, 18)| = 3.41 from it (seen).
+    assert seen("corner", (25, 25), (25, 21), (25, 18)) == [False, False, True]
+    # North-wall camera at (15, 60) looking down: the segment to (55, 20) crosses x = 30 at
+    # y = 45, outside the L (shadow of the reflex corner (30, 30)); the one to (40, 5) crosses it
+    # at y = 27, inside, and clears pillar 2 (7.4 from its centre) and the shelf.
+    assert seen("north-wall", (55, 20), (40, 5)) == [False, True]
+    # A wide camera in the reflex corner, looking into the L, sees down both arms, but not (5, 50)
+    # behind the shelf: the segment crosses y = 41 at x = 16.25, inside the shelf (10..20).
+    assert seen("reflex-wide", (5, 35), (45, 5), (5, 50)) == [True, True, False]
+    # Points inside an occluder or outside the floor are never seen.
+    assert not vis.sees(np.array([[15.0, 15.0], [45.0, 45.0], [-1.0, 5.0]])).any()
+
+
+def test_wall_and_corner_cameras_in_an_empty_square() -> None:
+    room = room_from_dict(
+        {
+            "format": "occplan-room/1",
+            "name": "square",
+            "floor": {"outline": [[0, 0], [100, 0], [100, 100], [0, 100]]},
+            "mounts": [
+                {"id": "corner", "position": [0, 0], "aim_at": [50, 50]},
+                {"id": "wall", "position": [50, 0], "aim_at": [50, 50]},
+                {"id": "facing-wall", "position": [50, 0], "heading_deg": -90},
+            ],
+        }
+    )
+    vis = build_visibility(room, Cameras.from_mounts(room.mounts))
+    areas = [p.area for p in vis.visible_polygons]
+    # Corner camera, FOV 90° along both walls: the whole square. Wall camera, FOV 90° upward: the
+    # square minus the two triangles below the 45° rays, 10000 - 2 * (50 * 50 / 2) = 7500.
+    assert areas[0] == pytest.approx(10000.0, rel=1e-9)
+    assert areas[1] == pytest.approx(7500.0, rel=1e-9)
+    assert areas[2] == 0.0
+    pts = np.random.default_rng(2).uniform(0, 100, (2000, 2))
+    seen = vis.sees(pts)
+    assert seen[:, 0].all()
+    np.testing.assert_array_equal(seen[:, 1], pts[:, 1] > np.abs(pts[:, 0] - 50))
+    assert not seen[:, 2].any()
+
+
+def test_range_limit() -> None:
+    vis = vis_of("l-pillars")
+    i = vis.cameras.ids.index("open-ranged")
+    c, r = vis.cameras.positions[i], vis.cameras.max_range[i]
+    a = vis.cameras.headings[i]
+    u = np.array([math.cos(a), math.sin(a)])
+    got = vis.sees(np.array([c + 0.999 * r * u, c + 1.001 * r * u]))[:, i]
+    np.testing.assert_array_equal(got, [True, False])
+    assert vis.visible_polygons[i].area <= math.radians(90) / 2 * r**2 + 1e-9
+
+
+def test_numba_callable_form_matches_sees() -> None:
+    vis = vis_of("l-pillars")
+    pv = vis.polar
+
+    @njit
+    def count_seen(points, pv):
+        out = np.zeros(pv.origin.shape[0], dtype=np.int64)
+        for l in range(points.shape[0]):  # noqa: E741
+            for i in range(pv.origin.shape[0]):
+                if polar_sees(pv, points[l, 0], points[l, 1], i):
+                    out[i] += 1
+        return out
+
+    pts = np.random.default_rng(5).uniform(-1, 61, (3000, 2))
+    np.testing.assert_array_equal(count_seen(pts, pv), vis.sees(pts).sum(axis=0))
+    x, y = 20.0, 20.0
+    assert visible(x, y, 0, *pv) == vis.sees(np.array([[x, y]]))[0, 0]
+
+
+def test_no_cameras_and_empty_input() -> None:
+    room = room_named("paper-sim")
+    vis = build_visibility(room, Cameras.from_mounts([]))
+    assert vis.sees(np.zeros((3, 2))).shape == (3, 0)
+    assert len(vis.regions) == 1 and vis.regions[0].cameras == ()
+    assert vis.regions[0].area == pytest.approx(room.free_floor.area)
+    assert vis_of("paper-sim").sees(np.zeros((0, 2))).shape == (0, 8)
+    assert vis_of("paper-sim").region_of(np.zeros((0, 2))).shape == (0,)
+
+
+@pytest.mark.parametrize("name", ROOM_NAMES)
+def test_regions_tile_the_free_floor(name: str) -> None:
+    vis = vis_of(name)
+    free = vis.room.free_floor
+    regions = vis.regions
+    polys = np.array([r.polygon for r in regions], dtype=object)
+    assert [r.id for r in regions] == list(range(len(regions)))
+    # Areas add up to the free floor and nothing lies outside it.
+    assert sum(r.area for r in regions) == pytest.approx(free.area, rel=1e-9)
+    assert shapely.difference(shapely.union_all(polys), free).area <= 1e-9 * free.area
+    # Pairwise overlaps have zero area; neighbours sharing an edge differ in camera set (maximal).
+    tree = shapely.STRtree(polys)
+    a, b = tree.query(polys, predicate="intersects")
+    pairs = a < b
+    a, b = a[pairs], b[pairs]
+    overlap = shapely.area(shapely.intersection(polys[a], polys[b]))
+    assert overlap.max(initial=0.0) <= 1e-9 * free.area
+    shared = shapely.length(
+        shapely.intersection(shapely.boundary(polys[a]), shapely.boundary(polys[b]))
+    )
+    for i, j in zip(
+        a[shared > 1e-6 * size_of(vis.room)], b[shared > 1e-6 * size_of(vis.room)], strict=True
+    ):
+        assert regions[i].cameras != regions[j].cameras
+    # Each region is labelled with the cameras that see it (checked at an inner point).
+    inner = shapely.point_on_surface(polys)
+    coords = shapely.get_coordinates(inner)
+    seen = vis.sees(coords)
+    tol = 1e-7 * size_of(vis.room)
+    for r, pt, row in zip(regions, inner, seen, strict=True):
+        if r.polygon.boundary.distance(pt) > tol:
+            assert tuple(np.flatnonzero(row)) == r.cameras
+
+
+@pytest.mark.parametrize("name", ["l-pillars", "paper-sim", "retail-store"])
+def test_region_of_locates_points(name: str) -> None:
+    if name != "l-pillars" and name not in ROOM_NAMES:
+        pytest.skip(f"rooms/{name}.toml not present")
+    vis = vis_of(name)
+    room = vis.room
+    minx, miny, maxx, maxy = room.outline.bounds
+    pts = np.random.default_rng(9).uniform([minx - 1, miny - 1], [maxx + 1, maxy + 1], (3000, 2))
+    rid = vis.region_of(pts)
+    on_floor = shapely.intersects_xy(room.free_floor, *pts.T)
+    np.testing.assert_array_equal(rid >= 0, on_floor)
+    for k in np.unique(rid[rid >= 0]):
+        assert shapely.intersects_xy(vis.regions[k].polygon, *pts[rid == k].T).all()
+    seen = vis.sees(pts)
+    for l in np.flatnonzero(rid >= 0)[:500]:  # noqa: E741
+        assert tuple(np.flatnonzero(seen[l])) == vis.regions[rid[l]].cameras
+
+
+@pytest.mark.parametrize("n", range(1, 9))
+def test_region_count_bounded_by_line_arrangement(n: int) -> None:
+    # Open convex room, no static occluders: the regions are faces of the arrangement of the 2N
+    # wedge rays, at most 1 + 2N + C(2N, 2) of them (quadratic in N, paper 4.3); no slivers.
+    vis = vis_of("paper-sim-open", str(n))
+    assert len(vis.regions) <= 1 + 2 * n + math.comb(2 * n, 2)
+
+
+def test_visible_polygons_are_star_shaped_from_the_camera() -> None:
+    vis = vis_of("l-pillars")
+    free = vis.room.free_floor
+    for i, poly in enumerate(vis.visible_polygons):
+        if poly.is_empty:
+            continue
+        ring = np.asarray(poly.exterior.coords)
+        c = vis.cameras.positions[i]
+        segs = shapely.linestrings(np.stack([np.broadcast_to(c, ring.shape), ring], axis=1))
+        buffered = free.buffer(1e-7)
+        assert shapely.covers(buffered, segs[np.hypot(*(ring - c).T) > 1e-6]).all()
