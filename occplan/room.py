@@ -369,6 +369,11 @@ def _canonical_heading(radians: float) -> float:
     return math.radians(snap(d))
 
 
+def _list_hint(value: Any, key: str) -> str:
+    """For a table where a list of tables belongs: the TOML spelling of the list."""
+    return f" (in TOML, write one [[{key}]] block per entry)" if isinstance(value, dict) else ""
+
+
 def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
@@ -453,7 +458,9 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
 
     mounts_raw = r.required(doc, "mounts", "")
     if not isinstance(mounts_raw, list) or not mounts_raw:
-        raise r.fail("mounts", "expected a non-empty list of mounts")
+        raise r.fail(
+            "mounts", f"expected a non-empty list of mounts{_list_hint(mounts_raw, 'mounts')}"
+        )
     mounts: list[Mount] = []
     seen_ids: set[str] = set()
     tol = 1e-9 * max(1.0, math.sqrt(outline.area))
@@ -494,7 +501,10 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
     camera_sets: dict[str, tuple[str, ...]] = {}
     sets_raw = doc.get("camera_sets", [])
     if not isinstance(sets_raw, list):
-        raise r.fail("camera_sets", f"expected a list, got {_type_name(sets_raw)}")
+        raise r.fail(
+            "camera_sets",
+            f"expected a list, got {_type_name(sets_raw)}{_list_hint(sets_raw, 'camera_sets')}",
+        )
     for i, s_raw in enumerate(sets_raw):
         path = f"camera_sets[{i}]"
         s = r.table(s_raw, path)
@@ -547,7 +557,10 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
 
 def _read_occluders(r: _Reader, raw: Any, outline: Polygon) -> list[StaticOccluder]:
     if not isinstance(raw, list):
-        raise r.fail("static_occluders", f"expected a list, got {_type_name(raw)}")
+        raise r.fail(
+            "static_occluders",
+            f"expected a list, got {_type_name(raw)}{_list_hint(raw, 'static_occluders')}",
+        )
     out: list[StaticOccluder] = []
     tol = 1e-9 * max(1.0, math.sqrt(outline.area))
     for i, o_raw in enumerate(raw):

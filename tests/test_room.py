@@ -215,7 +215,7 @@ BAD_INPUTS = [
             '[[static_occluders]]\nname = "pillar"\ncenter = [8, 6]\nradius = 0.5\n', ""
         ),
         "static_occluders",
-        "expected a list",
+        "got a table (in TOML, write one [[static_occluders]] block per entry)",
     ),
     (
         "type-set-member",
