@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -246,7 +247,9 @@ def relaxed_selection(
     last: Exception | str = "no solver installed"
     for name in names:
         try:
-            problem.solve(solver=name)
+            with warnings.catch_warnings():  # "may be inaccurate": the certified bound covers it
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=name)
         except cp.SolverError as exc:
             last = exc
             continue
