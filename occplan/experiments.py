@@ -36,26 +36,14 @@ MODEL_VERSION = "1"
 RunFunction = Callable[..., Any]
 
 _PRIOR_RE = re.compile(r"^sigma-v=([0-9.eE+-]+)$")
-PRIOR_WORDS = ("none", "perfect", "visual-hull")
 
 
 def canonical_prior(spec: str) -> str:
-    """The one spelling of a prior mode: `none`, `perfect`, `visual-hull` or `sigma-v=S` (S > 0,
-    written with `%g`)."""
-    s = str(spec).strip().lower().replace("_", "-")
-    if s in PRIOR_WORDS:
-        return s
-    m = _PRIOR_RE.match(s.replace(" ", ""))
-    if m:
-        try:
-            v = float(m.group(1))
-        except ValueError:
-            v = float("nan")
-        if math.isfinite(v) and v > 0:
-            return f"sigma-v={v:g}"
-    raise InputError(
-        f"--prior: {spec!r} is not a prior mode; use none, perfect, visual-hull or sigma-v=S (S > 0)"
-    )
+    """The one spelling of a prior mode (`none`, `perfect`, `visual-hull`, `sigma-v=S` with `%g`), as
+    `occplan.priors.parse_prior` reads it; bad spellings raise InputError."""
+    from occplan.priors import parse_prior
+
+    return str(parse_prior(str(spec).strip().replace(" ", "")))
 
 
 def prior_sigma_v(prior: str) -> float | None:
