@@ -16,6 +16,7 @@ import json
 import logging
 import math
 import re
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -265,12 +266,14 @@ def _unique_names(items: list[tuple[str, Polygon]]) -> list[tuple[str, Polygon]]
 
 @contextlib.contextmanager
 def _quiet_trimesh() -> Iterator[None]:
-    """trimesh logs warnings about odd files; the import reports its own errors instead."""
+    """trimesh logs (and numpy warns) about odd files; the import reports its own errors instead."""
     log = logging.getLogger("trimesh")
     level = log.level
     log.setLevel(logging.ERROR)
     try:
-        yield
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            yield
     finally:
         log.setLevel(level)
 
@@ -454,8 +457,8 @@ def _read_dxf(path: Path, opts: ImportOptions) -> FloorPlan:
         if i == outline_index or not wanted(ly):
             continue
         g = shapely.make_valid(p)
-        if not shapely.intersects(g, floor_geom) or shapely.intersection(g, floor_geom).area <= 0:
-            continue
+        if shapely.intersection(g, floor_geom).area < 0.5 * g.area:
+            continue  # not inside the outline (a title-block frame, a neighbouring room)
         counts[ly] = counts.get(ly, 0) + 1
         occluders.append((f"{ly} {counts[ly]}", g))
     chosen_walls = [(ly, w) for ly, w in walls if wanted(ly)]

@@ -1,0 +1,468 @@
+"""occplan import: DXF floor plans, meshes and GeoJSON to occplan-room/1 (fixtures built in code)."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import ezdxf
+import numpy as np
+import pytest
+import shapely
+import trimesh
+from shapely.geometry import Point, Polygon, box
+
+from occplan.cli import main
+from occplan.errors import InputError
+from occplan.importers import ImportOptions, import_room, room_toml, write_room
+from occplan.room import load_room
+
+W, D = 10.0, 8.0  # the test room, metres
+FURN = [(2, 2), (3, 2), (3, 3), (2, 3)]  # a 1 x 1 closed occluder
+WALL = ((5.0, 0.0), (5.0, 4.0))  # an open wall line from the south wall
+PILLAR = (6.0, 4.0, 0.5)  # mesh pillar: centre x, y and side
+
+
+def _load(doc: dict, tmp_path: Path, name: str = "room.toml"):
+    out = tmp_path / name
+    write_room(doc, out)
+    return load_room(out)
+
+
+def _import(path: Path, tmp_path: Path, **opts):
+    return _load(import_room(path, ImportOptions(**opts)), tmp_path)
+
+
+def run_cli(args: list[str], capsys) -> tuple[int, str, str]:
+    try:
+        main([str(a) for a in args])
+        code = 0
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+def _by_name(room, prefix: str):
+    return [o for o in room.static_occluders if o.name.startswith(prefix)]
+
+
+# ---------------------------------------------------------------------------------------------
+# DXF fixtures
+# ---------------------------------------------------------------------------------------------
+
+
+def make_dxf(path: Path, *, insunits: int | None = 6, scale: float = 1.0, frame: bool = False):
+    """Outline on OUTLINE, a closed occluder on FURN, an open wall on WALLS, $INSUNITS set."""
+    doc = ezdxf.new("R2010")
+    if insunits is not None:
+        doc.header["$INSUNITS"] = insunits
+    msp = doc.modelspace()
+
+    def s(pts):
+        return [(x * scale, y * scale) for x, y in pts]
+
+    msp.add_lwpolyline(
+        s([(0, 0), (W, 0), (W, D), (0, D)]), close=True, dxfattribs={"layer": "OUTLINE"}
+    )
+    msp.add_lwpolyline(s(FURN), close=True, dxfattribs={"layer": "FURN"})
+    msp.add_line(*s(WALL), dxfattribs={"layer": "WALLS"})
+    if frame:  # a title-block frame, larger than the room
+        msp.add_lwpolyline(
+            s([(-5, -5), (30, -5), (30, 20), (-5, 20)]), close=True, dxfattribs={"layer": "FRAME"}
+        )
+    doc.saveas(path)
+    return path
+
+
+def wall_area(thickness: float, scale: float = 1.0) -> float:
+    """The buffered WALL (square caps, clipped at the outline it starts from)."""
+    length = math.dist(*WALL) * scale
+    return thickness * (length + thickness / 2)
+
+
+def test_dxf_with_units_gives_floor_occluders_wall_and_corner_mounts(tmp_path):
+    room = _import(make_dxf(tmp_path / "plan.dxf"), tmp_path)
+    assert room.units == "m"
+    assert room.outline.area == pytest.approx(W * D)
+    furn = _by_name(room, "FURN")
+    assert len(furn) == 1 and furn[0].polygon.area == pytest.approx(1.0)
+    walls = _by_name(room, "WALLS wall")
+    assert len(walls) == 1
+    assert walls[0].polygon.area == pytest.approx(wall_area(0.15), rel=1e-6)
+    assert walls[0].polygon.contains(Point(5.0, 2.0))
+    # without --mount-spacing: one mount at each of the 4 corners, just inside, aimed at the
+    # centroid of the free floor
+    corners = [(0, 0), (W, 0), (W, D), (0, D)]
+    assert len(room.mounts) == 4
+    free = shapely.difference(
+        box(0, 0, W, D), shapely.union_all([o.polygon for o in room.static_occluders])
+    )
+    c = free.centroid
+    for m in room.mounts:
+        assert min(math.dist(m.position, k) for k in corners) < 0.05
+        assert room.outline.contains(Point(m.position))
+        want = math.atan2(c.y - m.position[1], c.x - m.position[0])
+        assert math.isclose(math.cos(m.heading - want), 1.0, abs_tol=1e-9)
+
+
+def test_dxf_millimetres_from_header(tmp_path):
+    room = _import(make_dxf(tmp_path / "mm.dxf", insunits=4, scale=1000.0), tmp_path)
+    assert room.units == "mm"
+    assert room.outline.area == pytest.approx(W * D * 1e6)
+    (wall,) = _by_name(room, "WALLS wall")
+    assert wall.polygon.area == pytest.approx(wall_area(150.0, 1000.0), rel=1e-6)  # 0.15 m
+    # physical defaults are converted: a crowd member is 12 in = 304.8 mm across
+    assert room.crowd.diameter == pytest.approx(304.8)
+
+
+def test_dxf_without_units_is_unitless_or_takes_units_option(tmp_path):
+    path = make_dxf(tmp_path / "nounits.dxf", insunits=0)
+    room = _import(path, tmp_path)
+    assert room.units == "unit"
+    (wall,) = _by_name(room, "WALLS wall")
+    assert wall.polygon.area == pytest.approx(wall_area(0.01 * W), rel=1e-6)  # 1 % of the plan
+    assert _import(path, tmp_path, units="ft").units == "ft"
+    # --units also overrides a header that states other units
+    assert _import(make_dxf(tmp_path / "m.dxf"), tmp_path, units="ft").units == "ft"
+
+
+def test_dxf_r12_polylines_without_header_units_keep_their_layers(tmp_path):
+    """R12 has no $INSUNITS and only old-style POLYLINEs, whose layers trimesh drops."""
+    doc = ezdxf.new("R12")
+    msp = doc.modelspace()
+    msp.add_polyline2d(
+        [(0, 0), (W, 0), (W, D), (0, D)], close=True, dxfattribs={"layer": "OUTLINE"}
+    )
+    msp.add_polyline2d(FURN, close=True, dxfattribs={"layer": "FURN"})
+    msp.add_polyline2d([(6, 5), (7, 5), (7, 6), (6, 6)], close=True, dxfattribs={"layer": "OTHER"})
+    path = tmp_path / "r12.dxf"
+    doc.saveas(path)
+    room = _import(path, tmp_path, occluder_layers=("FURN",))
+    assert room.units == "unit"
+    assert [o.name for o in room.static_occluders] == ["FURN 1"]
+    assert room.static_occluders[0].polygon.area == pytest.approx(1.0)
+    room = _import(path, tmp_path, outline_layer="OUTLINE")
+    assert sorted(o.name for o in room.static_occluders) == ["FURN 1", "OTHER 1"]
+
+
+def test_dxf_bulged_outline_circle_pillar_and_layers(tmp_path):
+    doc = ezdxf.new("R2010")
+    msp = doc.modelspace()
+    # east wall bulges out into a half circle of radius D/2 (bulge 1 = 180 degrees)
+    msp.add_lwpolyline(
+        [(0, 0, 0, 0, 0), (W, 0, 0, 0, 1), (W, D, 0, 0, 0), (0, D, 0, 0, 0)],
+        format="xyseb",
+        close=True,
+        dxfattribs={"layer": "OUTLINE"},
+    )
+    msp.add_circle((5, 5), 0.5, dxfattribs={"layer": "PILLARS"})
+    msp.add_lwpolyline(FURN, close=True, dxfattribs={"layer": "FURN"})
+    path = tmp_path / "bulge.dxf"
+    doc.saveas(path)
+    room = _import(path, tmp_path, outline_layer="OUTLINE", occluder_layers=("PILLARS",))
+    assert room.outline.area == pytest.approx(W * D + math.pi * (D / 2) ** 2 / 2, rel=2e-3)
+    (pillar,) = room.static_occluders
+    assert pillar.name == "PILLARS 1"
+    assert pillar.polygon.area == pytest.approx(math.pi * 0.25, rel=1e-2)
+
+
+def test_dxf_outline_layer_skips_a_larger_frame(tmp_path):
+    path = make_dxf(tmp_path / "frame.dxf", frame=True)
+    assert _import(path, tmp_path).outline.area == pytest.approx(35 * 25)  # default: largest
+    room = _import(path, tmp_path, outline_layer="OUTLINE")
+    assert room.outline.area == pytest.approx(W * D)
+    assert {o.name for o in room.static_occluders} == {"FURN 1", "WALLS wall 1"}
+    room = _import(path, tmp_path, outline_layer="OUTLINE", occluder_layers=("FURN",))
+    assert [o.name for o in room.static_occluders] == ["FURN 1"]
+    with pytest.raises(InputError, match=r"no closed polyline on layer 'NOPE'.*FRAME"):
+        import_room(path, ImportOptions(outline_layer="NOPE"))
+
+
+def test_dxf_outline_drawn_as_lines_and_no_outline(tmp_path):
+    doc = ezdxf.new("R2010")
+    msp = doc.modelspace()
+    pts = [(0, 0), (W, 0), (W, D), (0, D)]
+    for a, b in zip(pts, pts[1:] + pts[:1], strict=True):
+        msp.add_line(a, b, dxfattribs={"layer": "OUTLINE"})
+    path = tmp_path / "lines.dxf"
+    doc.saveas(path)
+    room = _import(path, tmp_path)
+    assert room.outline.area == pytest.approx(W * D)
+    assert room.static_occluders == ()
+
+    doc = ezdxf.new("R2010")
+    doc.modelspace().add_line((0, 0), (W, 0))
+    doc.modelspace().add_line((W, 0), (W, D))
+    path = tmp_path / "open.dxf"
+    doc.saveas(path)
+    with pytest.raises(InputError, match=r"open\.dxf: no closed outline found"):
+        import_room(path)
+
+
+# ---------------------------------------------------------------------------------------------
+# Meshes
+# ---------------------------------------------------------------------------------------------
+
+
+def box_room(scale: float = 1.0) -> trimesh.Trimesh:
+    """A 10 x 8 room, 3 high: four solid 0.2-thick walls, a floor slab and a 0.5 x 0.5 pillar."""
+    t, h = 0.2, 3.0
+    px, py, ps = PILLAR
+    parts = [
+        trimesh.creation.box([W + 2 * t, t, h]).apply_translation([W / 2, -t / 2, h / 2]),
+        trimesh.creation.box([W + 2 * t, t, h]).apply_translation([W / 2, D + t / 2, h / 2]),
+        trimesh.creation.box([t, D, h]).apply_translation([-t / 2, D / 2, h / 2]),
+        trimesh.creation.box([t, D, h]).apply_translation([W + t / 2, D / 2, h / 2]),
+        trimesh.creation.box([ps, ps, h]).apply_translation([px, py, h / 2]),
+        trimesh.creation.box([W, D, 0.1]).apply_translation([W / 2, D / 2, -0.05]),
+    ]
+    mesh = trimesh.util.concatenate(parts)
+    mesh.apply_scale(scale)
+    return mesh
+
+
+def check_box_room(room, scale: float = 1.0) -> None:
+    assert room.outline.area == pytest.approx(W * D * scale**2, rel=1e-6)
+    assert room.outline.bounds == pytest.approx((0, 0, W * scale, D * scale), abs=1e-6 * scale)
+    (pillar,) = room.static_occluders
+    px, py, ps = PILLAR
+    assert pillar.polygon.area == pytest.approx((ps * scale) ** 2, rel=1e-6)
+    c = pillar.polygon.centroid
+    assert (c.x, c.y) == pytest.approx((px * scale, py * scale), abs=1e-6 * scale)
+    assert len(room.mounts) == 4
+
+
+@pytest.mark.parametrize("ext", ["obj", "stl", "ply", "glb"])
+def test_mesh_box_room_in_each_format(tmp_path, ext):
+    mesh = box_room()
+    if ext == "glb":  # glTF is Y-up: store it that way, as real files are
+        mesh.apply_transform(trimesh.transformations.rotation_matrix(-math.pi / 2, [1, 0, 0]))
+    path = tmp_path / f"room.{ext}"
+    mesh.export(path)
+    room = _import(path, tmp_path)
+    assert room.units == "m"
+    check_box_room(room)
+
+
+def test_mesh_shell_outer_loop_is_floor(tmp_path):
+    """A room volume (a scan-like shell): the outer loop is the floor, the pillar an occluder."""
+    volume = trimesh.creation.box([W, D, 3.0]).apply_translation([W / 2, D / 2, 1.5])
+    volume.invert()
+    px, py, ps = PILLAR
+    pillar = trimesh.creation.box([ps, ps, 3.0]).apply_translation([px, py, 1.5])
+    path = tmp_path / "shell.stl"
+    trimesh.util.concatenate([volume, pillar]).export(path)
+    check_box_room(_import(path, tmp_path))
+
+
+def test_mesh_height_is_in_metres_converted_to_mesh_units(tmp_path):
+    path = tmp_path / "cm.obj"
+    box_room(scale=100.0).export(path)
+    room = _import(path, tmp_path, units="cm")  # cut at 150 cm
+    assert room.units == "cm"
+    check_box_room(room, scale=100.0)
+    # the same mesh read as metres is 310 m tall: 1.5 m cuts through the 10 m floor slab
+    with pytest.raises(
+        InputError, match=r"cm\.obj: the mesh cross-section at height 400 m is empty"
+    ):
+        import_room(path, ImportOptions(height=400.0))
+
+
+def test_mesh_cross_section_empty(tmp_path):
+    path = tmp_path / "room.ply"
+    box_room().export(path)
+    with pytest.raises(
+        InputError, match=r"room\.ply: the mesh cross-section at height 5 m is empty"
+    ):
+        import_room(path, ImportOptions(height=5.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# GeoJSON and cleaning
+# ---------------------------------------------------------------------------------------------
+
+
+def feature(poly, role, name=None):
+    props = {"role": role} | ({"name": name} if name else {})
+    return {"type": "Feature", "properties": props, "geometry": shapely.geometry.mapping(poly)}
+
+
+def write_geojson(path: Path, features, **extra) -> Path:
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": features} | extra))
+    return path
+
+
+def test_geojson_roles_names_and_cleaning(tmp_path):
+    floor = Polygon([(0, 0), (W, 0), (W, D), (0, D)], holes=[[(8, 6), (9, 6), (9, 7), (8, 7)]])
+    feats = [
+        feature(floor, "floor"),
+        feature(box(1, 1, 2, 2), "occluder", "shelf a"),
+        feature(box(2, 1, 3, 2), "static_occluder", "shelf b"),  # touches shelf a: merged
+        feature(box(-1, 4, 1, 5), "occluder", "desk"),  # half outside: clipped
+        feature(box(5, 5, 7, 5.00001), "occluder", "sliver"),  # dropped
+        feature(Polygon([(4, 2), (6, 4), (6, 2), (4, 4)]), "occluder", "bowtie"),  # repaired
+    ]
+    room = _import(write_geojson(tmp_path / "plan.geojson", feats), tmp_path)
+    assert room.units == "m"
+    assert room.outline.area == pytest.approx(W * D)  # the hole became an occluder
+    got = {o.name: o.polygon.area for o in room.static_occluders}
+    # the bowtie is repaired into its two triangles, which touch at a point only
+    want = {"shelf a + shelf b": 2.0, "desk": 1.0, "bowtie (1)": 1.0, "bowtie (2)": 1.0}
+    assert got == pytest.approx(want | {"hole 1": 1.0})
+    for o in room.static_occluders:
+        assert room.outline.buffer(1e-9).contains(o.polygon)
+
+
+def test_geojson_floor_tiny_segments_simplified_and_units_member(tmp_path):
+    pts = [(0, 0), (W, 0), (W, 1e-7), (W, D), (0, D)]  # a 1e-7 jog
+    path = write_geojson(tmp_path / "t.geojson", [feature(Polygon(pts), "outline")], units="ft")
+    room = _import(path, tmp_path)
+    assert room.units == "ft"
+    assert len(room.outline.exterior.coords) - 1 == 4
+
+
+@pytest.mark.parametrize(
+    ("spacing", "count"), [(2.0, 18), (3.0, 12), (5.0, 8)]
+)  # ceil(perimeter 36 / S); spacing shrinks to 36 / count
+def test_mount_spacing(tmp_path, spacing, count):
+    path = write_geojson(tmp_path / "r.geojson", [feature(box(0, 0, W, D), "floor")])
+    room = _import(path, tmp_path, mount_spacing=spacing, fov_deg=60.0)
+    assert [m.id for m in room.mounts] == [f"m{i + 1}" for i in range(count)]
+    assert room.camera_model.fov_deg == 60.0
+    ring = room.outline.exterior
+    along = np.array([ring.project(Point(m.position)) for m in room.mounts])
+    gaps = np.diff(np.sort(along))
+    assert gaps == pytest.approx(np.full(count - 1, 2 * (W + D) / count), abs=0.05)
+    for m in room.mounts:
+        assert 0 < ring.distance(Point(m.position)) < 0.05  # slightly inside
+        assert room.outline.contains(Point(m.position))
+
+
+def test_mounts_avoid_occluders_and_l_shape_corners(tmp_path):
+    ell = Polygon([(0, 0), (10, 0), (10, 4), (4, 4), (4, 8), (0, 8)])
+    feats = [feature(ell, "floor"), feature(box(9, 0, 10, 1), "occluder", "corner cabinet")]
+    room = _import(write_geojson(tmp_path / "l.geojson", feats), tmp_path)
+    assert room.outline.area == pytest.approx(ell.area)
+    assert len(room.mounts) == 5  # 6 corners, one of them inside the cabinet
+    for m in room.mounts:
+        assert not room.static_occluders[0].polygon.contains(Point(m.position))
+
+
+@pytest.mark.parametrize(
+    ("features", "match"),
+    [
+        (
+            [{"type": "Feature", "properties": {}, "geometry": None}],
+            r"features\[0\]\.properties\.role: missing",
+        ),
+        ([feature(box(0, 0, 1, 1), "wall")], r"unknown role 'wall'"),
+        ([feature(box(0, 0, 1, 1), "occluder")], r"no feature with role 'floor'"),
+        (
+            [feature(box(0, 0, 1, 1), "floor"), feature(box(3, 3, 4, 4), "floor")],
+            r"2 separate polygons",
+        ),
+        ([feature(Point(0, 0), "floor")], r"features\[0\]\.geometry: expected a Polygon"),
+        (
+            [feature(box(0, 0, 1, 1), "floor"), feature(box(0, 0, 1, 1), "occluder")],
+            r"cover the whole floor",
+        ),
+    ],
+)
+def test_geojson_bad_content(tmp_path, features, match):
+    path = write_geojson(tmp_path / "bad.geojson", features)
+    with pytest.raises(InputError, match=match):
+        import_room(path)
+
+
+def test_toml_writer_round_trips_names(tmp_path):
+    path = write_geojson(tmp_path / "r.geojson", [feature(box(0, 0, W, D), "floor")])
+    name = 'Gate "B12" \\ lounge — Zürich\tnorth'
+    doc = import_room(path, ImportOptions(name=name))
+    room = _load(doc, tmp_path)
+    assert room.name == name
+    assert room.outline.equals(Polygon(doc["floor"]["outline"]))
+    assert room_toml(doc).startswith('format = "occplan-room/1"')
+
+
+# ---------------------------------------------------------------------------------------------
+# The command line: exit codes and one-line errors for broken files
+# ---------------------------------------------------------------------------------------------
+
+
+def test_cli_import_writes_a_loadable_room(tmp_path, capsys):
+    out = tmp_path / "out.toml"
+    code, stdout, err = run_cli(
+        [
+            "import",
+            make_dxf(tmp_path / "plan.dxf"),
+            "-o",
+            out,
+            "--mount-spacing",
+            "4",
+            "--name",
+            "Office",
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    assert "wrote" in stdout and "mount" in stdout
+    room = load_room(out)
+    assert room.name == "Office" and room.units == "m"
+    assert len(room.mounts) >= 8
+    assert out.read_text().startswith("# Imported by `occplan import plan.dxf")
+
+
+def _valid_file(tmp_path: Path, ext: str) -> Path:
+    if ext == "dxf":
+        return make_dxf(tmp_path / "ok.dxf")
+    if ext == "geojson":
+        return write_geojson(tmp_path / "ok.geojson", [feature(box(0, 0, W, D), "floor")])
+    path = tmp_path / f"ok.{ext}"
+    box_room().export(path)
+    return path
+
+
+@pytest.mark.parametrize("ext", ["dxf", "obj", "stl", "ply", "glb", "geojson"])
+@pytest.mark.parametrize("how", ["random", "truncated"])
+def test_cli_corrupt_files_exit_2_with_one_line(tmp_path, capsys, ext, how):
+    good = _valid_file(tmp_path, ext).read_bytes()
+    rng = np.random.default_rng(7)
+    data = (
+        rng.integers(0, 256, 3000, dtype=np.uint8).tobytes()
+        if how == "random"
+        else good[: len(good) // 4]
+    )
+    bad = tmp_path / f"broken.{ext}"
+    bad.write_bytes(data)
+    code, stdout, err = run_cli(["import", bad, "-o", tmp_path / "x.toml"], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and "broken." in lines[0]
+    assert "Traceback" not in err
+    assert not (tmp_path / "x.toml").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["nothere.dxf"], "file not found"),
+        (["plan.pdf"], "unsupported file type '.pdf'"),
+        (["ok.geojson", "--units", "furlong"], "unknown units 'furlong'"),
+        (["ok.geojson", "--fov", "200"], r"--fov: must be in \(0, 180\)"),
+        (["ok.geojson", "--mount-spacing", "-1"], "--mount-spacing: must be a positive"),
+        (["ok.dxf", "--wall-thickness", "0"], "--wall-thickness: must be positive"),
+        (["ok.stl", "--up", "x"], "--up: expected z, y or auto"),
+    ],
+)
+def test_cli_bad_arguments_exit_2(tmp_path, capsys, args, match):
+    for ext in ("dxf", "stl", "geojson"):
+        _valid_file(tmp_path, ext)
+    (tmp_path / "plan.pdf").write_bytes(b"%PDF-1.4")
+    args = [str(tmp_path / args[0]), *args[1:]]
+    code, _, err = run_cli(["import", *args, "-o", tmp_path / "x.toml"], capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1
+    assert re.search(match, err), err
