@@ -162,6 +162,16 @@ BAD_INPUTS = [
     ),
     ("unknown-key-misplaced", ".toml", BASE + "\n[crowd.extra]\n", "crowd.extra", "unknown key"),
     (
+        "inline-list-under-table",
+        ".toml",
+        edit(
+            "cost = 300.0",
+            'cost = 300.0\nmounts = [{ id = "e", position = [1, 1], heading_deg = 0 }]',
+        ),
+        "camera_model.mounts",
+        "'mounts' is a top-level key",
+    ),
+    (
         "wrong-format",
         ".toml",
         edit('"occplan-room/1"', '"occplan-room/2"'),
@@ -803,3 +813,23 @@ def test_select_bad_spec_is_input_error(paper_sim, spec, words) -> None:
         select_mounts(paper_sim, spec)
     assert words in str(info.value)
     assert str(info.value).startswith("--cameras")
+
+
+def test_documented_error_messages_are_the_real_ones(tmp_path: Path) -> None:
+    """Every message in docs/room-format.md's error table is what the loader really says."""
+    import re
+
+    doc = (ROOMS.parent / "docs" / "room-format.md").read_text()
+    table = doc[doc.index("## Errors") : doc.index("## JSON rooms")]
+    documented = re.findall(r"^\|[^|]*\| `(room\.(?:toml|json)|rooms): (.+)` \|$", table, re.M)
+    assert len(documented) >= 30
+    actual = {"file not found", "is a directory, not a room file"}
+    for case, suffix, text, _, _ in BAD_INPUTS:
+        try:
+            load_room(_write_case(tmp_path, case, suffix, text))
+        except RoomError as exc:
+            actual.add(str(exc).split(": ", 1)[1])
+    for _, message in documented:
+        if message.startswith("cannot read file"):
+            continue  # cannot be provoked when the tests run as root
+        assert message in actual, message
