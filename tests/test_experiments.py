@@ -257,3 +257,27 @@ def test_sweep_rejects_bad_settings(room):
         small_sweep(room, crowd_sizes=(-1,))
     with pytest.raises(InputError, match="c42"):
         small_sweep(room, camera_sets=(("c42",),))
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--prior", "bogus"], "--prior"),
+        (["--cameras", "2..9"], "--cameras"),
+        (["--cameras", "c1,c99"], "c99"),
+        (["--occluders", "lots"], "--occluders"),
+        (["--runs", "0"], "--runs"),
+        (["--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
+        (["--executor", "slurm"], "--executor"),
+        (["--workers", "0"], "--workers"),
+    ],
+)
+def test_sweep_command_rejects_bad_options_in_one_line(args, message, tmp_path, capsys):
+    from occplan.cli import main
+
+    store = tmp_path / "r.sqlite"
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", str(ROOMS / "paper-sim-open.toml"), "--store", str(store), *args])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
