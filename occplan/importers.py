@@ -56,18 +56,30 @@ _TRIMESH_UNITS = {
 FLOOR_ROLES = ("floor", "outline")
 OCCLUDER_ROLES = ("occluder", "static_occluder")
 
-# Defaults of an imported room in physical units (docs/import.md, "Defaults"): the paper's lab
-# (section 6) for the camera noise and the occluder size, and its frame rate for the time step.
-_LAB_SIGMA_POS_M = 6 * 0.0254
-_LAB_SIGMA_THETA = 0.005
-_LAB_DIAMETER_M = 12 * 0.0254
-_LAB_TIME_STEP_S = 1 / 7.5
-# The paper's simulation (section 5): 40 people of D = 3.33 in a 100 x 100 room cover this
-# fraction of the floor; it sets the design crowd count. People move 1 unit (0.3 D) per step
-# with noise 0.33 per step.
-_PAPER_OCCUPIED_FRACTION = 40 * math.pi * (3.33 / 2) ** 2 / 100**2
-_PAPER_STEP_PER_DIAMETER = 1.0 / 3.33
-_PAPER_NOISE_PER_SPEED = 0.33
+# Defaults of an imported room (docs/import.md, "Defaults"). In physical units: the camera and
+# people model of the project's facility rooms (docs/room-format.md, "The facility rooms"), per
+# time step as the format counts them, and one person per 10 m² of free floor. In abstract units
+# ("unit"): the paper's simulation (section 5), with its crowd density (40 people in 100 x 100).
+_SITE = {
+    "image_width_px": 1920.0,
+    "sigma_pos_m": 0.05,
+    "sigma_theta": 0.005,
+    "diameter_m": 0.5,
+    "time_step_s": 0.25,
+    "speed_m": 0.3,  # per step: 1.2 m/s walking
+    "motion_noise_m": 0.1,  # per step: a third of the speed, as in the paper
+    "area_per_person_m2": 10.0,
+}
+_PAPER = {
+    "image_width_px": 640.0,
+    "sigma_pos": 1.0,
+    "sigma_theta": 0.01,
+    "diameter": 3.33,
+    "time_step_s": 1.0,
+    "speed": 1.0,
+    "motion_noise": 0.33,
+    "area_per_person": 100.0**2 / 40,
+}
 _DEFAULT_WALL_THICKNESS_M = 0.15
 _CORNER_TURN_DEG = 30.0
 
@@ -194,7 +206,7 @@ def clean_plan(
     items += [(f"hole {i + 1}", Polygon(r)) for i, r in enumerate(main.interiors)]
     outline = _fill(main).simplify(length_tol, preserve_topology=True)
     outline = max(_polygons(shapely.make_valid(outline)), key=_area)
-    outline = orient(_fill(outline), sign=1.0)
+    outline = _start_low_left(orient(_fill(outline), sign=1.0))
 
     named: list[tuple[str, Polygon]] = []
     for name, geom in items:
@@ -231,6 +243,13 @@ def clean_plan(
         if covered >= outline.area * (1 - 1e-9):
             raise InputError(f"{source}: the occluders cover the whole floor")
     return outline, result, notes
+
+
+def _start_low_left(poly: Polygon) -> Polygon:
+    """The same ring, starting at its lowest (then leftmost) vertex, so mount m1 is there."""
+    xy = np.asarray(poly.exterior.coords)[:-1]
+    k = int(np.lexsort((xy[:, 0], xy[:, 1]))[0])
+    return Polygon(np.roll(xy, -k, axis=0))
 
 
 def _area(g: BaseGeometry) -> float:
@@ -729,26 +748,32 @@ def room_document(plan: FloorPlan, options: ImportOptions | None = None) -> dict
         raise InputError(f"{plan.source}: no candidate mount outside the occluders along the walls")
     metres = METRES_PER_UNIT.get(plan.units)
     if metres is None:  # abstract units: the paper's simulation values (section 5)
-        diameter, sigma_pos, sigma_theta, time_step = 3.33, 1.0, 0.01, 1.0
-    else:
-        diameter = _LAB_DIAMETER_M / metres
-        sigma_pos, sigma_theta = _LAB_SIGMA_POS_M / metres, _LAB_SIGMA_THETA
-        time_step = _LAB_TIME_STEP_S
-    speed = _PAPER_STEP_PER_DIAMETER * diameter / time_step
-    count = max(1, round(_PAPER_OCCUPIED_FRACTION * free.area / (math.pi * diameter**2 / 4)))
+        d = dict(_PAPER)
+    else:  # physical units: the facility rooms' model, converted to the room's units
+        d = {
+            "image_width_px": _SITE["image_width_px"],
+            "sigma_pos": _SITE["sigma_pos_m"] / metres,
+            "sigma_theta": _SITE["sigma_theta"],
+            "diameter": _SITE["diameter_m"] / metres,
+            "time_step_s": _SITE["time_step_s"],
+            "speed": _SITE["speed_m"] / metres,
+            "motion_noise": _SITE["motion_noise_m"] / metres,
+            "area_per_person": _SITE["area_per_person_m2"] / metres**2,
+        }
+    count = max(1, round(free.area / d["area_per_person"]))
     stem = Path(plan.source).name
     doc: dict[str, Any] = {
         "format": FORMAT,
         "name": opts.name or f"Imported from {stem}",
         "units": plan.units,
-        "time_step_s": time_step,
+        "time_step_s": d["time_step_s"],
         "floor": {"outline": _ring(plan.floor)},
         "static_occluders": [{"name": n, "polygon": _ring(g)} for n, g in plan.occluders],
         "camera_model": {
             "fov_deg": float(opts.fov_deg),
-            "image_width_px": 640.0,
-            "sigma_pos": sigma_pos,
-            "sigma_theta": sigma_theta,
+            "image_width_px": d["image_width_px"],
+            "sigma_pos": d["sigma_pos"],
+            "sigma_theta": d["sigma_theta"],
             "sigma_read_px": 2.0,
             "max_range": 0.0,
             "cost": 1.0,
@@ -759,11 +784,11 @@ def room_document(plan: FloorPlan, options: ImportOptions | None = None) -> dict
         ],
         "crowd": {
             "count": int(count),
-            "diameter": diameter,
-            "speed": speed,
-            "motion_noise": _PAPER_NOISE_PER_SPEED * speed,
+            "diameter": d["diameter"],
+            "speed": d["speed"],
+            "motion_noise": d["motion_noise"],
         },
-        "target": {"speed": speed, "motion_noise": _PAPER_NOISE_PER_SPEED * speed},
+        "target": {"speed": d["speed"], "motion_noise": d["motion_noise"]},
         "costs": {
             "currency": "unit",
             "prior_modes": [

@@ -114,14 +114,20 @@ def test_dxf_millimetres_from_header(tmp_path):
     assert room.outline.area == pytest.approx(W * D * 1e6)
     (wall,) = _by_name(room, "WALLS wall")
     assert wall.polygon.area == pytest.approx(wall_area(150.0, 1000.0), rel=1e-6)  # 0.15 m
-    # physical defaults are converted: a crowd member is 12 in = 304.8 mm across
-    assert room.crowd.diameter == pytest.approx(304.8)
+    # the physical defaults are converted: people 0.5 m across walking 0.3 m per step, one
+    # person per 10 m² of free floor
+    assert room.crowd.diameter == pytest.approx(500.0)
+    assert room.target.speed == pytest.approx(300.0)
+    assert room.camera_model.sigma_pos == pytest.approx(50.0)
+    free_m2 = (room.free_floor.area) / 1e6
+    assert room.crowd.count == round(free_m2 / 10)
 
 
 def test_dxf_without_units_is_unitless_or_takes_units_option(tmp_path):
     path = make_dxf(tmp_path / "nounits.dxf", insunits=0)
     room = _import(path, tmp_path)
     assert room.units == "unit"
+    assert (room.crowd.diameter, room.camera_model.sigma_pos) == (3.33, 1.0)  # the paper's sim
     (wall,) = _by_name(room, "WALLS wall")
     assert wall.polygon.area == pytest.approx(wall_area(0.01 * W), rel=1e-6)  # 1 % of the plan
     assert _import(path, tmp_path, units="ft").units == "ft"
