@@ -62,27 +62,27 @@ def import_room_command(
     output: Path = typer.Option(
         ..., "-o", "--output", help="Room file to write (TOML, occplan-room/1).", show_default=False
     ),
-    name: str | None = typer.Option(None, "--name", help="Room name [default: from the file]."),
+    name: str | None = typer.Option(None, "--name", help="Room name (default: from the file)."),
     units: str | None = typer.Option(
         None,
         "--units",
         help="Units of the file's coordinates (m, cm, mm, ft, in, unit); overrides what the file "
-        "states [default: DXF header or 'unit'; mesh and GeoJSON 'm'].",
+        "states (default: DXF header or 'unit'; mesh and GeoJSON 'm').",
     ),
     outline_layer: str | None = typer.Option(
         None,
         "--outline-layer",
-        help="DXF: layer of the floor outline [default: largest closed polyline].",
+        help="DXF: layer of the floor outline (default: largest closed polyline).",
     ),
     occluder_layer: list[str] | None = typer.Option(
         None,
         "--occluder-layer",
-        help="DXF: layer(s) of occluders and walls; repeat or comma-separate [default: all layers].",
+        help="DXF: layer(s) of occluders and walls; repeat or comma-separate (default: all layers).",
     ),
     wall_thickness: float | None = typer.Option(
         None,
         "--wall-thickness",
-        help="DXF: thickness of open wall lines, file units [default: 0.15 m; 1% of the plan if unitless].",
+        help="DXF: thickness of open wall lines, file units (default: 0.15 m; 1% of the plan if unitless).",
     ),
     height: float = typer.Option(
         1.5, "--height", help="Mesh: cut height above the mesh's lowest point, metres."
@@ -91,7 +91,7 @@ def import_room_command(
     mount_spacing: float | None = typer.Option(
         None,
         "--mount-spacing",
-        help="Candidate mounts every S room units along the outline [default: at its corners].",
+        help="Candidate mounts every S room units along the outline (default: at its corners).",
     ),
     fov: float = typer.Option(90.0, "--fov", help="Camera field of view, degrees."),
 ) -> None:
