@@ -27,6 +27,9 @@ from occplan.errors import RoomError
 FORMAT = "occplan-room/1"
 UNITS = ("m", "cm", "mm", "ft", "in", "unit")
 PRIOR_MODE_KINDS = ("none", "visual-hull", "sensors", "perfect")
+MAX_MAGNITUDE = 1e12  # any number in a room file
+MAX_COORDINATE = 1e9  # coordinates: keeps areas and shapely's arithmetic far from overflow
+MAX_CROWD = 100_000  # people in a crowd
 
 
 @dataclass(frozen=True)
@@ -299,14 +302,20 @@ class _Reader:
         minimum: float | None = None,
         positive: bool = False,
         integer: bool = False,
+        limit: float = MAX_MAGNITUDE,
     ) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(path, f"expected a number, got {_type_name(value)}")
         if integer and not (isinstance(value, int) or float(value).is_integer()):
             raise self.fail(path, f"expected an integer, got {value!r}")
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:  # a TOML / JSON integer beyond float range
+            raise self.fail(path, f"must be at most {MAX_MAGNITUDE:g} in magnitude") from None
         if not math.isfinite(v):
             raise self.fail(path, f"must be a finite number, got {value!r}")
+        if abs(v) > limit:
+            raise self.fail(path, f"must be at most {limit:g} in magnitude, got {value!r}")
         if positive and v <= 0:
             raise self.fail(path, f"must be positive, got {value!r}")
         if minimum is not None and v < minimum:
@@ -324,7 +333,10 @@ class _Reader:
     def point(self, value: Any, path: str) -> tuple[float, float]:
         if not isinstance(value, list | tuple) or len(value) != 2:
             raise self.fail(path, "expected a point [x, y]")
-        return (self.number(value[0], f"{path}[0]"), self.number(value[1], f"{path}[1]"))
+        return (
+            self.number(value[0], f"{path}[0]", limit=MAX_COORDINATE),
+            self.number(value[1], f"{path}[1]", limit=MAX_COORDINATE),
+        )
 
     def polygon(self, value: Any, path: str) -> Polygon:
         if not isinstance(value, list | tuple):
@@ -464,6 +476,9 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
     mounts: list[Mount] = []
     seen_ids: set[str] = set()
     tol = 1e-9 * max(1.0, math.sqrt(outline.area))
+    shapely.prepare(outline)
+    occ_core = occ_union.buffer(-tol) if not occ_union.is_empty else occ_union
+    shapely.prepare(occ_core)
     for i, m_raw in enumerate(mounts_raw):
         path = f"mounts[{i}]"
         m = r.table(m_raw, path)
@@ -478,9 +493,9 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
         seen_ids.add(mid)
         pos = r.point(r.required(m, "position", path), f"{path}.position")
         pt = Point(pos)
-        if outline.distance(pt) > tol:
+        if not outline.covers(pt) and outline.distance(pt) > tol:
             raise r.fail(f"{path}.position", f"mount {mid!r} at {list(pos)} is outside the floor")
-        if not occ_union.is_empty and occ_union.buffer(-tol).contains(pt):
+        if not occ_core.is_empty and occ_core.contains(pt):
             raise r.fail(
                 f"{path}.position", f"mount {mid!r} at {list(pos)} is inside a static occluder"
             )
@@ -563,6 +578,8 @@ def _read_occluders(r: _Reader, raw: Any, outline: Polygon) -> list[StaticOcclud
         )
     out: list[StaticOccluder] = []
     tol = 1e-9 * max(1.0, math.sqrt(outline.area))
+    floor_grown = outline.buffer(tol)
+    shapely.prepare(floor_grown)
     for i, o_raw in enumerate(raw):
         path = f"static_occluders[{i}]"
         o = r.table(o_raw, path)
@@ -578,7 +595,7 @@ def _read_occluders(r: _Reader, raw: Any, outline: Polygon) -> list[StaticOcclud
             poly = shapely.normalize(Point(c).buffer(rad, quad_segs=8))
         else:
             raise r.fail(path, "missing required key 'polygon' (or 'center' and 'radius')")
-        if not outline.buffer(tol).contains(poly):
+        if not floor_grown.contains(poly):
             where = "extends outside" if outline.intersection(poly).area > 0 else "is outside"
             raise r.fail(path, f"static occluder {name!r} {where} the floor")
         out.append(StaticOccluder(name, poly))
@@ -621,7 +638,7 @@ def _read_simple(r: _Reader, raw: Any, path: str, base: Any, allowed: set[str]) 
     for k, v in t.items():
         fp = _join(path, k)
         if k == "count":
-            vals[k] = int(r.number(v, fp, minimum=0.0, integer=True))
+            vals[k] = int(r.number(v, fp, minimum=0.0, integer=True, limit=MAX_CROWD))
         elif k == "diameter":
             vals[k] = r.number(v, fp, positive=True)
         else:

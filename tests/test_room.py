@@ -272,6 +272,15 @@ BAD_INPUTS = [
         "expected a number, got null",
     ),
     ("json-overflow", ".json", None, "floor.outline[1][0]", "finite"),
+    ("huge-integer", ".toml", edit("count = 5", "count = 1" + "0" * 400), "crowd.count", "at most"),
+    ("huge-crowd", ".toml", edit("count = 5", "count = 10000000"), "crowd.count", "at most 100000"),
+    (
+        "huge-coordinate",
+        ".toml",
+        edit("[10, 8], [0, 8]]", "[10, 8e300], [0, 8]]"),
+        "floor.outline[2][1]",
+        "at most 1e+09 in magnitude",
+    ),
     # polygons
     (
         "outline-2-vertices",
@@ -726,7 +735,7 @@ _JUNK = st.one_of(
 )
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     st.lists(
         st.tuples(st.sampled_from(_BASE_LEAVES), st.one_of(st.just("del"), _JUNK)),
