@@ -30,6 +30,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -837,9 +838,8 @@ def plan(
     evaluator = evaluator or EngineEvaluator()
 
     say(f"placement: information model at M = {max(levels)}, N = {nmin}..{kmax}")
-    model = placement.information_model(room, max(levels), n_grid=n_grid)
-    selections: dict[int, placement.Selection] = {}
-    cands = camera_candidates(room, model, n_values, selections)
+    model, selections, cands = _placements(room, max(levels), n_grid, tuple(n_values))
+    selections = dict(selections)
     priors = prior_options(room, visual_hull)
     configs = [Configuration(c, p) for c in cands for p in priors]
     race = _Race(room, evaluator, fid, confidence, target_rmse, levels, say)
@@ -967,6 +967,18 @@ def plan(
         runs_computed=computed,
         runs_cached=cached,
     )
+
+
+@lru_cache(maxsize=8)
+def _placements(
+    room: Room, n_occluders: int, n_grid: int, n_values: tuple[int, ...]
+) -> tuple[placement.InformationModel, dict[int, placement.Selection], list[CameraCandidate]]:
+    """The information model, the optimised selections and the camera candidates (cached: they
+    depend only on the room's geometry, the crowd size and N)."""
+    model = placement.information_model(room, n_occluders, n_grid=n_grid)
+    selections: dict[int, placement.Selection] = {}
+    cands = camera_candidates(room, model, n_values, selections)
+    return model, selections, cands
 
 
 def _cheapest_meeting(

@@ -1,3 +1,211 @@
-"""CLI commands (plan). Filled in by its issue."""
+"""`occplan plan`: recommend camera count, placement and prior mode (a thin layer over occplan.planner).
 
-from occplan.cli.app import app  # noqa: F401
+Exit codes: 0 a recommendation was found, 3 nothing meets the target (the report is still written),
+2 bad input, 130 interrupted (finished runs stay in the store).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from occplan.cli.app import app, console, err_console
+
+EXIT_INFEASIBLE = 3
+
+
+def _fmt(x: float | None, digits: int = 3) -> str:
+    if x is None or not math.isfinite(x):
+        return "-"
+    return f"{x:.{digits}g}"
+
+
+def _summary(plan: Any) -> None:
+    """The rich terminal summary: recommendation, trade-offs, refined configurations."""
+    room, u, cur = plan.room, plan.room.units, plan.room.costs.currency
+    conf = f"{plan.confidence:.0%}"
+    rec = plan.recommendation
+    if rec is not None:
+        _, s, ub = rec.worst(plan.confidence)
+        lo, hi = s.ci95()
+        console.print(
+            f"[bold green]Recommendation[/] for {escape(room.name)}: "
+            f"[bold]{rec.n_cameras} cameras[/] at {escape(', '.join(rec.mounts))} with "
+            f"[bold]{escape(rec.prior.spec)}[/] priors, cost {rec.cost:.4g} {escape(cur)}",
+            highlight=False,
+        )
+        console.print(
+            f"  RMSE_tr {_fmt(s.mean)} {escape(u)} (95% CI {_fmt(lo)} - {_fmt(hi)}, {conf} upper "
+            f"{_fmt(ub)}) <= target {plan.target_rmse:g} at M = {max(plan.crowd_levels)}",
+            highlight=False,
+        )
+    else:
+        console.print(
+            f"[bold red]No configuration meets the target[/] RMSE_tr <= {plan.target_rmse:g} "
+            f"{escape(u)} in {escape(room.name)}.",
+            highlight=False,
+        )
+        best = plan.best_achievable
+        if best is not None:
+            _, s, ub = best.worst(plan.confidence)
+            console.print(
+                f"  Best achievable: {best.n_cameras} cameras at {escape(', '.join(best.mounts))} "
+                f"with {escape(best.prior.spec)}: RMSE_tr {_fmt(s.mean)} ({conf} upper {_fmt(ub)}), "
+                f"cost {best.cost:.4g} {escape(cur)}",
+                highlight=False,
+            )
+        for need in plan.needed:
+            console.print(f"  would need: {escape(need)}", highlight=False)
+    for key, what in (("one_less", "one camera less"), ("one_more", "one camera more")):
+        nb = plan.neighbours.get(key)
+        if nb is not None and plan.chosen is not None:
+            console.print(
+                f"  {what}: {escape(','.join(nb.mounts))} + {escape(nb.prior.spec)}: RMSE_tr "
+                f"{_fmt(nb.worst_mean())} ({conf} upper {_fmt(nb.upper(plan.confidence))}), "
+                f"cost {nb.cost - plan.chosen.cost:+.4g}",
+                highlight=False,
+            )
+
+    t = Table(title="Configurations refined (full list in the report)", title_justify="left")
+    for col, just in (
+        ("N", "right"),
+        ("mounts", "left"),
+        ("priors", "left"),
+        (f"cost ({cur})", "right"),
+        ("RMSE_tr", "right"),
+        ("95% CI", "right"),
+        (f"{conf} upper", "right"),
+        ("runs", "right"),
+        ("predicted", "right"),
+        ("status", "left"),
+    ):
+        t.add_column(escape(col), justify=just)
+    shown = [c for c in plan.configurations if c.refined]
+    for c in sorted(shown, key=lambda c: (c.cost, c.worst_mean())):
+        _, s, ub = c.worst(plan.confidence)
+        lo, hi = s.ci95()
+        style = "bold green" if c is plan.recommendation else None
+        t.add_row(
+            str(c.n_cameras),
+            escape(",".join(c.mounts)),
+            escape(c.prior.spec),
+            f"{c.cost:.4g}",
+            _fmt(s.mean),
+            f"{_fmt(lo)} - {_fmt(hi)}",
+            _fmt(ub),
+            str(s.runs),
+            _fmt(c.cameras.predicted_rmse),
+            escape(c.status),
+            style=style,
+        )
+    console.print(t)
+    screened = len(plan.configurations)
+    dropped = sum(c.status in ("infeasible", "dominated") for c in plan.configurations)
+    console.print(
+        f"[dim]{screened} configurations screened, {dropped} dropped by confidence interval, "
+        f"{len(shown)} refined; {plan.runs_computed} runs simulated, {plan.runs_cached} from the "
+        f"store; {plan.seconds:.1f} s[/]",
+        highlight=False,
+    )
+
+
+@app.command("plan")
+def plan_command(
+    room_file: Path = typer.Argument(..., metavar="ROOM", help="Room file.", show_default=False),
+    target_rmse: float = typer.Option(
+        ..., "--target-rmse", help="Required tracking RMSE (room units).", show_default=False
+    ),
+    occluders: str = typer.Option(
+        None,
+        "--occluders",
+        "-m",
+        help="People in the room: M, or a range A:B (the worst case governs). Default: the room's.",
+    ),
+    max_cameras: int = typer.Option(
+        None, "--max-cameras", help="Most cameras to consider (default: every mount)."
+    ),
+    confidence: float = typer.Option(
+        0.95, "--confidence", help="Level of the upper confidence bound that must meet the target."
+    ),
+    fidelity: str = typer.Option(
+        "standard", "--fidelity", help="quick, standard or paper (L 1000, T 4000, >= 5 runs)."
+    ),
+    executor: str = typer.Option("local", "--executor", help="local (process pool) or dask."),
+    workers: int = typer.Option(
+        None, "--workers", "-w", help="Worker processes (default: all cores)."
+    ),
+    scheduler: str = typer.Option(None, "--scheduler", help="Dask scheduler address."),
+    store: Path = typer.Option(
+        None, "--store", help="Results store (default .occplan/results.sqlite)."
+    ),
+    report: Path = typer.Option(
+        None, "--report", help="Write report.html, report.md, report.json, placement.csv, figures."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Base seed; run r uses run_seed(seed, r)."),
+    json_out: bool = typer.Option(False, "--json", help="Print the plan as JSON on stdout."),
+) -> None:
+    """Recommend the cheapest cameras + occluder priors that track to --target-rmse.
+
+    Screens every camera set (named, evenly spaced, optimised) with every prior mode of the room's
+    costs table, drops the clearly infeasible or dominated, refines the rest by cost; exit code 3 when
+    nothing meets the target (the report still says what would be needed).
+    """
+    from occplan.cli.experiment_commands import _executor
+    from occplan.experiments import RichProgress, SweepInterrupted
+    from occplan.planner import EngineEvaluator, fidelity_of, parse_occluders
+    from occplan.planner import plan as make_plan
+    from occplan.report import plan_json, write_report
+    from occplan.room import load_room
+    from occplan.store import open_store
+
+    room = load_room(room_file)
+    levels = parse_occluders(occluders, room)
+    fid = fidelity_of(fidelity)
+    ex = _executor(executor, workers, scheduler, (None, None, None))
+
+    def stage(msg: str) -> None:
+        err_console.print(f"[dim]{escape(msg)}[/]", highlight=False)
+
+    with open_store(store) as st:
+        evaluator = EngineEvaluator(
+            store=st,
+            executor=ex,
+            progress=RichProgress("runs", console=err_console),
+            base_seed=seed,
+        )
+        try:
+            with ex:
+                result = make_plan(
+                    room,
+                    target_rmse,
+                    levels,
+                    max_cameras=max_cameras,
+                    confidence=confidence,
+                    fidelity=fid,
+                    evaluator=evaluator,
+                    on_stage=stage,
+                )
+        except SweepInterrupted as exc:
+            err_console.print(f"[yellow]{escape(str(exc))}[/]", highlight=False, soft_wrap=True)
+            raise typer.Exit(130) from None
+    if report is not None:
+        stage(f"writing the report to {report}")
+        write_report(result, report)
+    if json_out:
+        sys.stdout.write(plan_json(result) + "\n")
+    else:
+        _summary(result)
+        if report is not None:
+            console.print(
+                f"report: {escape(str(report / 'report.html'))} (and report.md, report.json, "
+                "placement.csv, figures/)",
+                highlight=False,
+            )
+    if not result.feasible:
+        raise typer.Exit(EXIT_INFEASIBLE)

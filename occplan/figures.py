@@ -1,0 +1,391 @@
+"""The planner report's figures (matplotlib, Agg): one function per figure, each returning a Figure.
+
+- `plan_figure`: the floor plan, every candidate mount, the chosen cameras with their FOVs and the
+  floor coloured by how many chosen cameras see it (static occluders and walls included).
+- `rmse_vs_cameras`: RMSE_tr against N for each prior mode (best camera set per N), 95% CIs, target.
+- `pareto_figure`: cost against worst-case RMSE_tr of every configuration, with the Pareto front.
+- `required_prior_figure`: the RMSE_occ needed against N to reach the target (the paper's Fig. 11).
+- `error_map_figure`: the predicted error map (information bound) of the chosen cameras.
+- `sensitivity_figure`: RMSE_tr against the crowd size M (the paper's Fig. 12 question).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import shapely  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from occplan import placement  # noqa: E402
+from occplan.camera import Cameras  # noqa: E402
+from occplan.planner import Configuration, Plan  # noqa: E402
+from occplan.visibility import VisibilityMap  # noqa: E402
+
+PRIOR_STYLE = {
+    "none": ("tab:red", "o"),
+    "perfect": ("tab:green", "s"),
+    "visual-hull": ("tab:purple", "D"),
+}
+
+
+def _prior_style(spec: str, i: int) -> tuple[str, str]:
+    if spec in PRIOR_STYLE:
+        return PRIOR_STYLE[spec]
+    colours = ["tab:blue", "tab:orange", "tab:cyan", "tab:olive", "tab:brown", "tab:pink"]
+    return colours[i % len(colours)], "^"
+
+
+def _log_y(ax) -> None:
+    """Log y axis with plain-number tick labels."""
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
+    ax.set_yscale("log")
+    fmt = ScalarFormatter()
+    fmt.set_scientific(False)
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 3.0, 5.0)))
+    ax.yaxis.set_major_formatter(fmt)
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def _draw_geometry(ax, geom: shapely.Geometry, **kw) -> None:
+    for poly in getattr(geom, "geoms", [geom]):
+        if poly.is_empty or poly.geom_type != "Polygon":
+            continue
+        x, y = poly.exterior.xy
+        ax.fill(x, y, **kw)
+        for hole in poly.interiors:
+            hx, hy = hole.xy
+            ax.fill(hx, hy, color="white")
+
+
+def _floor(ax, plan: Plan) -> None:
+    room = plan.room
+    x, y = room.outline.exterior.xy
+    ax.plot(x, y, color="black", lw=1.5)
+    for o in room.static_occluders:
+        _draw_geometry(ax, o.polygon, color="0.25", zorder=3)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"x ({room.units})")
+    ax.set_ylabel(f"y ({room.units})")
+
+
+def plan_figure(plan: Plan) -> Figure:
+    """Floor plan with the chosen cameras, their FOV wedges and the coverage count."""
+    room = plan.room
+    chosen = plan.chosen
+    fig, ax = plt.subplots(figsize=(6.4, 5.6))
+    _floor(ax, plan)
+    ids = chosen.mounts if chosen else ()
+    if ids:
+        mounts = [room.mount(m) for m in ids]
+        vis = VisibilityMap(room, Cameras.from_mounts(mounts))
+        free = room.free_floor
+        xmin, ymin, xmax, ymax = free.bounds
+        n = 160
+        xs = np.linspace(xmin, xmax, n)
+        ys = np.linspace(ymin, ymax, max(2, int(n * (ymax - ymin) / max(xmax - xmin, 1e-9))))
+        gx, gy = np.meshgrid(xs, ys)
+        pts = np.column_stack([gx.ravel(), gy.ravel()])
+        inside = shapely.contains_xy(free, pts[:, 0], pts[:, 1])
+        count = np.full(len(pts), np.nan)
+        count[inside] = vis.sees(pts[inside]).sum(axis=1)
+        cmap = plt.get_cmap("Blues", len(ids) + 1)
+        im = ax.pcolormesh(
+            gx,
+            gy,
+            count.reshape(gx.shape),
+            cmap=cmap,
+            vmin=-0.5,
+            vmax=len(ids) + 0.5,
+            shading="auto",
+            zorder=1,
+            rasterized=True,
+        )
+        cb = fig.colorbar(im, ax=ax, shrink=0.8, ticks=range(len(ids) + 1))
+        cb.set_label("chosen cameras that see the point")
+        for poly in vis.visible_polygons:
+            for p in getattr(poly, "geoms", [poly]):
+                if p.geom_type == "Polygon" and not p.is_empty:
+                    px, py = p.exterior.xy
+                    ax.plot(px, py, color="tab:blue", lw=0.6, alpha=0.6, zorder=2)
+    size = math.sqrt(room.outline.area)
+    for m in room.mounts:
+        on = m.id in ids
+        ax.plot(
+            *m.position,
+            marker="o" if on else ".",
+            ms=9 if on else 5,
+            color="tab:red" if on else "0.5",
+            zorder=5,
+        )
+        dx, dy = math.cos(m.heading) * 0.06 * size, math.sin(m.heading) * 0.06 * size
+        if on:
+            ax.annotate(
+                "",
+                xy=(m.position[0] + dx, m.position[1] + dy),
+                xytext=m.position,
+                arrowprops={"arrowstyle": "->", "color": "tab:red"},
+                zorder=6,
+            )
+        ax.annotate(
+            m.id,
+            m.position,
+            textcoords="offset points",
+            xytext=(4, 4),
+            fontsize=8,
+            color="black" if on else "0.45",
+            zorder=6,
+        )
+    title = "Recommended cameras" if plan.feasible else "Best achievable cameras (target not met)"
+    ax.set_title(f"{title}: {len(ids)}")
+    fig.tight_layout()
+    return fig
+
+
+def _best_per_n_and_prior(plan: Plan) -> dict[str, dict[int, Configuration]]:
+    out: dict[str, dict[int, Configuration]] = {}
+    for c in plan.configurations:
+        if not c.results():
+            continue
+        d = out.setdefault(c.prior.spec, {})
+        cur = d.get(c.n_cameras)
+        key = (not c.refined, c.worst_mean())
+        if cur is None or key < (not cur.refined, cur.worst_mean()):
+            d[c.n_cameras] = c
+    return out
+
+
+def rmse_vs_cameras(plan: Plan) -> Figure:
+    """RMSE_tr vs N per prior mode: the best camera set of each size; filled = refined runs."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    best = _best_per_n_and_prior(plan)
+    for i, p in enumerate(plan.priors):
+        pts = best.get(p.spec, {})
+        if not pts:
+            continue
+        colour, marker = _prior_style(p.spec, i)
+        ns = sorted(pts)
+        means, lo, hi, filled = [], [], [], []
+        for n in ns:
+            _, s, _ = pts[n].worst(plan.confidence)
+            a, b = s.ci95()
+            means.append(s.mean)
+            lo.append(s.mean - a if math.isfinite(a) else 0.0)
+            hi.append(b - s.mean if math.isfinite(b) else 0.0)
+            filled.append(bool(pts[n].refined))
+        ax.plot(ns, means, color=colour, lw=1, alpha=0.8)
+        ax.errorbar(ns, means, yerr=[lo, hi], fmt="none", ecolor=colour, capsize=3, lw=1)
+        for n, m, f in zip(ns, means, filled, strict=True):
+            ax.plot(n, m, marker=marker, color=colour, mfc=colour if f else "white", ms=6)
+        ax.plot([], [], marker=marker, color=colour, label=p.spec)
+    ax.axhline(plan.target_rmse, color="black", ls="--", lw=1, label="target")
+    ax.set_xlabel("number of cameras N")
+    ax.set_ylabel(f"RMSE_tr ({plan.room.units}), worst crowd size")
+    ax.set_title("Tracking error vs number of cameras (filled: refined runs)")
+    _log_y(ax)
+    ax.legend(fontsize=8, ncols=2)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def pareto_figure(plan: Plan) -> Figure:
+    """Cost vs worst-case RMSE_tr of every configuration; the Pareto front as a staircase."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for i, p in enumerate(plan.priors):
+        cs = [c for c in plan.configurations if c.prior.spec == p.spec and c.results()]
+        if not cs:
+            continue
+        colour, marker = _prior_style(p.spec, i)
+        ax.scatter(
+            [c.cost for c in cs],
+            [c.worst_mean() for c in cs],
+            marker=marker,
+            facecolors=[colour if c.refined else "white" for c in cs],
+            edgecolors=colour,
+            s=24,
+            label=p.spec,
+            zorder=3,
+        )
+    front = plan.pareto
+    if front:
+        xs = [c.cost for c in front]
+        ys = [c.worst_mean() for c in front]
+        ax.step(xs, ys, where="post", color="black", lw=1, label="Pareto front", zorder=2)
+    ch = plan.chosen
+    if ch is not None:
+        ax.scatter(
+            [ch.cost],
+            [ch.worst_mean()],
+            s=160,
+            facecolors="none",
+            edgecolors="tab:red",
+            lw=2,
+            label="recommended" if plan.feasible else "best achievable",
+            zorder=4,
+        )
+    ax.axhline(plan.target_rmse, color="black", ls="--", lw=1, label="target")
+    ax.set_xlabel(f"cost ({plan.room.costs.currency})")
+    ax.set_ylabel(f"RMSE_tr ({plan.room.units})")
+    _log_y(ax)
+    ax.set_title("Cost vs tracking error (filled: refined runs)")
+    ax.legend(fontsize=8, ncols=2)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def required_prior_figure(plan: Plan) -> Figure:
+    """The RMSE_occ needed against N for the target (Fig. 11): above RMSE_max = no priors needed."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    req = plan.required
+    ns = [r.n_cameras for r in req]
+    rmax = max((r.rmse_max for r in req if math.isfinite(r.rmse_max)), default=math.nan)
+    ok = [(r.n_cameras, r.rmse_occ_needed) for r in req if r.rmse_occ_needed is not None]
+    if ok:
+        ax.plot(*zip(*ok, strict=True), marker="o", color="tab:blue", label="RMSE_occ needed")
+    for r in req:
+        if r.rmse_occ_needed is None:
+            ax.plot(r.n_cameras, 0, marker="x", color="tab:red", ms=9, ls="none")
+        elif r.no_priors_needed:
+            ax.plot(r.n_cameras, r.rmse_occ_needed, marker="^", color="tab:green", ms=9, ls="none")
+    ax.plot(
+        [],
+        [],
+        marker="x",
+        color="tab:red",
+        ls="none",
+        label="not reachable even with perfect priors",
+    )
+    ax.plot([], [], marker="^", color="tab:green", ls="none", label="no priors needed")
+    if math.isfinite(rmax):
+        ax.axhline(rmax, color="0.4", ls=":", lw=1, label=f"RMSE_max = {rmax:.3g}")
+    ax.set_xlabel("number of cameras N")
+    ax.set_ylabel(f"RMSE_occ needed ({plan.room.units})")
+    ax.set_title(f"Occluder-prior accuracy needed for RMSE_tr = {plan.target_rmse:g}")
+    if ns:
+        ax.set_xticks(ns)
+    ax.set_ylim(bottom=-0.5)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def error_map_figure(plan: Plan, n_grid: int = 2500) -> Figure:
+    """The predicted error map sqrt(trace(J^-1)) of the chosen cameras at the design crowd size."""
+    fig, ax = plt.subplots(figsize=(6.4, 5.4))
+    _floor(ax, plan)
+    ch = plan.chosen
+    if ch is not None:
+        mounts = [plan.room.mount(m) for m in ch.mounts]
+        model = placement.information_model(
+            plan.room, plan.design_occluders, n_grid=n_grid, mounts=mounts
+        )
+        err = model.error_map(range(len(mounts)))
+        spacing = math.sqrt(plan.room.free_floor.area / max(len(model.points), 1))
+        sc = ax.scatter(
+            model.points[:, 0],
+            model.points[:, 1],
+            c=err,
+            cmap="viridis",
+            marker="s",
+            s=(72 * spacing / _data_per_inch(ax, fig)) ** 2,
+            norm=matplotlib.colors.LogNorm(vmin=max(err.min(), 1e-3), vmax=err.max()),
+            zorder=1,
+            rasterized=True,
+        )
+        cb = fig.colorbar(sc, ax=ax, shrink=0.8)
+        cb.set_label(f"predicted error ({plan.room.units})")
+        for m in mounts:
+            ax.plot(*m.position, marker="o", color="tab:red", ms=7, zorder=5)
+        ax.set_title(
+            f"Predicted error map (information bound), M = {plan.design_occluders}: "
+            f"RMS {model.predicted_rmse(range(len(mounts))):.3g}"
+        )
+    fig.tight_layout()
+    return fig
+
+
+def _data_per_inch(ax, fig) -> float:
+    """Data units per inch of the axes (for square markers that tile the grid)."""
+    fig.canvas.draw()
+    bbox = ax.get_window_extent().transformed(fig.dpi_scale_trans.inverted())
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    return max((x1 - x0) / bbox.width, (y1 - y0) / bbox.height)
+
+
+def sensitivity_figure(plan: Plan) -> Figure:
+    """RMSE_tr vs crowd size for the chosen configuration (and the none / perfect extremes)."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for i, c in enumerate(plan.sensitivity):
+        items = sorted(c.refined.items())
+        if not items:
+            continue
+        ms = [m for m, _ in items]
+        means = [s.mean for _, s in items]
+        cis = [s.ci95() for _, s in items]
+        lo = [mu - a if math.isfinite(a) else 0 for mu, (a, _) in zip(means, cis, strict=True)]
+        hi = [b - mu if math.isfinite(b) else 0 for mu, (_, b) in zip(means, cis, strict=True)]
+        colour, marker = _prior_style(c.prior.spec, i)
+        main = i == 0
+        ax.errorbar(
+            ms,
+            means,
+            yerr=[lo, hi],
+            marker=marker,
+            color=colour,
+            capsize=3,
+            lw=2 if main else 1,
+            label=f"{c.prior.spec}" + (" (chosen)" if main else ""),
+        )
+    lv = plan.crowd_levels
+    if len(lv) > 1:
+        ax.axvspan(min(lv), max(lv), color="0.9", zorder=0, label="design crowd range")
+    else:
+        ax.axvline(lv[0], color="0.6", ls=":", lw=1, label="design crowd")
+    ax.axhline(plan.target_rmse, color="black", ls="--", lw=1, label="target")
+    ax.set_xlabel("people in the room M")
+    ax.set_ylabel(f"RMSE_tr ({plan.room.units})")
+    ch = plan.chosen
+    ax.set_title(f"Sensitivity to the crowd: {len(ch.mounts) if ch else 0} cameras")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+FIGURES: dict[str, Callable[[Plan], Figure]] = {
+    "plan": plan_figure,
+    "rmse_vs_cameras": rmse_vs_cameras,
+    "pareto": pareto_figure,
+    "required_rmse_occ": required_prior_figure,
+    "error_map": error_map_figure,
+    "crowd_sensitivity": sensitivity_figure,
+}
+
+
+def save_figures(plan: Plan, out_dir: str | Path, dpi: int = 150) -> dict[str, dict[str, Path]]:
+    """Write every figure as PNG and SVG into `out_dir`; returns name -> {"png": path, "svg": path}."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths: dict[str, dict[str, Path]] = {}
+    for name, make in FIGURES.items():
+        fig = make(plan)
+        try:
+            png, svg = out / f"{name}.png", out / f"{name}.svg"
+            fig.savefig(png, dpi=dpi)
+            fig.savefig(svg)
+        finally:
+            plt.close(fig)
+        paths[name] = {"png": png, "svg": svg}
+    return paths

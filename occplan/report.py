@@ -1,0 +1,517 @@
+"""The planner's report: report.html (self-contained, figures embedded), report.md, report.json,
+placement.csv and the figures as PNG and SVG (see docs/planner.md for how to read it).
+
+The report is built once as a list of blocks (headings, paragraphs, tables, figures) and rendered to
+Markdown and to HTML, so the two always say the same. Every string that comes from the user (room,
+mount and occluder names, currency, units) is escaped in the HTML with `html.escape`.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from occplan.planner import Configuration, Plan
+
+# ---------------------------------------------------------------------------------------------
+# Blocks
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Heading:
+    text: str
+    level: int = 2
+
+
+@dataclass(frozen=True)
+class Para:
+    text: str
+    css: str = ""
+
+
+@dataclass(frozen=True)
+class Code:
+    text: str
+
+
+@dataclass(frozen=True)
+class Table:
+    header: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+
+
+@dataclass(frozen=True)
+class Figure:
+    name: str
+    caption: str
+
+
+Block = Heading | Para | Code | Table | Figure
+
+
+def _f(x: float | None, digits: int = 3) -> str:
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    return f"{x:.{digits}g}"
+
+
+def _ci(c: Configuration, plan: Plan) -> tuple[str, str, str, str]:
+    m, s, ub = c.worst(plan.confidence)
+    if not s.rmse_tr:
+        return "n/a", "n/a", "n/a", "0"
+    lo, hi = s.ci95()
+    return _f(s.mean), f"{_f(lo)} - {_f(hi)}", _f(ub), str(s.runs)
+
+
+def _money(x: float, plan: Plan) -> str:
+    return f"{x:.4g} {plan.room.costs.currency}"
+
+
+def track_command(plan: Plan, c: Configuration) -> str:
+    """The command that re-simulates a configuration."""
+    m = plan.design_occluders
+    return (
+        f"occplan track {plan.room.source} --cameras {','.join(c.mounts)} "
+        f"--prior {c.prior.spec} --occluders {m}"
+    )
+
+
+def blocks(plan: Plan) -> list[Block]:
+    """The report's content, in reading order."""
+    room, u = plan.room, plan.room.units
+    conf = f"{plan.confidence:.0%}"
+    crowd = (
+        str(plan.crowd_levels[0])
+        if len(plan.crowd_levels) == 1
+        else f"{min(plan.crowd_levels)} to {max(plan.crowd_levels)} "
+        f"(evaluated at {', '.join(map(str, plan.crowd_levels))})"
+    )
+    out: list[Block] = [
+        Heading(f"Camera plan for {room.name}", 1),
+        Para(
+            f"Room file {room.source}. Target: tracking error RMSE_tr at most "
+            f"{plan.target_rmse:g} {u} with {crowd} people in the room, judged by the "
+            f"{conf} upper confidence bound of the simulated RMSE_tr (worst crowd size governs). "
+            f"Fidelity '{plan.fidelity.name}'."
+        ),
+        Heading("Recommendation"),
+    ]
+    rec = plan.recommendation
+    if rec is not None:
+        mean, ci, ub, runs = _ci(rec, plan)
+        out += [
+            Para(
+                f"Install {rec.n_cameras} cameras at mounts {', '.join(rec.mounts)} and obtain "
+                f"occluder priors by '{rec.prior.spec}'. Total cost {_money(rec.cost, plan)} "
+                f"(cameras {_money(rec.cameras.camera_cost, plan)}, priors "
+                f"{_money(rec.prior.cost(rec.n_cameras), plan)}).",
+                "rec",
+            ),
+            Para(
+                f"Simulated RMSE_tr {mean} {u} (95% CI {ci}; {conf} upper bound {ub}, {runs} runs "
+                f"at the worst crowd size), target {plan.target_rmse:g} {u}."
+            ),
+            Para("To re-simulate it independently (e.g. at higher fidelity with --steps 4000):"),
+            Code(track_command(plan, rec)),
+        ]
+    else:
+        best = plan.best_achievable
+        out.append(
+            Para(
+                f"No configuration meets the target of {plan.target_rmse:g} {u}. ",
+                "warn",
+            )
+        )
+        if best is not None:
+            mean, ci, ub, runs = _ci(best, plan)
+            out.append(
+                Para(
+                    f"Best achievable: {best.n_cameras} cameras at {', '.join(best.mounts)} with "
+                    f"'{best.prior.spec}' priors, RMSE_tr {mean} {u} (95% CI {ci}; {conf} upper "
+                    f"bound {ub}), cost {_money(best.cost, plan)}."
+                )
+            )
+            out.append(Code(track_command(plan, best)))
+        if plan.needed:
+            out.append(Para("What would be needed (any one of): " + "; ".join(plan.needed) + "."))
+
+    chosen = plan.chosen
+    out += [Figure("plan", "Floor plan: chosen cameras, their fields of view and coverage.")]
+    if chosen is not None:
+        out.append(Heading("One camera more or less"))
+        rows = []
+        for key, what in (("one_less", "one camera less"), ("one_more", "one camera more")):
+            nb = plan.neighbours.get(key)
+            if nb is None:
+                rows.append((what, "not possible", "", "", "", ""))
+                continue
+            mean, ci, ub, _ = _ci(nb, plan)
+            verdict = (
+                "meets"
+                if ub != "n/a" and nb.upper(plan.confidence) <= plan.target_rmse
+                else "misses"
+            )
+            rows.append(
+                (
+                    what,
+                    f"{','.join(nb.mounts)} + {nb.prior.spec}",
+                    f"{nb.cost - chosen.cost:+.4g}",
+                    mean,
+                    ub,
+                    verdict,
+                )
+            )
+        out.append(
+            Table(
+                (
+                    "change",
+                    "configuration",
+                    f"cost change ({room.costs.currency})",
+                    "RMSE_tr",
+                    f"{conf} upper",
+                    "target",
+                ),
+                tuple(rows),
+            )
+        )
+
+    out.append(Heading("Sensitivity to the crowd"))
+    if plan.sensitivity:
+        rows = []
+        for c in plan.sensitivity:
+            for m, s in sorted(c.refined.items()):
+                lo, hi = s.ci95()
+                rows.append(
+                    (
+                        c.prior.spec,
+                        str(m),
+                        _f(s.mean),
+                        f"{_f(lo)} - {_f(hi)}",
+                        _f(s.bounds(plan.confidence)[1]),
+                        str(s.runs),
+                    )
+                )
+        out.append(
+            Table(("priors", "people M", "RMSE_tr", "95% CI", f"{conf} upper", "runs"), tuple(rows))
+        )
+        out.append(
+            Para(
+                "The chosen cameras with the chosen priors and with the two extremes (no priors, "
+                "perfect priors): their difference is what occluder priors can buy at each crowd "
+                "size (the paper's Fig. 12)."
+            )
+        )
+    out.append(Figure("crowd_sensitivity", "RMSE_tr against the number of people."))
+
+    out.append(Heading("Trade-offs"))
+    out.append(
+        Figure(
+            "rmse_vs_cameras",
+            "RMSE_tr against the number of cameras for each way of obtaining occluder priors "
+            "(best camera set of each size; bars: 95% CI; filled: refined runs, hollow: screening).",
+        )
+    )
+    out.append(
+        Figure("pareto", "Cost against RMSE_tr of every configuration, with the Pareto front.")
+    )
+    rows = tuple(
+        (
+            str(c.n_cameras),
+            ",".join(c.mounts),
+            c.prior.spec,
+            f"{c.cost:.4g}",
+            _f(c.worst_mean()),
+            c.stage,
+        )
+        for c in plan.pareto
+    )
+    out.append(Heading("Pareto front", 3))
+    out.append(
+        Table(("N", "mounts", "priors", f"cost ({room.costs.currency})", "RMSE_tr", "stage"), rows)
+    )
+
+    out.append(Heading("Occluder-prior accuracy needed (Fig. 11)", 3))
+    rows = []
+    for r in plan.required:
+        if r.rmse_occ_needed is None:
+            need = "not reachable, even with perfect priors"
+        elif r.no_priors_needed:
+            need = "no priors needed"
+        else:
+            need = f"RMSE_occ <= {_f(r.rmse_occ_needed)} {u}"
+        rows.append((str(r.n_cameras), ",".join(r.mounts), need))
+    out.append(Table(("N", "mounts", "needed"), tuple(rows)))
+    out.append(
+        Figure(
+            "required_rmse_occ",
+            "How accurate occluder priors must be (RMSE_occ) to reach the target with N cameras, "
+            "interpolated across the prior modes' screening runs.",
+        )
+    )
+
+    out.append(Heading("Predicted error map"))
+    out.append(
+        Figure(
+            "error_map",
+            "Predicted error per floor point from the cameras' Fisher information (a bound that "
+            "ignores the tracker's memory: read it for where the weak spots are).",
+        )
+    )
+    pq = plan.prediction
+    if pq:
+        rows = []
+        for p in plan.priors:
+            rho, ratio = pq.get(f"spearman[{p.spec}]"), pq.get(f"ratio[{p.spec}]")
+            if rho is not None:
+                rows.append((p.spec, _f(rho, 2), _f(ratio, 3)))
+        out.append(
+            Table(("priors", "rank correlation (Spearman)", "simulated / predicted"), tuple(rows))
+        )
+        out.append(
+            Para(
+                "How well the predicted RMSE ranks the camera sets against the simulation (1 = same "
+                "order), and the typical factor by which the simulated RMSE_tr exceeds it."
+            )
+        )
+
+    out.append(Heading("Placement by convex optimisation"))
+    rows = tuple(
+        (
+            str(n),
+            ",".join(s.mount_ids),
+            f"{s.value:.4g}",
+            f"{s.bound:.4g}",
+            f"{s.gap:.3g}",
+            str(s.swaps),
+            _f(plan.model.predicted_rmse(s.indices)),
+        )
+        for n, s in sorted(plan.selections.items())
+    )
+    out.append(
+        Table(
+            (
+                "N",
+                "optimised mounts",
+                "objective",
+                "bound",
+                "gap",
+                "swaps",
+                f"predicted RMSE ({u})",
+            ),
+            rows,
+        )
+    )
+    out.append(
+        Para(
+            "Objective: mean over the floor of log det of the expected Fisher information. No set "
+            "of N cameras can exceed the bound; a gap near 0 means the choice is provably (near) "
+            "optimal for this criterion."
+        )
+    )
+
+    out.append(Heading("All configurations"))
+    rows = []
+    for c in sorted(plan.configurations, key=lambda c: (c.n_cameras, c.cost, c.worst_mean())):
+        mean, ci, ub, runs = _ci(c, plan)
+        rows.append(
+            (
+                str(c.n_cameras),
+                ",".join(c.mounts),
+                "; ".join(c.cameras.sources),
+                c.prior.spec,
+                f"{c.cost:.4g}",
+                mean,
+                ci,
+                ub,
+                runs,
+                _f(c.cameras.predicted_rmse),
+                c.status,
+            )
+        )
+    out.append(
+        Table(
+            (
+                "N",
+                "mounts",
+                "camera set",
+                "priors",
+                "cost",
+                "RMSE_tr",
+                "95% CI",
+                f"{conf} upper",
+                "runs",
+                "predicted",
+                "status",
+            ),
+            tuple(rows),
+        )
+    )
+    f = plan.fidelity
+    out += [
+        Heading("How this was computed"),
+        Para(
+            f"Every configuration was screened with {f.screen_runs} runs of {f.screen_steps} steps "
+            f"({f.screen_particles} particles) at {plan.design_occluders} people; those clearly "
+            "missing the target or clearly beaten by one costing no more (on the same simulated "
+            f"crowds) were dropped; the rest were refined in order of cost with {f.min_runs} to "
+            f"{f.max_runs} runs of {f.steps} steps ({f.particles} particles) at every crowd size. "
+            f"{plan.runs_computed} runs were simulated and {plan.runs_cached} reused from the "
+            f"results store, in {plan.seconds:.0f} s."
+        ),
+    ]
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Rendering
+# ---------------------------------------------------------------------------------------------
+
+
+def _md_cell(s: str) -> str:
+    return s.replace("|", "\\|").replace("\n", " ")
+
+
+def render_markdown(items: list[Block], figure_files: dict[str, str] | None = None) -> str:
+    lines: list[str] = []
+    for b in items:
+        if isinstance(b, Heading):
+            lines += ["#" * b.level + " " + b.text, ""]
+        elif isinstance(b, Para):
+            lines += [("**" + b.text.strip() + "**") if b.css else b.text, ""]
+        elif isinstance(b, Code):
+            lines += ["```", b.text, "```", ""]
+        elif isinstance(b, Table):
+            lines.append("| " + " | ".join(_md_cell(h) for h in b.header) + " |")
+            lines.append("|" + "---|" * len(b.header))
+            for r in b.rows:
+                lines.append("| " + " | ".join(_md_cell(c) for c in r) + " |")
+            lines.append("")
+        elif isinstance(b, Figure):
+            if figure_files and b.name in figure_files:
+                lines += [f"![{b.caption}]({figure_files[b.name]})", "", f"*{b.caption}*", ""]
+    return "\n".join(lines)
+
+
+_CSS = """
+body { font-family: -apple-system, 'Segoe UI', Helvetica, Arial, sans-serif; max-width: 60rem;
+       margin: 2rem auto; padding: 0 1rem; color: #222; line-height: 1.45; }
+h1 { font-size: 1.6rem; } h2 { font-size: 1.25rem; border-bottom: 1px solid #ccc; margin-top: 2rem; }
+table { border-collapse: collapse; font-size: 0.85rem; margin: 0.5rem 0 1rem; }
+th, td { border: 1px solid #ccc; padding: 0.2rem 0.45rem; text-align: left; vertical-align: top; }
+th { background: #f0f0f0; }
+figure { margin: 1rem 0; } figure img { max-width: 100%; height: auto; }
+figcaption { font-size: 0.85rem; color: #555; }
+pre { background: #f6f6f6; padding: 0.5rem; overflow-x: auto; white-space: pre-wrap; }
+p.rec { font-size: 1.1rem; font-weight: bold; } p.warn { font-size: 1.1rem; font-weight: bold;
+       color: #a00; }
+@media print { body { margin: 0; max-width: none; } figure, table { page-break-inside: avoid; }
+               h2 { page-break-after: avoid; } }
+"""
+
+
+def render_html(items: list[Block], images: dict[str, bytes], title: str) -> str:
+    """One self-contained HTML page: PNG figures embedded as base64 data URIs; text escaped."""
+    e = html.escape
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{e(title)}</title>",
+        f"<style>{_CSS}</style></head><body>",
+    ]
+    for b in items:
+        if isinstance(b, Heading):
+            parts.append(f"<h{b.level}>{e(b.text)}</h{b.level}>")
+        elif isinstance(b, Para):
+            cls = f' class="{e(b.css)}"' if b.css else ""
+            parts.append(f"<p{cls}>{e(b.text)}</p>")
+        elif isinstance(b, Code):
+            parts.append(f"<pre><code>{e(b.text)}</code></pre>")
+        elif isinstance(b, Table):
+            head = "".join(f"<th>{e(h)}</th>" for h in b.header)
+            body = "".join(
+                "<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in b.rows
+            )
+            parts.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+        elif isinstance(b, Figure):
+            png = images.get(b.name)
+            if png is None:
+                continue
+            data = base64.b64encode(png).decode("ascii")
+            parts.append(
+                f'<figure><img alt="{e(b.caption)}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{e(b.caption)}</figcaption></figure>"
+            )
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def placement_rows(plan: Plan) -> list[dict[str, Any]]:
+    """The chosen cameras: mount id, x, y, heading (degrees CCW from +x), FOV (degrees)."""
+    ch = plan.chosen
+    if ch is None:
+        return []
+    rows = []
+    for mid in ch.mounts:
+        m = plan.room.mount(mid)
+        rows.append(
+            {
+                "mount": m.id,
+                "x": m.position[0],
+                "y": m.position[1],
+                "heading_deg": round(math.degrees(m.heading), 6),
+                "fov_deg": m.model.fov_deg,
+            }
+        )
+    return rows
+
+
+def _json_clean(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): _json_clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_clean(v) for v in obj]
+    return obj
+
+
+def plan_json(plan: Plan) -> str:
+    """The plan as JSON (non-finite numbers become null)."""
+    return json.dumps(_json_clean(plan.to_dict()), indent=2)
+
+
+def write_report(plan: Plan, out_dir: str | Path) -> dict[str, Path]:
+    """Write report.html, report.md, report.json, placement.csv and figures/*.png|svg into out_dir."""
+    from occplan.figures import save_figures
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = save_figures(plan, out / "figures")
+    items = blocks(plan)
+    files: dict[str, Path] = {}
+    md = render_markdown(items, {k: f"figures/{v['png'].name}" for k, v in figs.items()})
+    files["report.md"] = out / "report.md"
+    files["report.md"].write_text(md, encoding="utf-8")
+    images = {k: v["png"].read_bytes() for k, v in figs.items()}
+    files["report.html"] = out / "report.html"
+    files["report.html"].write_text(
+        render_html(items, images, f"Camera plan for {plan.room.name}"), encoding="utf-8"
+    )
+    files["report.json"] = out / "report.json"
+    files["report.json"].write_text(plan_json(plan), encoding="utf-8")
+    files["placement.csv"] = out / "placement.csv"
+    with files["placement.csv"].open("w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=["mount", "x", "y", "heading_deg", "fov_deg"])
+        w.writeheader()
+        w.writerows(placement_rows(plan))
+    for name, v in figs.items():
+        files[f"figures/{name}.png"] = v["png"]
+        files[f"figures/{name}.svg"] = v["svg"]
+    return files

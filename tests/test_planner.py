@@ -1,0 +1,322 @@
+"""Planner: cost logic, racing, recommendation, infeasible case, Pareto front, Fig. 11 need.
+
+Simulations are replaced by `FakeEvaluator`, a deterministic function of the configuration with
+per-run noise shared across configurations (common random numbers), so the right answer is known.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import numpy as np
+import pytest
+
+from occplan import planner
+from occplan.errors import InputError
+from occplan.experiments import canonical_prior, prior_sigma_v
+from occplan.room import load_room, room_from_dict
+
+ROOM = "rooms/paper-sim.toml"
+FAST = {"max_cameras": 5, "n_grid": 60}
+
+
+class FakeEvaluator:
+    """RMSE_tr = (1.5 + 16/N²)(1 + 1.2 RMSE_occ/RMSE_max)(1 + M/80) x (1 + 0.3 x share of wall-
+    midpoint mounts) x (1 + noise (common_r + own_r / 2)); RMSE_occ = 0.8 σ_v."""
+
+    def __init__(self, noise: float = 0.01, rmse_max: float = 21.0) -> None:
+        self.noise, self.rmse_max = noise, rmse_max
+        self.requests: list[planner.EvalRequest] = []
+        self.computed = 0
+
+    def rmse_occ(self, prior: str) -> float:
+        s = prior_sigma_v(prior)
+        if s is None:
+            return 0.5 * self.rmse_max  # visual hull
+        return self.rmse_max if math.isinf(s) else min(0.8 * s, self.rmse_max)
+
+    def true_mean(self, cams: tuple[str, ...], prior: str, m: int) -> float:
+        n = len(cams)
+        mid = sum(int(c[1:]) % 2 == 0 for c in cams) / n
+        occ = self.rmse_occ(prior)
+        return (1.5 + 16 / n**2) * (1 + 1.2 * occ / self.rmse_max) * (1 + m / 80) * (1 + 0.3 * mid)
+
+    def __call__(self, room, requests):
+        out = []
+        for r in requests:
+            self.requests.append(r)
+            self.computed += r.runs
+            mu = self.true_mean(r.cameras, r.prior, r.n_occluders)
+            vals = []
+            for k in range(r.runs):
+                common = np.random.default_rng(k).normal()
+                key = hash((r.cameras, r.prior, r.n_occluders, r.steps, k)) % 2**32
+                own = np.random.default_rng(key).normal()
+                vals.append(mu * (1 + self.noise * (common + 0.5 * own)))
+            occ = self.rmse_occ(r.prior)
+            out.append(planner.Samples(tuple(vals), (occ,) * r.runs, self.rmse_max))
+        return out
+
+
+@cache
+def room():
+    return load_room(ROOM)
+
+
+def run_plan(target, occluders=40, noise=0.01, **kw):
+    ev = FakeEvaluator(noise)
+    p = planner.plan(room(), target, occluders, evaluator=ev, **{**FAST, **kw})
+    return p, ev
+
+
+def worst_true(ev, c, levels):
+    return max(ev.true_mean(c.mounts, c.prior.spec, m) for m in levels)
+
+
+def test_recommendation_is_the_cheapest_configuration_meeting_the_target():
+    p, ev = run_plan(4.5)
+    assert p.feasible
+    rec = p.recommendation
+    truth = {c.key: worst_true(ev, c, p.crowd_levels) for c in p.configurations}
+    meeting = [c for c in p.configurations if truth[c.key] <= 4.5]
+    assert truth[rec.key] <= 4.5
+    assert rec.cost == pytest.approx(min(c.cost for c in meeting))
+    # among equally cheap ones it is the most accurate
+    same = [c for c in meeting if c.cost == rec.cost]
+    assert truth[rec.key] <= min(truth[c.key] for c in same) * 1.02
+    assert rec.upper(p.confidence) <= 4.5 and rec.status == "recommended"
+
+
+def test_costs_are_cameras_plus_prior_mode_fixed_and_per_camera():
+    d = room().to_dict()
+    for i, m in enumerate(d["mounts"]):
+        m["cost"] = 100.0 + 10 * i
+    d["costs"] = {
+        "currency": "EUR",
+        "prior_modes": [
+            {"mode": "none"},
+            {"mode": "sensors", "sigma_v": 8, "cost": 50, "cost_per_camera": 5},
+            {"mode": "perfect", "cost": 1000, "cost_per_camera": 20},
+        ],
+    }
+    r = room_from_dict(d)
+    ev = FakeEvaluator()
+    p = planner.plan(r, 4.5, 40, evaluator=ev, **FAST)
+    assert [o.spec for o in p.priors] == ["none", "sigma-v=8", "perfect"]
+    for c in p.configurations:
+        cams = sum(100.0 + 10 * int(m[1:]) - 10 for m in c.mounts)
+        fixed, per = {"none": (0, 0), "sigma-v=8": (50, 5), "perfect": (1000, 20)}[c.prior.spec]
+        assert c.cost == pytest.approx(cams + fixed + per * c.n_cameras)
+    d = p.to_dict()
+    assert d["currency"] == "EUR"
+    assert d["recommendation"]["cost"] == pytest.approx(p.recommendation.cost)
+    # the recommendation is still the cheapest meeting the target with these prices
+    truth = {c.key: worst_true(ev, c, p.crowd_levels) for c in p.configurations}
+    ok = [c for c in p.configurations if truth[c.key] <= 4.5]
+    assert p.recommendation.cost == pytest.approx(min(c.cost for c in ok))
+
+
+def test_visual_hull_is_offered_only_when_available():
+    specs = [o.spec for o in planner.prior_options(room(), visual_hull=False)]
+    assert "visual-hull" not in specs
+    assert specs == ["none", "sigma-v=16", "sigma-v=8", "sigma-v=4", "perfect"]
+    assert "visual-hull" in [o.spec for o in planner.prior_options(room(), visual_hull=True)]
+    for s in specs:
+        assert canonical_prior(s) == s  # spelled as --prior takes it
+
+
+def test_worst_crowd_size_governs_a_range():
+    p, ev = run_plan(4.5, "10:70")
+    assert p.crowd_levels == (10, 40, 70)
+    rec = p.recommendation
+    assert set(rec.refined) == {10, 40, 70}
+    for s in rec.refined.values():
+        assert s.bounds(p.confidence)[1] <= 4.5
+    # a cheaper configuration that meets the target at 10 people but not at 70 is not chosen
+    cheaper_at_10 = [
+        c
+        for c in p.configurations
+        if c.cost < rec.cost and ev.true_mean(c.mounts, c.prior.spec, 10) <= 4.0
+    ]
+    assert cheaper_at_10, "the test needs a configuration good only for small crowds"
+    assert rec.worst(p.confidence)[0] == 70
+    sens = {c.prior.spec: c for c in p.sensitivity}
+    assert set(sens[rec.prior.spec].refined) == {10, 40, 70}
+
+
+def test_infeasible_target_reports_best_achievable_and_needs():
+    p, ev = run_plan(1.0)
+    assert not p.feasible and p.recommendation is None
+    best = p.best_achievable
+    assert best is not None and best.status == "best achievable"
+    lowest = min(p.configurations, key=lambda c: worst_true(ev, c, p.crowd_levels))
+    assert worst_true(ev, best, p.crowd_levels) <= worst_true(ev, lowest, p.crowd_levels) * 1.02
+    assert p.needed and any("target of at least" in s for s in p.needed)
+    assert any("--max-cameras" in s for s in p.needed)  # FAST limits to 5 of 8 mounts
+    d = p.to_dict()
+    assert d["feasible"] is False and d["recommendation"] is None
+    assert d["best_achievable"]["mounts"] == list(best.mounts)
+
+
+def test_racing_screens_everything_refines_few_and_drops_only_clear_losers():
+    p, ev = run_plan(4.5)
+    fid = p.fidelity
+    screens = [r for r in ev.requests if r.steps == fid.screen_steps]
+    assert len(screens) == len(p.configurations)  # every configuration screened once
+    refined = [c for c in p.configurations if c.refined]
+    assert 0 < len(refined) < len(p.configurations) / 2
+    for c in p.configurations:
+        t = worst_true(ev, c, p.crowd_levels)
+        if c.status == "infeasible":
+            assert t > 4.5  # never drops one that actually meets the target
+        if c.status == "dominated":
+            assert "costs no more" in c.note
+    for c in refined:
+        for s in c.refined.values():
+            assert fid.min_runs <= s.runs <= fid.max_runs
+
+
+def test_undecided_configurations_get_more_runs():
+    # noisy runs and a target right at a configuration's mean: its CI straddles the target
+    ev = FakeEvaluator(noise=0.08)
+    target = ev.true_mean(("c1", "c3", "c5", "c7"), "sigma-v=8", 40) * 1.005
+    p = planner.plan(room(), target, 40, evaluator=ev, **FAST)
+    runs = [s.runs for c in p.configurations for s in c.refined.values()]
+    assert max(runs) > p.fidelity.min_runs
+    race_ok = planner._Race(room(), ev, p.fidelity, p.confidence, target, p.crowd_levels, print)
+    for c in p.configurations:
+        if c.refined and c.status != "sensitivity":
+            assert (
+                race_ok.decided(c) or max(s.runs for s in c.refined.values()) == p.fidelity.max_runs
+            )
+
+
+def test_paired_comparison_uses_common_random_numbers():
+    rng = np.random.default_rng(0)
+    common = rng.normal(size=5)
+    a = planner.Samples(tuple(5.0 * (1 + 0.2 * common)))
+    b = planner.Samples(tuple(5.1 * (1 + 0.2 * common)))
+    # independent confidence intervals overlap, the paired difference is clear
+    assert a.bounds(0.95)[1] > b.bounds(0.95)[0]
+    assert planner.paired_better(a, b, 0.95)
+    assert not planner.paired_better(b, a, 0.95)
+    assert not planner.paired_better(planner.Samples((1.0,)), b, 0.95)  # one run decides nothing
+
+
+def test_pareto_front_is_non_dominated():
+    p, _ = run_plan(4.5)
+    front = p.pareto
+    assert front == sorted(front, key=lambda c: c.cost)
+    pts = [(c.cost, c.worst_mean()) for c in p.configurations if c.results()]
+    for c in front:
+        assert not any(
+            (x <= c.cost and y < c.worst_mean()) or (x < c.cost and y <= c.worst_mean())
+            for x, y in pts
+        )
+    for x, y in pts:
+        assert any(c.cost <= x and c.worst_mean() <= y for c in front)
+
+
+def test_required_rmse_occ_interpolates_the_curve():
+    assert planner._largest_meeting([(0, 2.0), (10, 4.0), (20, 6.0)], 3.0) == pytest.approx(5.0)
+    assert planner._largest_meeting([(0, 4.0), (10, 5.0)], 3.0) is None
+    assert planner._largest_meeting([(0, 1.0), (21, 2.0)], 3.0) == 21
+    p, ev = run_plan(4.5)
+    by_n = {r.n_cameras: r for r in p.required}
+    assert set(by_n) == set(range(2, 6))
+    for n, r in by_n.items():
+        xs = [x for x, _ in r.curve]
+        assert xs == sorted(xs) and xs[0] == 0.0 and xs[-1] == pytest.approx(21.0)
+        # analytic: (1.5 + 16/N²)(1 + 1.2 x/21)(1.5)(1 + 0.3 mid) = 4.5, with the curve's camera set
+        mid = sum(int(c[1:]) % 2 == 0 for c in r.mounts) / n
+        base = (1.5 + 16 / n**2) * 1.5 * (1 + 0.3 * mid)
+        exact = (4.5 / base - 1) * 21 / 1.2
+        if exact < 0:
+            assert r.rmse_occ_needed is None
+        elif exact >= 21:
+            assert r.no_priors_needed
+        else:
+            # piecewise-linear through exact points of a linear curve: close, noise aside
+            assert r.rmse_occ_needed == pytest.approx(exact, abs=0.6)
+    # more cameras never need better priors
+    needs = [by_n[n].rmse_occ_needed or 0.0 for n in sorted(by_n)]
+    assert needs == sorted(needs)
+
+
+def test_one_camera_more_and_less_keep_the_prior_mode():
+    p, _ = run_plan(4.5)
+    rec = p.recommendation
+    less, more = p.neighbours["one_less"], p.neighbours["one_more"]
+    assert less.n_cameras == rec.n_cameras - 1 and more.n_cameras == rec.n_cameras + 1
+    assert less.prior.spec == more.prior.spec == rec.prior.spec
+    assert less.refined and more.refined
+    assert less.worst_mean() > rec.worst_mean() > more.worst_mean()
+
+
+def test_json_shape_and_track_arguments():
+    p, _ = run_plan(4.5)
+    d = p.to_dict()
+    for key in ("recommendation", "configurations", "pareto", "target_rmse", "fidelity", "room"):
+        assert key in d
+    r = d["recommendation"]
+    for key in ("cameras", "mounts", "prior_mode", "cost", "rmse_tr", "rmse_tr_ci95", "occluders"):
+        assert key in r
+    assert r["cameras"] == len(r["mounts"]) and set(r["mounts"]) <= set(room().mount_ids)
+    assert canonical_prior(r["prior_mode"]) == r["prior_mode"]
+    lo, hi = r["rmse_tr_ci95"]
+    assert lo <= r["rmse_tr"] <= hi
+    assert d["fidelity"] == "standard" and d["target_rmse"] == 4.5
+    assert len(d["configurations"]) == len(p.configurations)
+
+
+def test_same_evaluations_give_the_same_plan():
+    a, _ = run_plan(4.5)
+    b, _ = run_plan(4.5)
+    da, db = a.to_dict(), b.to_dict()
+    for d in (da, db):
+        d.pop("seconds")
+    assert da == db
+
+
+def test_input_errors():
+    with pytest.raises(InputError, match="--target-rmse"):
+        planner.plan(room(), -1, 40, evaluator=FakeEvaluator(), **FAST)
+    with pytest.raises(InputError, match="--fidelity"):
+        planner.fidelity_of("ultra")
+    with pytest.raises(InputError, match="--occluders"):
+        planner.parse_occluders("40:20", room())
+    with pytest.raises(InputError, match="--occluders"):
+        planner.parse_occluders("many", room())
+    assert planner.parse_occluders("20:60", room()) == (20, 40, 60)
+    assert planner.parse_occluders(None, room()) == (room().crowd.count,)
+
+
+def test_paper_fidelity_is_the_papers_protocol():
+    f = planner.FIDELITIES["paper"]
+    assert (f.particles, f.steps) == (1000, 4000) and f.min_runs >= 5
+    for f in planner.FIDELITIES.values():
+        assert f.screen_steps < f.steps and f.min_runs <= f.max_runs
+
+
+def stand_in_run(room, mounts, n_occluders, prior, steps, seed, settings):
+    """A run function for the engine: the fake's mean with seed-dependent noise."""
+    ev = FakeEvaluator()
+    mu = ev.true_mean(tuple(m.id for m in mounts), prior, n_occluders)
+    noise = np.random.default_rng(seed).normal()
+    return {"rmse_tr": mu * (1 + 0.01 * noise), "rmse_occ": ev.rmse_occ(prior), "rmse_max": 21.0}
+
+
+def test_a_repeated_plan_reuses_the_results_store(tmp_path):
+    from occplan.executors import LocalExecutor
+    from occplan.store import open_store
+
+    results = []
+    for _ in range(2):
+        with open_store(tmp_path / "r.sqlite") as st, LocalExecutor(1) as ex:
+            ev = planner.EngineEvaluator(store=st, executor=ex, run_fn=stand_in_run)
+            p = planner.plan(room(), 4.5, 40, evaluator=ev, max_cameras=4, n_grid=60)
+            results.append((p, ev.computed, ev.cached))
+    (p1, computed1, cached1), (p2, computed2, cached2) = results
+    assert computed1 > 0 and computed2 == 0 and cached2 == computed1 + cached1
+    assert p1.recommendation.key == p2.recommendation.key
