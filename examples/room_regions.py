@@ -36,29 +36,25 @@ def main() -> None:
     print(room_summary(room))
     print(f"cameras: {', '.join(cameras.ids)}")
 
-    regions = getattr(vis, "regions", None)
-    if regions is not None:
-        print(f"\n{'region':>6}  {'area':>10}  {'centroid':>18}  cameras")
-        for r in sorted(regions, key=lambda r: -r.area):
-            names = ", ".join(cameras.ids[i] for i in r.cameras) or "(none)"
-            cx, cy = r.centroid
-            print(f"{r.id:>6}  {r.area:>10.2f}  ({cx:>7.2f}, {cy:>7.2f})  {names}")
-        by_count = np.zeros(len(cameras) + 1)
-        for r in regions:
-            by_count[len(r.cameras)] += r.area
-        print(f"\n{len(regions)} regions over {room.free_floor.area:.2f} {u}² of free floor")
-    else:  # an older occplan without regions: sample the free floor on a grid instead
-        minx, miny, maxx, maxy = room.free_floor.bounds
-        xs, ys = np.meshgrid(np.linspace(minx, maxx, 200), np.linspace(miny, maxy, 200))
-        pts = np.column_stack([xs.ravel(), ys.ravel()])
-        pts = pts[shapely.contains_xy(room.free_floor, pts[:, 0], pts[:, 1])]
-        seen = vis.sees(pts)
-        for i, cid in enumerate(cameras.ids):
-            print(f"{cid:>8} sees {seen[:, i].mean():6.1%} of the free floor")
-        counts = seen.sum(axis=1)
-        by_count = np.bincount(counts, minlength=len(cameras) + 1) / len(pts)
-        by_count = by_count * room.free_floor.area
-        print(f"\nfree floor: {room.free_floor.area:.2f} {u}² (sampled on a grid)")
+    print(f"\n{'region':>6}  {'area':>10}  {'centroid':>18}  cameras")
+    for r in sorted(vis.regions, key=lambda r: -r.area):
+        names = ", ".join(cameras.ids[i] for i in r.cameras) or "(none)"
+        cx, cy = r.centroid
+        print(f"{r.id:>6}  {r.area:>10.3g}  ({cx:>7.2f}, {cy:>7.2f})  {names}")
+    print(f"\n{len(vis.regions)} regions over {room.free_floor.area:.2f} {u}² of free floor")
+
+    # Cross-check with the point query the tracker uses: sample the free floor on a grid.
+    minx, miny, maxx, maxy = room.free_floor.bounds
+    xs, ys = np.meshgrid(np.linspace(minx, maxx, 200), np.linspace(miny, maxy, 200))
+    pts = np.column_stack([xs.ravel(), ys.ravel()])
+    pts = pts[shapely.contains_xy(room.free_floor, pts[:, 0], pts[:, 1])]
+    seen = vis.sees(pts)  # (L, N) bool
+    for i, cid in enumerate(cameras.ids):
+        print(
+            f"{cid:>8} sees {seen[:, i].mean():6.1%} of the free floor (grid of {len(pts)} points)"
+        )
+
+    by_count = vis.coverage_areas()  # area seen by exactly k cameras, k = 0..N
     shares = [by_count[0], by_count[1], by_count[2], by_count[3:].sum()]
     total = max(by_count.sum(), 1e-300)
     print(
