@@ -5,9 +5,9 @@ static occluders, walls (non-convex floors included) and the field of view.
 Visible polygon of camera i (`VisibilityMap.visible_polygons[i]`): the FOV wedge (and range disk)
 inside the free floor, minus the shadow every front-facing boundary edge casts (edges of static
 occluders and of the floor outline, so the reflex corners of a non-convex floor shadow too). It
-is star-shaped from the camera. Cameras mounted on a wall or in a corner sit on the boundary: their
-apex (the polygon's vertex and the polar query's origin) is nudged `APEX_NUDGE` x room size into
-the free floor, so a point closer than that to a wedge or shadow edge may go either way.
+is star-shaped from the camera. Cameras mounted on a wall or in a corner sit on the boundary: the
+wedge is cut by the walls through the apex, edges through the apex cast no shadow, and a mount the
+loader accepted a rounding error outside the floor is nudged in (`APEX_NUDGE` x room size).
 
 Regions (`VisibilityMap.regions`): the arrangement of the visible polygons over the free floor.
 Each `Region` is a connected part of the free floor seen by exactly one camera set (the empty set
@@ -52,8 +52,9 @@ from shapely.geometry import Polygon
 from occplan.camera import Cameras
 from occplan.room import Room
 
-APEX_NUDGE = 1e-10  # x room size: how far a boundary-mounted camera's apex moves into the floor
+APEX_NUDGE = 1e-10  # x room size: how far a mount just outside the floor (rounding) moves in
 RANGE_QUAD_SEGS = 64  # polygon approximation of a range disk (the point query uses the exact disk)
+INCIDENT = 1e-12  # x room size: a camera this close to a boundary edge is on it
 SLIVER = 1e-12  # x free-floor area: pieces of the arrangement smaller than this are numerical noise
 
 
@@ -271,7 +272,10 @@ class VisibilityMap:
         ang = np.linspace(psi - hf, psi + hf, 2 + int(math.ceil(2 * hf / (math.pi / 8))))
         wedge = Polygon(np.vstack([apex, apex + far * np.column_stack([np.cos(ang), np.sin(ang)])]))
         base = shapely.intersection(wedge, self._free)
-        shadows = _shadows(self._edges, apex, far)
+        incident = _incident(self._edges, apex, INCIDENT * self._size)
+        if incident.any():  # on a wall, in a corner: only the floor's own directions at the apex
+            base = shapely.intersection(base, _free_cone(self._edges[incident], apex, far))
+        shadows = _shadows(self._edges[~incident], apex, far)
         vis = shapely.difference(base, shadows) if shadows is not None else base
         return _part_at(vis, apex, 1e-6 * self._size)
 
@@ -288,7 +292,7 @@ class VisibilityMap:
         offsets = [0]
         slopes, edges = [], []
         for i, poly in enumerate(self._unbounded):
-            s, e = _polar_sectors(poly, self._apexes[i], axis[i])
+            s, e = _polar_sectors(poly, self._apexes[i], axis[i], 1e-9 * self._size)
             slopes.append(s)
             edges.append(e)
             offsets.append(offsets[-1] + len(s))
@@ -325,21 +329,64 @@ def _boundary_edges(free: shapely.Geometry) -> np.ndarray:
 
 
 def _apex(free: shapely.Geometry, cam: Cameras, i: int, nudge: float) -> np.ndarray:
-    """The camera position, or a point `nudge` from it inside the free floor when it sits on the
-    boundary (wall, corner): tried along the heading, then fanning out across the FOV."""
+    """The camera position when it is on the free floor or its boundary (walls, corners); a mount
+    the loader accepted just outside it (rounding) is nudged in, along the heading or across the
+    FOV, by the smallest of `nudge` x 1, 10, ..., 10^4 that lands inside."""
     c = cam.positions[i].astype(float)
-    if shapely.distance(free.boundary, shapely.Point(c)) > 10 * nudge and shapely.contains_xy(
-        free, *c
-    ):
+    if shapely.intersects_xy(free, *c):
         return c
     psi, hf = float(cam.headings[i]), float(cam.half_fov[i])
-    for frac in (0.0, 0.5, -0.5, 0.9, -0.9, 0.25, -0.25, 0.75, -0.75):
-        for scale in (1.0, 10.0, 100.0):
+    for scale in (1.0, 10.0, 100.0, 1e3, 1e4):
+        for frac in (0.0, 0.5, -0.5, 0.9, -0.9, 0.25, -0.25, 0.75, -0.75):
             a = psi + frac * hf
             p = c + scale * nudge * np.array([math.cos(a), math.sin(a)])
             if shapely.contains_xy(free, *p):
                 return p
-    return c  # no inward direction inside the FOV: the camera sees (almost) nothing
+    return c  # no inward direction inside the FOV: the camera sees nothing
+
+
+def _incident(edges: np.ndarray, apex: np.ndarray, tol: float) -> np.ndarray:
+    """(E,) bool: boundary edges passing within `tol` of the apex (the camera is on them)."""
+    a, b = edges[:, :2], edges[:, 2:]
+    ab = b - a
+    t = np.clip(((apex - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0.0, 1.0)
+    return np.hypot(*(a + t[:, None] * ab - apex).T) <= tol
+
+
+def _free_cone(incident: np.ndarray, apex: np.ndarray, far: float) -> shapely.Geometry:
+    """The directions from a boundary point into the free floor, as a polygon out to `far`.
+
+    The edges through the apex, read as rays from it, split the turn into sectors; the sector just
+    counter-clockwise of a ray along an edge leaving the apex (free floor on an edge's left) is
+    free, the others are not. Rays use the edges' own vertices, so the cone's sides lie exactly
+    on the walls (no slivers between a wall and the cone)."""
+    rays = []  # (bearing, leaves the apex, unit vector)
+    for ax, ay, bx, by in incident:
+        for (x, y), leaving in (((bx, by), True), ((ax, ay), False)):
+            v = np.array([x, y]) - apex
+            n = math.hypot(*v)
+            if n > 0.0:
+                rays.append((math.atan2(v[1], v[0]), leaving, v / n))
+    rays.sort(key=lambda r: r[0])
+    sectors = []
+    for k, (bearing, leaving, u) in enumerate(rays):
+        if not leaving:
+            continue
+        nxt_bearing, _, nxt_u = rays[(k + 1) % len(rays)]
+        span = (nxt_bearing - bearing) % (2 * math.pi)
+        if span == 0.0:
+            continue
+        arc = bearing + np.linspace(0.0, span, 2 + int(math.ceil(span / (math.pi / 8))))[1:-1]
+        ring = np.vstack(
+            [
+                apex,
+                apex + far * u,
+                apex + far * np.column_stack([np.cos(arc), np.sin(arc)]),
+                apex + far * nxt_u,
+            ]
+        )
+        sectors.append(Polygon(ring))
+    return shapely.union_all(sectors) if sectors else Polygon()
 
 
 def _shadows(edges: np.ndarray, apex: np.ndarray, far: float) -> shapely.Geometry | None:
@@ -383,24 +430,30 @@ def _part_at(geom: shapely.Geometry, apex: np.ndarray, tol: float) -> shapely.Ge
 
 
 def _polar_sectors(
-    poly: shapely.Geometry, apex: np.ndarray, axis: np.ndarray
+    poly: shapely.Geometry, apex: np.ndarray, axis: np.ndarray, near: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Sector start slopes (h/d) and far edges of a polygon star-shaped from its vertex `apex`."""
+    """Sector start slopes (h/d) and far edges of a polygon star-shaped from its vertex `apex`,
+    between two sentinel sectors (bearings outside the polygon) whose edge rejects every point."""
     if poly.is_empty or poly.area == 0:
         return np.zeros(0), np.zeros((0, 4))
     ring = np.asarray(poly.exterior.coords)[:-1]
     if not poly.exterior.is_ccw:
         ring = ring[::-1]
     k0 = int(np.argmin(np.hypot(*(ring - apex).T)))
-    ring = np.roll(ring, -k0, axis=0)[1:]  # apex first, then dropped: right wedge ray first
+    ring = np.roll(ring, -k0, axis=0)[1:]  # from the apex CCW: right-most bearing first
+    ring = ring[np.hypot(*(ring - apex).T) > near]  # crumbs at the apex have no bearing
     rel = ring - apex
     depth = rel @ axis
     lateral = rel[:, 1] * axis[0] - rel[:, 0] * axis[1]
     slope = np.maximum.accumulate(lateral / np.maximum(depth, 1e-300))
     start, end = slope[:-1], slope[1:]
-    keep = end > start  # radial edges (shadow boundaries) span no bearing
-    edges = np.hstack([ring[:-1], ring[1:]])[keep]
-    return start[keep].copy(), edges
+    keep = end > start  # radial edges (shadow boundaries, walls through the apex) span no bearing
+    if not keep.any():
+        return np.zeros(0), np.zeros((0, 4))
+    reject = np.array([[*apex, apex[0] - axis[1], apex[1] + axis[0]]])  # every point on its right
+    edges = np.vstack([reject, np.hstack([ring[:-1], ring[1:]])[keep], reject])
+    slopes = np.concatenate([[-np.inf], start[keep], [end[keep][-1]]])
+    return slopes, edges
 
 
 def _arrangement(
