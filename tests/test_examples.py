@@ -29,15 +29,15 @@ def test_example_runs(script: Path, tmp_path: Path) -> None:
     assert "Traceback" not in out.stderr
 
 
-def test_room_regions_example_on_every_sample_room() -> None:
+def test_room_regions_example_on_every_sample_room(monkeypatch, capsys) -> None:
+    """The regions example on every bundled room (in-process: the subprocess test above covers the
+    script as a user runs it)."""
+    import runpy
+
     script = next(p for p in EXAMPLES if p.name == "room_regions.py")
     rooms = sorted((script.parent.parent / "rooms").glob("*.toml"))
     for room in rooms:
-        out = subprocess.run(
-            [sys.executable, str(script), str(room), "--cameras", "4"],
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert out.returncode == 0, f"{room.name}: {out.stderr[-2000:]}"
-        assert "seen by 0 / 1 / 2 / 3+ cameras" in out.stdout
+        monkeypatch.setattr(sys, "argv", [str(script), str(room), "--cameras", "4"])
+        runpy.run_path(str(script), run_name="__main__")
+        out = capsys.readouterr().out
+        assert "seen by 0 / 1 / 2 / 3+ cameras" in out, room.name
