@@ -283,3 +283,23 @@ def test_visible_polygons_are_star_shaped_from_the_camera() -> None:
         segs = shapely.linestrings(np.stack([np.broadcast_to(c, ring.shape), ring], axis=1))
         buffered = free.buffer(1e-7)
         assert shapely.covers(buffered, segs[np.hypot(*(ring - c).T) > 1e-6]).all()
+
+
+def test_two_corner_cameras_hand_worked_regions() -> None:
+    # Paper room, cameras c1 (0, 0) and c3 (100, 0), FOV 90° aimed at the centre: each sees the
+    # whole square except the shadow of the partition [40, 60] x [55, 60]. c1's shadow lies between
+    # the rays through (60, 55) and (40, 60) (y = 11x/12, y = 1.5x); c3's is the mirror image. Both
+    # shadows overlap above the partition where y/1.5 <= x <= 100 - y/1.5, 60 <= y <= 75:
+    #   area = integral_60^75 (100 - 4y/3) dy = 150.
+    # Regions: unseen (that triangle), c1 only, c3 only, and c1+c3 in two parts (below the
+    # partition, and the strip above it between the overlapping shadows' outer rays): 5 in all.
+    vis = vis_of("paper-sim", "n2")
+    assert vis.cameras.ids == ("c1", "c3")
+    areas = vis.coverage_areas()
+    assert areas[0] == pytest.approx(150.0, rel=1e-9)
+    assert sorted(len(r.cameras) for r in vis.regions) == [0, 1, 1, 2, 2]
+    # Without the partition, both corner cameras see everything: a single region, no slivers
+    # along the walls their FOV edges run on.
+    open_vis = vis_of("paper-sim-open", "n2")
+    assert [r.cameras for r in open_vis.regions] == [(0, 1)]
+    assert open_vis.regions[0].area == pytest.approx(10000.0, rel=1e-12)
