@@ -145,3 +145,158 @@ def import_room_command(
     )
     for note in plan.notes:
         console.print(f"  [dim]{escape(note)}[/]", highlight=False, soft_wrap=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# occplan show ROOM / occplan regions ROOM   (owner: visibility helper; see occplan/visibility.py,
+# occplan/plot.py, docs/visibility.md)
+# ---------------------------------------------------------------------------------------------
+
+_CAMERAS_HELP = (
+    "A camera-set id of the room, a count N (the room's set of that size, else N mounts spread "
+    "evenly along the outline) or a comma list of mount ids (default: all mounts)."
+)
+_PLAN_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def _visibility_for(room_path: Path, cameras: str | None):
+    """Load the room, resolve --cameras and build its visibility map."""
+    from occplan.camera import Cameras
+    from occplan.room import load_room, select_mounts
+    from occplan.visibility import build_visibility
+
+    room = load_room(room_path)
+    cams = Cameras.from_mounts(select_mounts(room, cameras))
+    return room, build_visibility(room, cams)
+
+
+def _coverage_totals(vis) -> dict:
+    """Free floor area, area seen by 0, 1, 2, 3+ cameras, region and camera-set counts."""
+    areas = vis.coverage_areas()
+    return {
+        "free_floor_area": float(vis.free_floor.area),
+        "seen_by": {
+            "0": float(areas[0]),
+            "1": float(areas[1:2].sum()),
+            "2": float(areas[2:3].sum()),
+            "3+": float(areas[3:].sum()),
+        },
+        "region_count": len(vis.regions),
+        "camera_set_count": len({r.cameras for r in vis.regions}),
+    }
+
+
+@app.command("show")
+def show(
+    room_path: Path = typer.Argument(..., metavar="ROOM", help="Room file.", show_default=False),
+    cameras: str | None = typer.Option(None, "--cameras", help=_CAMERAS_HELP, show_default=False),
+    output: Path = typer.Option(
+        Path("plan.png"), "-o", "--output", help="Picture to write: .png, .svg or .pdf."
+    ),
+) -> None:
+    """Draw the plan: floor, static occluders, mounts with FOV wedges, and the regions shaded by
+    how many cameras see them, with legend and scale bar."""
+    from occplan.errors import InputError
+    from occplan.plot import plan_figure
+
+    if output.suffix.lower() not in _PLAN_SUFFIXES:
+        raise InputError(
+            f"-o {output}: unsupported picture type {output.suffix or '(none)'!r}; "
+            f"use {', '.join(_PLAN_SUFFIXES)}"
+        )
+    room, vis = _visibility_for(room_path, cameras)
+    n = len(vis.cameras)
+    label = f"{n} camera{'s' if n != 1 else ''}" + (f" ({cameras})" if cameras else "")
+    fig = plan_figure(room, vis.cameras, vis, title=f"{room.name}: {label}")
+    try:
+        fig.savefig(output, bbox_inches="tight")
+    except OSError as exc:
+        raise InputError(f"-o {output}: cannot write ({exc.strerror or exc})") from None
+    t = _coverage_totals(vis)
+    blind = t["seen_by"]["0"] / t["free_floor_area"] if t["free_floor_area"] else 0.0
+    console.print(
+        escape(
+            f"wrote {output}: {label}, {t['region_count']} regions, "
+            f"{100 * blind:.1f}% of the free floor seen by no camera"
+        ),
+        highlight=False,
+        soft_wrap=True,
+    )
+
+
+@app.command("regions")
+def regions(
+    room_path: Path = typer.Argument(..., metavar="ROOM", help="Room file.", show_default=False),
+    cameras: str | None = typer.Option(None, "--cameras", help=_CAMERAS_HELP, show_default=False),
+    as_json: bool = typer.Option(
+        False, "--json", help="Print JSON: regions with polygons (GeoJSON ring lists) and totals."
+    ),
+) -> None:
+    """List the visibility regions (paper 4.3): each a connected part of the free floor seen by
+    exactly one set of cameras; with totals of the area seen by 0, 1, 2 and 3+ cameras."""
+    import json
+    import sys
+
+    import shapely
+    from rich.table import Table
+
+    room, vis = _visibility_for(room_path, cameras)
+    ids = vis.cameras.ids
+    totals = _coverage_totals(vis)
+    if as_json:
+
+        def rings(poly) -> list:
+            poly = shapely.orient_polygons(poly, exterior_cw=False)
+            return [
+                [[float(x), float(y)] for x, y in ring.coords]
+                for ring in (poly.exterior, *poly.interiors)
+            ]
+
+        doc = {
+            "room": room.name,
+            "source": str(room_path),
+            "units": room.units,
+            "cameras": list(ids),
+            "regions": [
+                {
+                    "id": r.id,
+                    "cameras": [ids[i] for i in r.cameras],
+                    "area": r.area,
+                    "centroid": list(r.centroid),
+                    "polygon": rings(r.polygon),
+                }
+                for r in vis.regions
+            ],
+            "totals": totals,
+        }
+        sys.stdout.write(json.dumps(doc, indent=1) + "\n")
+        return
+
+    free = totals["free_floor_area"] or 1.0
+    u2 = f"{room.units}²"
+    table = Table(title=f"{room.name}: {len(ids)} cameras, {totals['region_count']} regions")
+    table.add_column("id", justify="right")
+    table.add_column("cameras")
+    table.add_column(f"area ({u2})", justify="right")
+    table.add_column("share", justify="right")
+    table.add_column("centroid", justify="right")
+    for r in vis.regions:
+        cx, cy = r.centroid
+        table.add_row(
+            str(r.id),
+            escape(", ".join(ids[i] for i in r.cameras) or "(none)"),
+            f"{r.area:.4g}",
+            f"{100 * r.area / free:.2f}%",
+            f"({cx:.4g}, {cy:.4g})",
+        )
+    console.print(table)
+    summary = Table(title="totals", show_header=False)
+    summary.add_column("")
+    summary.add_column("", justify="right")
+    summary.add_column("", justify="right")
+    summary.add_row("free floor", f"{totals['free_floor_area']:.4g} {u2}", "100%")
+    for k, a in totals["seen_by"].items():
+        summary.add_row(f"seen by {k}", f"{a:.4g} {u2}", f"{100 * a / free:.1f}%")
+    summary.add_row("regions", str(totals["region_count"]), "")
+    summary.add_row("distinct camera sets", str(totals["camera_set_count"]), "")
+    console.print(summary)
