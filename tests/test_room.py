@@ -588,6 +588,16 @@ def test_missing_file_and_directory(tmp_path: Path) -> None:
         ]
 
 
+def test_path_through_a_file_is_unreadable(tmp_path: Path) -> None:
+    plain = tmp_path / "plain.toml"
+    plain.write_text(BASE)
+    result = _validate(plain / "room.toml")
+    assert result.exit_code == 2
+    assert (
+        result.stderr.strip() == f"error: {plain / 'room.toml'}: cannot read file (Not a directory)"
+    )
+
+
 def test_unreadable_file(tmp_path: Path) -> None:
     import os
 
