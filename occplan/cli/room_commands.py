@@ -18,7 +18,10 @@ from occplan.cli.app import app, console, err_console
 @app.command("validate")
 def validate(
     rooms: list[Path] = typer.Argument(
-        ..., help="Room files (TOML or JSON, format occplan-room/1).", show_default=False
+        ...,
+        help="Room files (TOML or JSON, format occplan-room/1).",
+        show_default=False,
+        metavar="ROOM...",
     ),
 ) -> None:
     """Check room files: print OK and a one-line summary, or the first error, for each file.
