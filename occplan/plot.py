@@ -172,6 +172,7 @@ def _draw_regions(ax: Axes, vis: VisibilityMap, max_count_class: int) -> list:
                 edgecolor=(1.0, 1.0, 1.0, 0.7),
                 linewidth=0.35,
                 zorder=1,
+                gid=f"region-{r.id}",
             )
         )
     total = max(area.sum(), 1e-300)

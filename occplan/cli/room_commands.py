@@ -212,7 +212,10 @@ def show(
     label = f"{n} camera{'s' if n != 1 else ''}" + (f" ({cameras})" if cameras else "")
     fig = plan_figure(room, vis.cameras, vis, title=f"{room.name}: {label}")
     try:
-        fig.savefig(output, bbox_inches="tight")
+        import matplotlib
+
+        with matplotlib.rc_context({"svg.fonttype": "none"}):  # SVG text stays text (editable)
+            fig.savefig(output, bbox_inches="tight")
     except OSError as exc:
         raise InputError(f"-o {output}: cannot write ({exc.strerror or exc})") from None
     t = _coverage_totals(vis)

@@ -1,0 +1,118 @@
+"""`occplan show` (plan picture) and `occplan regions` (table / JSON), and the plot module."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from matplotlib.figure import Figure
+
+from occplan.camera import Cameras
+from occplan.cli import main
+from occplan.plot import draw_plan
+from occplan.room import load_room, select_mounts
+from occplan.visibility import build_visibility
+
+ROOMS = Path(__file__).resolve().parent.parent / "rooms"
+PAPER = str(ROOMS / "paper-sim.toml")
+
+
+def run(capsys, *args: str) -> tuple[int, str, str]:
+    code = 0
+    try:
+        main(list(args))
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_show_writes_plan_png_in_the_working_directory(tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, out, _ = run(capsys, "show", PAPER, "--cameras", "n4")
+    assert code == 0
+    png = tmp_path / "plan.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "plan.png" in out and "4 cameras" in out
+
+
+def test_show_svg_has_legend_scale_bar_and_mount_labels(tmp_path, capsys) -> None:
+    svg = tmp_path / "plan.svg"
+    code, out, _ = run(capsys, "show", PAPER, "--cameras", "n2", "-o", str(svg))
+    assert code == 0 and str(svg) in out
+    text = svg.read_text()
+    # n2 leaves 150 of the 9900 free units² unseen (see test_visibility): 1.5% -> "2%".
+    for label in ("seen by 0 (2%)", "seen by 1", "seen by 2", "static occluder", "20 units"):
+        assert label in text, label
+    for mount in ("c1", "c3"):
+        assert f">{mount}<" in text
+    assert "unused mount" in text  # c2, c4-c8 drawn as candidates
+
+
+def test_draw_plan_shades_every_region_and_reports_coverage() -> None:
+    room = load_room(PAPER)
+    vis = build_visibility(room, Cameras.from_mounts(select_mounts(room, "n3")))
+    ax = Figure().add_subplot()
+    draw_plan(ax, room, visibility=vis)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    areas = vis.coverage_areas() / room.free_floor.area
+    for k in range(4):
+        share = f"{100 * areas[k]:.0f}%" if areas[k] >= 0.01 or areas[k] == 0 else None
+        if share:
+            assert f"seen by {k} ({share})" in labels
+    shaded = [p for p in ax.patches if (p.get_gid() or "").startswith("region-")]
+    assert len(shaded) == len(vis.regions)
+
+
+def test_show_rejects_bad_output_and_cameras(tmp_path, capsys) -> None:
+    code, _, err = run(capsys, "show", PAPER, "-o", str(tmp_path / "plan.gif"))
+    assert code == 2 and "plan.gif" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run(capsys, "show", PAPER, "--cameras", "c1,c99", "-o", str(tmp_path / "a.png"))
+    assert code == 2 and "c99" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run(capsys, "regions", str(tmp_path / "missing.toml"))
+    assert code == 2 and "missing.toml" in err and "not found" in err
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_regions_json_tiles_the_free_floor(capsys) -> None:
+    code, out, _ = run(capsys, "regions", PAPER, "--cameras", "n4", "--json")
+    assert code == 0
+    doc = json.loads(out)
+    assert doc["cameras"] == ["c1", "c3", "c5", "c7"]
+    regions, totals = doc["regions"], doc["totals"]
+    assert totals["free_floor_area"] == pytest.approx(9900.0)
+    assert totals["region_count"] == len(regions)
+    assert sum(totals["seen_by"].values()) == pytest.approx(9900.0)
+    assert sum(r["area"] for r in regions) == pytest.approx(9900.0)
+    for r in regions:
+        assert set(r["cameras"]) <= set(doc["cameras"])
+        poly = shapely.Polygon(r["polygon"][0], r["polygon"][1:])
+        assert poly.area == pytest.approx(r["area"], rel=1e-9)
+        assert np.allclose([poly.centroid.x, poly.centroid.y], r["centroid"])
+    by_count = {}
+    for r in regions:
+        key = str(len(r["cameras"])) if len(r["cameras"]) < 3 else "3+"
+        by_count[key] = by_count.get(key, 0.0) + r["area"]
+    for key, area in totals["seen_by"].items():
+        assert by_count.get(key, 0.0) == pytest.approx(area, abs=1e-9)
+
+
+def test_regions_cameras_by_ids_equals_set_and_count(capsys) -> None:
+    outs = [
+        run(capsys, "regions", PAPER, "--cameras", spec, "--json")[1]
+        for spec in ("n2", "c1,c3", "2")
+    ]
+    docs = [json.loads(o) for o in outs]
+    assert docs[0]["totals"] == docs[1]["totals"] == docs[2]["totals"]
+    assert docs[0]["totals"]["seen_by"]["0"] == pytest.approx(150.0)
+
+
+def test_regions_table_lists_regions_and_totals(capsys) -> None:
+    code, out, _ = run(capsys, "regions", PAPER, "--cameras", "n2")
+    assert code == 0
+    for text in ("c1, c3", "(none)", "totals", "free floor", "9900", "seen by 3+", "regions"):
+        assert text in out, text
+    assert "150 unit²" in out  # the unseen triangle above the partition
