@@ -21,7 +21,7 @@ def validate(
         ...,
         help="Room files (TOML or JSON, format occplan-room/1).",
         show_default=False,
-        metavar="ROOM...",
+        metavar="ROOM",
     ),
 ) -> None:
     """Check room files: print OK and a one-line summary, or the first error, for each file.
