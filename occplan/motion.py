@@ -96,19 +96,24 @@ def sample_free_points(
     return out
 
 
+# Leaf kernels take arrays but never allocate: compiled without reference counting (`_nrt=False`),
+# which removes ~20 ns of incref/decref per array argument and call from the hot loops.
+_leaf = numba.njit(cache=True, _nrt=False)
+
 # ---------------------------------------------------------------------------------------------
-# numba geometry kernels. A "space" is the tuple (edges, cell_start, cell_edges, geo, dims):
+# numba geometry kernels. A "space" is the tuple (edges, cell_start, cell_edges, geo, dims, state):
 #   edges (E, 4) boundary segments x1 y1 x2 y2; CSR lists of edge indices per grid cell;
-#   geo = [grid x0, grid y0, cell size h, bbox x1, bbox y1]; dims = [nx, ny].
+#   geo = [grid x0, grid y0, cell size h, bbox x1, bbox y1]; dims = [nx, ny];
+#   state (nx*ny,) int8: 1 cell free of edges and inside, 0 free of edges and outside, -1 has edges.
 # ---------------------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True, inline="always")
+@_leaf
 def _orient(ax, ay, bx, by, cx, cy):
     return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
 
 
-@numba.njit(cache=True)
+@_leaf
 def _cell_hits(edges, cell_start, cell_edges, cell, ax, ay, bx, by):
     """Does segment a-b touch any edge listed in grid cell `cell` (closed segments: touching counts)?"""
     lo_x, hi_x = min(ax, bx), max(ax, bx)
@@ -130,12 +135,12 @@ def _cell_hits(edges, cell_start, cell_edges, cell, ax, ay, bx, by):
     return False
 
 
-@numba.njit(cache=True)
+@_leaf
 def _crosses(space, ax, ay, bx, by):
     """True when segment a-b touches the boundary of the space (grid walk over the cells it crosses).
 
     Both ends must lie in the grid's bounding box (callers check)."""
-    edges, cell_start, cell_edges, geo, dims = space
+    edges, cell_start, cell_edges, geo, dims = space[0], space[1], space[2], space[3], space[4]
     x0, y0, h = geo[0], geo[1], geo[2]
     nx, ny = dims[0], dims[1]
     fx, fy = (ax - x0) / h, (ay - y0) / h
@@ -179,29 +184,34 @@ def _crosses(space, ax, ay, bx, by):
     return _cell_hits(edges, cell_start, cell_edges, je * nx + ie, ax, ay, bx, by)
 
 
-@numba.njit(cache=True)
+@_leaf
 def _in_bbox(space, px, py):
     geo = space[3]
     return geo[0] <= px <= geo[3] and geo[1] <= py <= geo[4]
 
 
-@numba.njit(cache=True)
+@_leaf
 def _contains(space, px, py):
-    """Point in the free space (even-odd ray cast to +x over the grid row; boundary points: either)."""
+    """Point in the free space. Even-odd ray cast to +x along the grid row, stopping at the first cell
+    without edges (whose inside/outside state is known). Boundary points may go either way."""
     if not _in_bbox(space, px, py):
         return False
-    edges, cell_start, cell_edges, geo, dims = space
+    edges, cell_start, cell_edges, geo, dims, state = space
     x0, y0, h = geo[0], geo[1], geo[2]
     nx, ny = dims[0], dims[1]
     j = min(max(int(math.floor((py - y0) / h)), 0), ny - 1)
     i0 = min(max(int(math.floor((px - x0) / h)), 0), nx - 1)
+    if state[j * nx + i0] >= 0:
+        return state[j * nx + i0] == 1
     count = 0
     for i in range(i0, nx):
+        cell = j * nx + i
+        if state[cell] >= 0:  # no edges here: its state, flipped by the crossings before it
+            return (count % 2 == 1) != (state[cell] == 1)
         lo = x0 + i * h
         hi = x0 + (i + 1) * h if i < nx - 1 else np.inf
         if i == 0:
             lo = -np.inf
-        cell = j * nx + i
         for k in range(cell_start[cell], cell_start[cell + 1]):
             e = cell_edges[k]
             y1, y2 = edges[e, 1], edges[e, 3]
@@ -214,7 +224,7 @@ def _contains(space, px, py):
     return count % 2 == 1
 
 
-@numba.njit(cache=True)
+@_leaf
 def _segment_free(space, ax, ay, bx, by):
     """Both ends in the free space and the straight segment between them crossing no boundary."""
     if not (_contains(space, ax, ay) and _in_bbox(space, bx, by)):
@@ -224,7 +234,7 @@ def _segment_free(space, ax, ay, bx, by):
     return _contains(space, bx, by)
 
 
-@numba.njit(cache=True)
+@_leaf
 def _step_free(space, ax, ay, bx, by):
     """Segment test for a walker already in the free space: only boundary crossings matter."""
     if not _in_bbox(space, bx, by):
@@ -232,7 +242,7 @@ def _step_free(space, ax, ay, bx, by):
     return not _crosses(space, ax, ay, bx, by)
 
 
-@numba.njit(cache=True)
+@_leaf
 def _uniform_point(space, rng, max_tries):
     geo = space[3]
     x0, y0, x1, y1 = geo[0], geo[1], geo[3], geo[4]
@@ -244,7 +254,7 @@ def _uniform_point(space, rng, max_tries):
     return 0.0, 0.0, False
 
 
-@numba.njit(cache=True)
+@_leaf
 def _draw_target(space, rng, ox, oy, max_tries):
     """A target uniform over the free floor in straight line of sight from (ox, oy).
 
@@ -328,6 +338,10 @@ class FreeSpace:
         cell_idx, edge_idx = cell_idx[order], edge_idx[order]
         cell_start = np.zeros(nx * ny + 1, dtype=np.int64)
         np.add.at(cell_start, cell_idx + 1, 1)
+        state = np.full(nx * ny, -1, dtype=np.int8)
+        empty = cell_start[1:] == 0  # per-cell counts (before the cumulative sum)
+        cx, cy = bx0 + (ii + 0.5) * h, by0 + (jj + 0.5) * h
+        state[empty] = shapely.contains_xy(geom, cx[empty], cy[empty]).astype(np.int8)
         self.bounds = (bx0, by0, bx1, by1)
         self._space = (
             np.ascontiguousarray(edges, dtype=np.float64),
@@ -335,6 +349,7 @@ class FreeSpace:
             edge_idx.astype(np.int64),
             np.array([bx0, by0, h, bx1, by1], dtype=np.float64),
             np.array([nx, ny], dtype=np.int64),
+            state,
         )
 
     @property
@@ -402,18 +417,18 @@ _CT_RETRIES = 3  # new targets tried in one step when the step would leave the f
 _TARGET_TRIES = 2000
 
 
-@numba.njit(cache=True)
+@_leaf
 def _clear_of_others(pos, radius, a, ax, ay, bx, by):
     """The move a->b keeps walker `a` at least r_a + r_j from every other walker j (whole segment)."""
     vx, vy = bx - ax, by - ay
     vv = vx * vx + vy * vy
+    span = math.sqrt(vv)
     for j in range(pos.shape[0]):
-        if j == a:
-            continue
         need = radius[a] + radius[j]
-        if need <= 0.0:
-            continue
         wx, wy = pos[j, 0] - ax, pos[j, 1] - ay
+        reach = need + span
+        if j == a or need <= 0.0 or abs(wx) >= reach or abs(wy) >= reach:
+            continue
         t = 0.0
         if vv > 0.0:
             t = min(max((wx * vx + wy * vy) / vv, 0.0), 1.0)
