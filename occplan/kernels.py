@@ -1,0 +1,572 @@
+"""Compiled kernels of the tracker's likelihood (paper eqs. 3-6 and 4.3), numba with cache=True.
+
+The readable statement of the model is in `occplan.likelihood`; this module is its fast form. The
+plain NumPy reference (tests/reference_likelihood.py, written from the paper's eigen-decomposition
+form of eq. 4) must agree with these kernels to 1e-9 relative.
+
+q_s^m(x) without an eigen-decomposition. Put the camera at the origin, let e be the unit vector of
+the ray to the particle (length R) and e⊥ = (-e_y, e_x). Along/across coordinates of the occluder,
+a = e·x_m and b = e⊥·x_m, are jointly Gaussian. Eq. 4 (the paper's step (b), small D) is exactly
+
+    q = P(|b| <= D/2) · P(0 <= a <= R | b = 0),
+
+with Var b = e⊥ᵀΣe⊥, E[a | b = 0] = eᵀ adj(Σ) μ / e⊥ᵀΣe⊥ and Var(a | b = 0) = det Σ / e⊥ᵀΣe⊥
+(for a 2x2 matrix eᵀ adj(Σ) e = e⊥ᵀ Σ e⊥): the paper's σ_m², α, v1, v2 and φ are this in Σ's
+eigenframe. Per term that is one square root, one division and four erfs, in a branch-free loop
+over occluders that LLVM vectorises.
+
+erf. `erf_fast` is Abramowitz & Stegun 7.1.28, erf x = 1 - (1 + a1 x + ... + a6 x^6)^-16 with
+|error| <= 3e-7 (2.6e-7 measured): only multiplications and one division, so the loop vectorises
+(no SVML on these machines, so libm's erf/exp would be scalar calls). It is odd, monotone and
+saturates at |x| = 6, so every q stays in [0, 1]. `exact=True` uses math.erf instead.
+
+Skipping. Before the loops, per camera, the wedge of rays from the camera to the particles it sees
+is bounded (bearing interval, maximum range); an occluder whose prior mean is farther from that
+wedge than sqrt((D/2 sqrt(α) + z σ_maj)² + (z σ_maj)²), z = `ZCUT` = 8.5, contributes
+q < 1e-16 (both factors' Gaussian tail bounds, see docs/tracker.md) and is dropped for the whole
+cloud.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# Abramowitz & Stegun 7.1.28
+_A1 = 0.0705230784
+_A2 = 0.0422820123
+_A3 = 0.0092705272
+_A4 = 0.0001520143
+_A5 = 0.0002765672
+_A6 = 0.0000430638
+ERF_CLIP = 4.0  # erf_fast(x) = ±(1 - 1.8e-8) for |x| >= 4 (erfc(4) = 1.5e-8: within the bound)
+ERF_FAST_MAX_ERROR = 3e-7  # A&S's bound (2.6e-7 measured over [0, 8])
+ZCUT = 8.5  # Gaussian tail of a skipped occluder: Φ̄(8.5) ≈ 1e-17
+LOG_2PI = math.log(2.0 * math.pi)
+
+# Camera table columns (one row per camera): see `camera_table` in occplan.likelihood.
+CX, CY, COS, SIN, FOCAL, SPOS, STHETA, SREAD, PDET = range(9)
+
+# No "nnan"/"ninf" (-inf log-likelihoods are real) and no "reassoc" (keeps the cancellation-safe
+# order of the erf sums). error_model="numpy": no ZeroDivisionError branch, so divisions vectorise.
+FASTMATH = {"nsz", "arcp", "contract"}
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _p16(x):
+    """(1 + a1|x| + ... + a6|x|^6)^16 of A&S 7.1.28, |x| clipped at ERF_CLIP."""
+    ax = min(abs(x), ERF_CLIP)
+    p = 1.0 + ax * (_A1 + ax * (_A2 + ax * (_A3 + ax * (_A4 + ax * (_A5 + ax * _A6)))))
+    p = p * p
+    p = p * p
+    p = p * p
+    return p * p
+
+
+@njit(cache=True, inline="always")
+def _sign(x):
+    return 1.0 if x >= 0.0 else -1.0
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def erf_fast(x):
+    """erf(x) to 3e-7 (A&S 7.1.28, clipped at |x| = 4), vectorisable: no exp, one division."""
+    return _sign(x) * (1.0 - 1.0 / _p16(x))
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _erf_sum_parts(x, y):
+    """erf_fast(x) + erf_fast(y) = num / den, without a division (cancellation-safe order)."""
+    px = _p16(x)
+    py = _p16(y)
+    sx = _sign(x)
+    sy = _sign(y)
+    den = px * py
+    return (sx + sy) * den - sx * py - sy * px, den
+
+
+@njit(cache=True)
+def erf_fast_array(x):
+    """erf_fast over an array (for tests and the reference)."""
+    out = np.empty_like(x)
+    flat = x.ravel()
+    o = out.ravel()
+    for k in range(flat.shape[0]):
+        o[k] = erf_fast(flat[k])
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# q_s^m(x) for one (particle, camera) pair and all (active) occluders
+#
+# The fast row first screens, branch-free, the terms that are exactly 0 with erf_fast (across
+# factor: both arguments beyond ±ERF_CLIP with opposite signs; along factor: the prior's
+# conditional mean more than ERF_CLIP standard deviations behind the camera or beyond x), copies
+# the others into contiguous buffers, and evaluates those in a vectorised loop: the result is the
+# same as evaluating every term. Isotropic priors (Σ = σ² I, the Kalman filter's) need no square
+# root per term: their k = 1/(sqrt 2 σ) is per occluder.
+# ---------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _q_row_fast(ex, ey, r, i, tab, half_d, out, add, buf, ibuf):
+    # No array views in here: each view costs reference-count traffic per call.
+    iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_wx, gen_wy, sxx, sxy, syy, isd = tab
+    n_iso = iso_k.shape[0]
+    n_gen = sxx.shape[0]
+    if not add:
+        for m in range(out.shape[0]):
+            out[m] = 0.0
+    clip = ERF_CLIP
+    # isotropic: across args k(D/2 ∓ b), along args k a and k (r - a)
+    n = 0
+    for m in range(n_iso):
+        dx = iso_dmx[i, m]
+        dy = iso_dmy[i, m]
+        b = ex * dy - ey * dx
+        a = ex * dx + ey * dy
+        k = iso_k[m]
+        keep = (k * (abs(b) - half_d) < clip) and (k * a > -clip) and (k * (r - a) > -clip)
+        buf[0, n] = b
+        buf[1, n] = a
+        buf[2, n] = k
+        ibuf[n] = m
+        if keep:
+            n += 1
+    for j in range(n):
+        k = buf[2, j]
+        b = buf[0, j]
+        a = buf[1, j]
+        na, da = _erf_sum_parts(k * (half_d - b), k * (half_d + b))
+        nc, dc = _erf_sum_parts(k * (r - a), k * a)
+        buf[3, j] = 0.25 * (na * nc) / (da * dc)
+    for j in range(n):
+        out[ibuf[j]] += buf[3, j]
+    # general Σ: conditional along-ray mean e·adj(Σ)(μ-c) / Var b, screened without square roots
+    n = 0
+    c2 = 2.0 * clip * clip
+    for m in range(n_gen):
+        dx = gen_dmx[i, m]
+        dy = gen_dmy[i, m]
+        b = ex * dy - ey * dx
+        sbb = sxx[m] * ey * ey - 2.0 * sxy[m] * ex * ey + syy[m] * ex * ex
+        ew = (ex * gen_wx[i, m] + ey * gen_wy[i, m]) * isd[m]  # = E sqrt(2 Var b)
+        cw = r * sbb * isd[m] - ew  # = C sqrt(2 Var b)
+        d = abs(b) - half_d
+        lim = c2 * sbb
+        keep = (d < 0.0 or d * d < lim) and (ew > 0.0 or ew * ew < lim)
+        keep = keep and (cw > 0.0 or cw * cw < lim)
+        buf[0, n] = b
+        buf[1, n] = ew
+        buf[2, n] = sbb
+        buf[4, n] = cw
+        ibuf[n] = m
+        if keep:
+            n += 1
+    for j in range(n):
+        k = 1.0 / math.sqrt(2.0 * buf[2, j])
+        b = buf[0, j]
+        na, da = _erf_sum_parts(k * (half_d - b), k * (half_d + b))
+        nc, dc = _erf_sum_parts(k * buf[4, j], k * buf[1, j])
+        buf[3, j] = 0.25 * (na * nc) / (da * dc)
+    for j in range(n):
+        out[n_iso + ibuf[j]] += buf[3, j]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _q_row_exact(ex, ey, r, i, tab, half_d, out, add):
+    """Every term with math.erf, general formula (isotropic priors included)."""
+    iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_wx, gen_wy, sxx, sxy, syy, isd = tab
+    n_iso = iso_k.shape[0]
+    if not add:
+        out[:] = 0.0
+    for m in range(n_iso):
+        b = ex * iso_dmy[i, m] - ey * iso_dmx[i, m]
+        a = ex * iso_dmx[i, m] + ey * iso_dmy[i, m]
+        k = iso_k[m]
+        across = math.erf(k * (half_d - b)) + math.erf(k * (half_d + b))
+        along = math.erf(k * (r - a)) + math.erf(k * a)
+        out[m] += 0.25 * across * along
+    for m in range(sxx.shape[0]):
+        b = ex * gen_dmy[i, m] - ey * gen_dmx[i, m]
+        sbb = sxx[m] * ey * ey - 2.0 * sxy[m] * ex * ey + syy[m] * ex * ex
+        k = 1.0 / math.sqrt(2.0 * sbb)
+        e_ = (ex * gen_wx[i, m] + ey * gen_wy[i, m]) * isd[m] * k  # E[a | b=0] / sqrt(2 Var(a|b))
+        c_ = r * sbb * isd[m] * k - e_
+        across = math.erf(k * (half_d - b)) + math.erf(k * (half_d + b))
+        along = math.erf(c_) + math.erf(e_)
+        out[n_iso + m] += 0.25 * across * along
+
+
+@njit(cache=True, inline="always")
+def _q_row(exact, ex, ey, r, i, tab, half_d, out, add, buf, ibuf):
+    if exact:
+        _q_row_exact(ex, ey, r, i, tab, half_d, out, add)
+    else:
+        _q_row_fast(ex, ey, r, i, tab, half_d, out, add, buf, ibuf)
+
+
+# ---------------------------------------------------------------------------------------------
+# Prior tables
+# ---------------------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def prior_tables(cams, means, covs, det, iso, active):
+    """Tables of the active occluders for the q rows: isotropic ones first, then general ones.
+
+    Returns (tables, order): tables = (iso_dmx, iso_dmy (N, Ai), iso_k (Ai,), gen_dmx, gen_dmy,
+    gen_wx, gen_wy (N, Ag), sxx, sxy, syy, isd (Ag,)) with μ - c, adj(Σ)(μ - c), k = 1/sqrt(2 σ²)
+    and 1/sqrt(det Σ); order (Ai + Ag,) = occluder index of each row position."""
+    n = cams.shape[0]
+    n_iso = 0
+    for j in range(active.shape[0]):
+        if iso[active[j]]:
+            n_iso += 1
+    n_gen = active.shape[0] - n_iso
+    order = np.empty(active.shape[0], dtype=np.int64)
+    a = 0
+    g = n_iso
+    for j in range(active.shape[0]):
+        m = active[j]
+        if iso[m]:
+            order[a] = m
+            a += 1
+        else:
+            order[g] = m
+            g += 1
+    iso_dmx = np.empty((n, n_iso))
+    iso_dmy = np.empty((n, n_iso))
+    iso_k = np.empty(n_iso)
+    gen_dmx = np.empty((n, n_gen))
+    gen_dmy = np.empty((n, n_gen))
+    gen_wx = np.empty((n, n_gen))
+    gen_wy = np.empty((n, n_gen))
+    sxx = np.empty(n_gen)
+    sxy = np.empty(n_gen)
+    syy = np.empty(n_gen)
+    isd = np.empty(n_gen)
+    for j in range(n_iso):
+        iso_k[j] = 1.0 / math.sqrt(2.0 * covs[order[j], 0, 0])
+    for j in range(n_gen):
+        m = order[n_iso + j]
+        sxx[j] = covs[m, 0, 0]
+        sxy[j] = covs[m, 0, 1]
+        syy[j] = covs[m, 1, 1]
+        isd[j] = 1.0 / math.sqrt(det[m])
+    for i in range(n):
+        for j in range(n_iso):
+            m = order[j]
+            iso_dmx[i, j] = means[m, 0] - cams[i, CX]
+            iso_dmy[i, j] = means[m, 1] - cams[i, CY]
+        for j in range(n_gen):
+            m = order[n_iso + j]
+            dx = means[m, 0] - cams[i, CX]
+            dy = means[m, 1] - cams[i, CY]
+            gen_dmx[i, j] = dx
+            gen_dmy[i, j] = dy
+            gen_wx[i, j] = syy[j] * dx - sxy[j] * dy
+            gen_wy[i, j] = -sxy[j] * dx + sxx[j] * dy
+    tables = (iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_wx, gen_wy, sxx, sxy, syy, isd)
+    return tables, order
+
+
+@njit(cache=True)
+def _point_segment_distance(px, py, ax, ay, bx, by):
+    vx, vy = bx - ax, by - ay
+    wx, wy = px - ax, py - ay
+    vv = vx * vx + vy * vy
+    t = 0.0
+    if vv > 0.0:
+        t = min(max((wx * vx + wy * vy) / vv, 0.0), 1.0)
+    dx, dy = wx - t * vx, wy - t * vy
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True)
+def active_occluders(points, visible, cams, means, sig_maj, sqrt_alpha, half_d, zcut):
+    """Indices of the occluders whose prior can reach a line of sight from some camera to some
+    particle it sees (the others give q < 1e-16 everywhere; see the module docstring)."""
+    n_p = points.shape[0]
+    n = cams.shape[0]
+    k = means.shape[0]
+    keep = np.zeros(k, dtype=np.bool_)
+    for i in range(n):
+        cx, cy, c, s = cams[i, CX], cams[i, CY], cams[i, COS], cams[i, SIN]
+        lo = np.inf
+        hi = -np.inf
+        rmax2 = 0.0
+        for l in range(n_p):  # noqa: E741
+            if not visible[l, i]:
+                continue
+            rx = points[l, 0] - cx
+            ry = points[l, 1] - cy
+            d = c * rx + s * ry
+            h = -s * rx + c * ry
+            if d <= 0.0:  # cannot happen for a visible point; be safe: no skipping for this camera
+                lo, hi = -np.inf, np.inf
+                rmax2 = np.inf
+                break
+            slope = h / d
+            lo = min(lo, slope)
+            hi = max(hi, slope)
+            rmax2 = max(rmax2, rx * rx + ry * ry)
+        if lo > hi:  # the camera sees no particle
+            continue
+        if not (np.isfinite(lo) and np.isfinite(hi) and np.isfinite(rmax2)):
+            keep[:] = True
+            break
+        rmax = math.sqrt(rmax2)
+        phi_lo = math.atan(lo)
+        phi_hi = math.atan(hi)
+        # the wedge's boundary rays, in room coordinates
+        alo = c * math.cos(phi_lo) - s * math.sin(phi_lo)
+        blo = s * math.cos(phi_lo) + c * math.sin(phi_lo)
+        ahi = c * math.cos(phi_hi) - s * math.sin(phi_hi)
+        bhi = s * math.cos(phi_hi) + c * math.sin(phi_hi)
+        for m in range(k):
+            if keep[m]:
+                continue
+            rx = means[m, 0] - cx
+            ry = means[m, 1] - cy
+            d = c * rx + s * ry
+            h = -s * rx + c * ry
+            rho = math.sqrt(rx * rx + ry * ry)
+            ang = math.atan2(h, d)
+            if phi_lo <= ang <= phi_hi:
+                dist = max(0.0, rho - rmax)
+            else:
+                d1 = _point_segment_distance(rx, ry, 0.0, 0.0, rmax * alo, rmax * blo)
+                d2 = _point_segment_distance(rx, ry, 0.0, 0.0, rmax * ahi, rmax * bhi)
+                dist = min(d1, d2)
+            zs = zcut * sig_maj[m]
+            reach = math.sqrt((half_d * sqrt_alpha[m] + zs) ** 2 + zs * zs)
+            if dist < reach:
+                keep[m] = True
+    return np.nonzero(keep)[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# log p(η | x): Gaussian priors (eqs. 4-6 with the partitioning of 4.3 and p_detect)
+# ---------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, fastmath={"nsz", "arcp", "contract", "reassoc"})
+def _clamped_product(acc):
+    p = 1.0
+    for m in range(acc.shape[0]):
+        p *= max(1.0 - acc[m], 0.0)
+    return p
+
+
+@njit(cache=True, error_model="numpy")
+def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out):
+    """log p(η | x) for every particle with Gaussian occluder priors.
+
+    p(η | x) = Π_{i∈O} p_i Σ_{T⊆Z'} (-1)^|T| Π_{j∈T} p_j p^mv_{O∪T}(x), where O are the cameras
+    that see the object, Z' those that do not but whose visibility region contains x, p_i the
+    detection probabilities and p^mv_S(x) = Π_m max(0, 1 - Σ_{s∈S} q_s^m(x)) (eq. 5). With every
+    p_i = 1 this is the recursion of eq. 6. p = 0 (log -inf) when a camera of O cannot see x.
+    The sum over T is built by subset sums: acc_T = acc_{T minus its lowest camera} + q_lowest."""
+    a = tables[2].shape[0] + tables[7].shape[0]
+    n_p = points.shape[0]
+    n = cams.shape[0]
+    zlist = np.empty(n, dtype=np.int64)
+    nz_max = 0
+    for l in range(n_p):  # noqa: E741
+        nz = 0
+        for i in range(n):
+            if (not seen[i]) and visible[l, i]:
+                nz += 1
+        nz_max = max(nz_max, nz)
+    acc = np.empty((1 << nz_max, a))
+    coef = np.empty(1 << nz_max)
+    qz = np.empty((max(nz_max, 1), a))
+    buf = np.empty((5, a))
+    ibuf = np.empty(a, dtype=np.int64)
+    log_pdet_o = 0.0
+    for i in range(n):
+        if seen[i]:
+            log_pdet_o += math.log(cams[i, PDET]) if cams[i, PDET] > 0.0 else -np.inf
+    for l in range(n_p):  # noqa: E741
+        x = points[l, 0]
+        y = points[l, 1]
+        ok = True
+        nz = 0
+        for i in range(n):
+            if seen[i]:
+                if not visible[l, i]:
+                    ok = False
+                    break
+            elif visible[l, i]:
+                zlist[nz] = i
+                nz += 1
+        if not ok:
+            out[l] = -np.inf
+            continue
+        base = acc[0]
+        base[:] = 0.0
+        for i in range(n):
+            if not seen[i]:
+                continue
+            rx = x - cams[i, CX]
+            ry = y - cams[i, CY]
+            r = math.sqrt(rx * rx + ry * ry)
+            _q_row(exact, rx / r, ry / r, r, i, tables, half_d, base, True, buf, ibuf)
+        for j in range(nz):
+            i = zlist[j]
+            rx = x - cams[i, CX]
+            ry = y - cams[i, CY]
+            r = math.sqrt(rx * rx + ry * ry)
+            _q_row(exact, rx / r, ry / r, r, i, tables, half_d, qz[j], False, buf, ibuf)
+        total = _clamped_product(base)
+        coef[0] = 1.0
+        for t in range(1, 1 << nz):
+            prev = t & (t - 1)
+            low = 0
+            while not (t >> low) & 1:
+                low += 1
+            coef[t] = -coef[prev] * cams[zlist[low], PDET]
+            row = acc[t]
+            prow = acc[prev]
+            qrow = qz[low]
+            for m in range(a):
+                row[m] = prow[m] + qrow[m]
+            total += coef[t] * _clamped_product(row)
+        out[l] = math.log(total) + log_pdet_o if total > 0.0 else -np.inf
+
+
+# ---------------------------------------------------------------------------------------------
+# log p(η | x): the two extremes of section 5 (no recursion)
+# ---------------------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def log_pattern_perfect(points, visible, seen, cams, occ, half_d, out):
+    """Moving occluders at known positions `occ` (M, 2) act as static ones: camera i's view of x is
+    clear when it sees x through static occluders and FOV and no occluder centre lies closer than
+    D/2 to the segment camera-x (the world's rule). p(η | x) = Π_{i∈O} p_i [clear_i] ·
+    Π_{j∉O, j sees x} (1 - p_j [clear_j]): 0/1 consistency when every p_i = 1."""
+    n_p = points.shape[0]
+    n = cams.shape[0]
+    k = occ.shape[0]
+    log_pdet_o = 0.0
+    for i in range(n):
+        if seen[i]:
+            log_pdet_o += math.log(cams[i, PDET]) if cams[i, PDET] > 0.0 else -np.inf
+    for l in range(n_p):  # noqa: E741
+        x = points[l, 0]
+        y = points[l, 1]
+        logp = log_pdet_o
+        for i in range(n):
+            if not visible[l, i]:
+                if seen[i]:
+                    logp = -np.inf
+                    break
+                continue
+            cx = cams[i, CX]
+            cy = cams[i, CY]
+            clear = True
+            for m in range(k):
+                if _point_segment_distance(occ[m, 0], occ[m, 1], cx, cy, x, y) < half_d:
+                    clear = False
+                    break
+            if seen[i]:
+                if not clear:
+                    logp = -np.inf
+                    break
+            elif clear:
+                pm = 1.0 - cams[i, PDET]
+                if pm <= 0.0:
+                    logp = -np.inf
+                    break
+                logp += math.log(pm)
+        out[l] = logp
+
+
+@njit(cache=True)
+def log_pattern_none(points, visible, seen, cams, out):
+    """No occluder information: p(η | x) = Π_{i∈O} p_i when every camera of O sees x through static
+    occluders and FOV, else 0 (section 5; any moving occluder may explain a miss)."""
+    n_p = points.shape[0]
+    n = cams.shape[0]
+    log_pdet_o = 0.0
+    for i in range(n):
+        if seen[i]:
+            log_pdet_o += math.log(cams[i, PDET]) if cams[i, PDET] > 0.0 else -np.inf
+    for l in range(n_p):  # noqa: E741
+        ok = True
+        for i in range(n):
+            if seen[i] and not visible[l, i]:
+                ok = False
+                break
+        out[l] = log_pdet_o if ok else -np.inf
+
+
+# ---------------------------------------------------------------------------------------------
+# log f(Z | η, x): eq. 3's Gaussian product with σ_v from eq. 2
+# ---------------------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def log_measurement(points, seen, z, cams, out):
+    """Σ_{i∈O} log N(z_i; f h_i(x)/d_i(x), σ_v_i(x)²); -inf when x is behind a camera of O."""
+    n_p = points.shape[0]
+    n = cams.shape[0]
+    for l in range(n_p):  # noqa: E741
+        x = points[l, 0]
+        y = points[l, 1]
+        acc = 0.0
+        for i in range(n):
+            if not seen[i]:
+                continue
+            rx = x - cams[i, CX]
+            ry = y - cams[i, CY]
+            c = cams[i, COS]
+            s = cams[i, SIN]
+            d = c * rx + s * ry
+            if d <= 0.0:
+                acc = -np.inf
+                break
+            h = -s * rx + c * ry
+            f = cams[i, FOCAL]
+            ratio = h / d
+            f2 = f * f
+            var = (
+                f2 * (1.0 + ratio * ratio) ** 2 * cams[i, STHETA] ** 2
+                + f2 * (h * h + d * d) / (d * d * d * d) * cams[i, SPOS] ** 2
+                + cams[i, SREAD] ** 2
+            )
+            dz = z[i] - f * ratio
+            acc += -0.5 * (dz * dz / var + math.log(var) + LOG_2PI)
+        out[l] = acc
+
+
+# ---------------------------------------------------------------------------------------------
+# The public q_s^m(x) array (no skipping)
+# ---------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, error_model="numpy")
+def occlusion_probability_all(points, cams, tables, order, k_total, half_d, exact):
+    """(L, N, K) q_s^m(x) for every particle, camera and occluder (the particle at a camera: 0)."""
+    n_p = points.shape[0]
+    n = cams.shape[0]
+    a = order.shape[0]
+    out = np.zeros((n_p, n, k_total))
+    row = np.empty(a)
+    buf = np.empty((5, a))
+    ibuf = np.empty(a, dtype=np.int64)
+    for l in range(n_p):  # noqa: E741
+        for i in range(n):
+            rx = points[l, 0] - cams[i, CX]
+            ry = points[l, 1] - cams[i, CY]
+            r = math.sqrt(rx * rx + ry * ry)
+            if r == 0.0:
+                continue
+            _q_row(exact, rx / r, ry / r, r, i, tables, half_d, row, False, buf, ibuf)
+            for j in range(a):
+                out[l, i, order[j]] = row[j]
+    return out
