@@ -75,7 +75,7 @@ def pattern_gaussian(q, visible, seen, p_detect) -> np.ndarray:
     """p(η | x) by explicit inclusion-exclusion over subsets T of the unseen cameras (eq. 6 with
     detection probabilities), restricted to cameras whose visibility region contains x (4.3)."""
     seen = np.asarray(seen, bool)
-    O = list(np.nonzero(seen)[0])
+    O = list(np.nonzero(seen)[0])  # noqa: E741  (the paper-like name of the seen set)
     Z = list(np.nonzero(~seen)[0])
     total = np.zeros(q.shape[0])
     for size in range(len(Z) + 1):
