@@ -209,7 +209,9 @@ def show(
         )
     room, vis = _visibility_for(room_path, cameras)
     n = len(vis.cameras)
-    label = f"{n} camera{'s' if n != 1 else ''}" + (f" ({cameras})" if cameras else "")
+    label = f"{n} camera{'s' if n != 1 else ''}"
+    if cameras and not cameras.strip().isdigit():
+        label += f" ({cameras})"
     fig = plan_figure(room, vis.cameras, vis, title=f"{room.name}: {label}")
     try:
         import matplotlib
