@@ -28,6 +28,7 @@ Phantoms (parts holding nobody) and the object's own blob (paper 4.4, last parag
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,6 +46,7 @@ from occplan.scanline import (
     scan_geometry,
     trace_scan_lines,
 )
+from occplan.visibility import build_visibility
 from occplan.world import WorldTrace
 
 # ---------------------------------------------------------------------------------------------
@@ -500,12 +502,16 @@ def visual_hull_polygons(
     room: Room,
     geometry: ScanGeometry,
     foreground: np.ndarray,
-    visible: list[shapely.Geometry] | None = None,
+    visible: Sequence[shapely.Geometry] | None = None,
+    min_area: float | None = None,
 ) -> np.ndarray:
     """The visual hull's parts as an array of shapely Polygons (exact, for one step's scan lines).
 
-    `visible[i]` is the floor camera i sees (default: the fan of its column rays)."""
-    visible = visible if visible is not None else fan_polygons(geometry)
+    `foreground` (N, W_max) bool; `visible[i]` is the floor camera i sees (default: the visibility
+    map's visible polygons). Parts smaller than `min_area` (default 1e-6 x the free floor, slivers
+    where polygon edges nearly coincide) are left out."""
+    if visible is None:
+        visible = build_visibility(room, geometry.cameras).visible_polygons
     cams = geometry.cameras
     minx, miny, maxx, maxy = room.outline.bounds
     far = 2.0 * np.hypot(maxx - minx, maxy - miny) + 1.0
@@ -536,7 +542,11 @@ def visual_hull_polygons(
             hull, shapely.union(cones, shapely.difference(floor, visible[i]))
         )
     parts = shapely.get_parts(hull)
-    return parts[shapely.get_type_id(parts) == 3] if len(parts) else parts
+    if not len(parts):
+        return parts
+    parts = parts[shapely.get_type_id(parts) == 3]
+    tiny = 1e-6 * floor.area if min_area is None else min_area
+    return parts[shapely.area(parts) >= tiny]
 
 
 def polygon_moments(polygons: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -678,3 +688,55 @@ def _visual_hull(
 ) -> OccluderPriors:
     """Producer for `--prior visual-hull` (the rng is unused: scan-line noise has its own stream)."""
     return visual_hull_mode(trace, room)
+
+
+@njit(cache=True)
+def _q_cells(cams, pts, centres, starts, r2):
+    n_l, n_c, k = pts.shape[0], cams.shape[0], starts.shape[0] - 1
+    out = np.zeros((n_l, n_c, k))
+    for l in range(n_l):  # noqa: E741
+        for i in range(n_c):
+            ax, ay = cams[i, 0], cams[i, 1]
+            vx, vy = pts[l, 0] - ax, pts[l, 1] - ay
+            vv = vx * vx + vy * vy
+            for m in range(k):
+                hit = 0
+                for c in range(starts[m], starts[m + 1]):
+                    wx, wy = centres[c, 0] - ax, centres[c, 1] - ay
+                    s = 0.0
+                    if vv > 0.0:
+                        s = min(max((wx * vx + wy * vy) / vv, 0.0), 1.0)
+                    dx, dy = wx - s * vx, wy - s * vy
+                    if dx * dx + dy * dy < r2:
+                        hit += 1
+                n = starts[m + 1] - starts[m]
+                out[l, i, m] = hit / n if n > 0 else 0.0
+    return out
+
+
+def occlusion_probability_cells(
+    grid: HullGrid,
+    parts: HullParts,
+    camera_positions: np.ndarray,
+    points: np.ndarray,
+    diameter: float,
+) -> np.ndarray:
+    """q_s^m(x) for centres uniform over each kept grid part: the share of its cells within D/2 of
+    the segment camera s -> x (the grid form of `occlusion_probability_uniform`), (L, N, K_kept)."""
+    lab = parts.labels.ravel()[grid.cells]
+    kept_ids = np.flatnonzero(parts.kept) + 1
+    remap = np.zeros(len(parts) + 1, dtype=np.int64)
+    remap[kept_ids] = np.arange(1, len(kept_ids) + 1)
+    m = remap[lab]
+    order = np.argsort(m, kind="stable")
+    m_sorted = m[order]
+    sel = m_sorted > 0
+    centres = np.ascontiguousarray(grid.centres[order][sel])
+    starts = np.searchsorted(m_sorted[sel], np.arange(1, len(kept_ids) + 2))
+    return _q_cells(
+        np.ascontiguousarray(camera_positions, dtype=float).reshape(-1, 2),
+        np.ascontiguousarray(points, dtype=float).reshape(-1, 2),
+        centres,
+        starts.astype(np.int64),
+        (diameter / 2.0) ** 2,
+    )
