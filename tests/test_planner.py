@@ -38,7 +38,7 @@ class FakeEvaluator:
 
     def true_mean(self, cams: tuple[str, ...], prior: str, m: int) -> float:
         n = len(cams)
-        mid = sum(int(c[1:]) % 2 == 0 for c in cams) / n
+        mid = sum(c[-1:] in "2468" for c in cams) / n
         occ = self.rmse_occ(prior)
         return (1.5 + 16 / n**2) * (1 + 1.2 * occ / self.rmse_max) * (1 + m / 80) * (1 + 0.3 * mid)
 
@@ -229,7 +229,7 @@ def test_required_rmse_occ_interpolates_the_curve():
         xs = [x for x, _ in r.curve]
         assert xs == sorted(xs) and xs[0] == 0.0 and xs[-1] == pytest.approx(21.0)
         # analytic: (1.5 + 16/N²)(1 + 1.2 x/21)(1.5)(1 + 0.3 mid) = 4.5, with the curve's camera set
-        mid = sum(int(c[1:]) % 2 == 0 for c in r.mounts) / n
+        mid = sum(c[-1:] in "2468" for c in r.mounts) / n
         base = (1.5 + 16 / n**2) * 1.5 * (1 + 0.3 * mid)
         exact = (4.5 / base - 1) * 21 / 1.2
         if exact < 0:

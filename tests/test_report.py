@@ -1,0 +1,173 @@
+"""The planner's report files and the `occplan plan` command (simulations replaced by a fake)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+
+import pytest
+from test_planner import FAST, FakeEvaluator
+
+from occplan import planner, report
+from occplan.cli import main
+from occplan.room import load_room, room_from_dict
+
+HOSTILE = "<script>alert('x')</script> & Co"
+FILES = ("report.html", "report.md", "report.json", "placement.csv")
+FIGS = ("plan", "rmse_vs_cameras", "pareto", "required_rmse_occ", "error_map", "crowd_sensitivity")
+
+
+def hostile_room():
+    d = load_room("rooms/paper-sim.toml").to_dict()
+    d["name"] = HOSTILE
+    d["costs"]["currency"] = "<b>€</b>"
+    d["mounts"][0]["id"] = "<img src=x onerror=alert(1)>"
+    ids = {"c1": d["mounts"][0]["id"]}
+    d["camera_sets"] = [
+        {"id": s["id"], "mounts": [ids.get(m, m) for m in s["mounts"]]} for s in d["camera_sets"]
+    ]
+    return room_from_dict(d, source="hostile.toml")
+
+
+@pytest.fixture(scope="module")
+def feasible(tmp_path_factory):
+    room = hostile_room()
+    p = planner.plan(room, 4.5, "20:60", evaluator=FakeEvaluator(), **FAST)
+    out = tmp_path_factory.mktemp("report")
+    files = report.write_report(p, out)
+    return p, out, files
+
+
+def test_every_report_file_and_figure_is_written(feasible):
+    p, out, files = feasible
+    for name in FILES:
+        assert (out / name).stat().st_size > 0
+    for fig in FIGS:
+        png, svg = out / "figures" / f"{fig}.png", out / "figures" / f"{fig}.svg"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert b"<svg" in svg.read_bytes()[:2000]
+        assert files[f"figures/{fig}.png"] == png
+
+
+def test_html_is_self_contained_and_escapes_user_strings(feasible):
+    p, out, _ = feasible
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert "<script" not in page.lower()
+    assert "<img src=x" not in page and "<b>€</b>" not in page
+    assert "&lt;script&gt;" in page and "&lt;b&gt;€&lt;/b&gt;" in page
+    # every figure is embedded; nothing is loaded from elsewhere
+    srcs = re.findall(r'src="([^"]*)"', page)
+    assert len(srcs) == len(FIGS) and all(s.startswith("data:image/png;base64,") for s in srcs)
+    assert "href=" not in page
+    assert "@media print" in page
+
+
+def test_markdown_and_json_tell_the_same_recommendation(feasible):
+    p, out, _ = feasible
+    rec = p.recommendation
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert f"Install {rec.n_cameras} cameras" in md
+    assert f"--prior {rec.prior.spec}" in md and ",".join(rec.mounts) in md
+    for fig in FIGS:
+        assert f"figures/{fig}.png" in md
+    doc = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    assert doc["recommendation"]["mounts"] == list(rec.mounts)
+    assert doc["recommendation"]["prior_mode"] == rec.prior.spec
+    assert doc["occluders"] == [20, 40, 60]
+    assert doc["room"] == HOSTILE
+
+
+def test_placement_csv_lists_the_chosen_mounts(feasible):
+    p, out, _ = feasible
+    with (out / "placement.csv").open(encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["mount"] for r in rows] == list(p.recommendation.mounts)
+    for r in rows:
+        m = p.room.mount(r["mount"])
+        assert (float(r["x"]), float(r["y"])) == m.position
+        assert float(r["heading_deg"]) == pytest.approx(math.degrees(m.heading), abs=1e-5)
+        assert float(r["fov_deg"]) == m.model.fov_deg
+
+
+def run_cli(args: list[str]) -> int:
+    """Run `occplan ARGS` in this process; the exit code."""
+    try:
+        main(args)
+    except SystemExit as exc:
+        return 0 if exc.code is None else int(exc.code)
+    return 0
+
+
+@pytest.fixture
+def fake_engine(monkeypatch):
+    """Make the CLI's engine evaluator the fake one."""
+
+    class Fake(FakeEvaluator):
+        def __init__(self, **_kw):
+            super().__init__()
+
+    monkeypatch.setattr(planner, "EngineEvaluator", Fake)
+
+
+def test_cli_json_and_exit_code_zero(fake_engine, capsys, tmp_path):
+    code = run_cli(
+        [
+            "plan",
+            "rooms/paper-sim.toml",
+            "--target-rmse",
+            "4.5",
+            "--occluders",
+            "40",
+            "--max-cameras",
+            "5",
+            "--store",
+            str(tmp_path / "s.sqlite"),
+            "--json",
+        ]
+    )
+    assert code == 0
+    doc = json.loads(capsys.readouterr().out)
+    rec = doc["recommendation"]
+    assert rec["cameras"] == len(rec["mounts"]) and rec["occluders"] == 40
+    assert doc["fidelity"] == "standard" and doc["target_rmse"] == 4.5
+    assert doc["pareto"] and doc["configurations"]
+
+
+def test_cli_infeasible_exits_3_and_still_writes_the_report(fake_engine, capsys, tmp_path):
+    out = tmp_path / "rep"
+    code = run_cli(
+        [
+            "plan",
+            "rooms/paper-sim.toml",
+            "--target-rmse",
+            "0.5",
+            "--max-cameras",
+            "4",
+            "--fidelity",
+            "quick",
+            "--store",
+            str(tmp_path / "s.sqlite"),
+            "--report",
+            str(out),
+        ]
+    )
+    assert code == 3
+    text = capsys.readouterr().out
+    assert "No configuration meets the target" in text and "Best achievable" in text
+    for name in FILES:
+        assert (out / name).exists()
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert "No configuration meets the target" in md and "What would be needed" in md
+    doc = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    assert doc["feasible"] is False and doc["best_achievable"]["mounts"]
+
+
+def test_cli_bad_input_is_one_line_exit_2(capsys):
+    code = run_cli(["plan", "rooms/paper-sim.toml", "--target-rmse", "3", "--occluders", "9:2"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--occluders" in err and "Traceback" not in err
+    code = run_cli(["plan", "rooms/paper-sim.toml", "--target-rmse", "3", "--fidelity", "best"])
+    assert code == 2
