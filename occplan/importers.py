@@ -58,7 +58,7 @@ OCCLUDER_ROLES = ("occluder", "static_occluder")
 
 # Defaults of an imported room (docs/import.md, "Defaults"). In physical units: the camera and
 # people model of the project's facility rooms (docs/room-format.md, "The facility rooms"), per
-# time step as the format counts them, and one person per 10 m² of free floor. In abstract units
+# second for speeds and per time step for motion noise, as the format counts them, and one person per 10 m² of free floor. In abstract units
 # ("unit"): the paper's simulation (section 5), with its crowd density (40 people in 100 x 100).
 _SITE = {
     "image_width_px": 1920.0,
@@ -66,7 +66,7 @@ _SITE = {
     "sigma_theta": 0.005,
     "diameter_m": 0.5,
     "time_step_s": 0.25,
-    "speed_m": 0.3,  # per step: 1.2 m/s walking
+    "speed_m": 1.2,  # per second (walking); the room file states speeds per second
     "motion_noise_m": 0.1,  # per step: a third of the speed, as in the paper
     "area_per_person_m2": 10.0,
 }

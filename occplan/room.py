@@ -69,7 +69,11 @@ class StaticOccluder:
 
 @dataclass(frozen=True)
 class Crowd:
-    """The moving occluders (people): design count M, cylinder diameter D, speed and motion noise."""
+    """The moving occluders (people): design count M, cylinder diameter D, speed and motion noise.
+
+    `speed` is the distance moved per time step: the room file states it per second and the loader
+    multiplies by `time_step_s`. `motion_noise` is the noise std per step, as in the file.
+    """
 
     count: int = 40
     diameter: float = 3.33
@@ -79,7 +83,8 @@ class Crowd:
 
 @dataclass(frozen=True)
 class TargetMotion:
-    """The tracked object's random-waypoint motion: speed per time step and noise std per step."""
+    """The tracked object's random-waypoint motion: distance per time step (the file's per-second
+    speed times `time_step_s`) and noise std per step."""
 
     speed: float = 1.0
     motion_noise: float = 0.33
@@ -197,6 +202,8 @@ class Room:
             "crowd": {f.name: getattr(self.crowd, f.name) for f in fields(Crowd)},
             "target": {f.name: getattr(self.target, f.name) for f in fields(TargetMotion)},
         }
+        for part in ("crowd", "target"):  # the file states speeds per second
+            d[part]["speed"] = _per_second(d[part]["speed"], self.time_step_s)
         for m in self.mounts:
             md: dict[str, Any] = {
                 "id": m.id,
@@ -229,6 +236,11 @@ class Room:
 
     def with_crowd(self, **changes: Any) -> Room:
         return replace(self, crowd=replace(self.crowd, **changes))
+
+
+def _per_second(step_speed: float, time_step_s: float) -> float:
+    """Inverse of the loader's per-second -> per-step conversion, rounded so files round-trip."""
+    return float(f"{step_speed / time_step_s:.12g}")
 
 
 def _coords(poly: Polygon) -> list[list[float]]:
@@ -552,6 +564,9 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
         raise r.fail("crowd.count", f"expected an integer, got {crowd.count!r}")
     crowd = replace(crowd, count=int(crowd.count))
     target = _read_simple(r, doc.get("target", {}), "target", TargetMotion(), _TARGET_KEYS)
+    # The file gives speeds per second; the simulation moves per time step.
+    crowd = replace(crowd, speed=crowd.speed * time_step_s)
+    target = replace(target, speed=target.speed * time_step_s)
     costs = _read_costs(r, doc.get("costs", {}))
 
     return Room(

@@ -852,3 +852,18 @@ def test_documented_error_messages_are_the_real_ones(tmp_path: Path) -> None:
         if message.startswith("cannot read file"):
             continue  # cannot be provoked when the tests run as root
         assert message in actual, message
+
+
+def test_speeds_are_per_second_and_move_speed_times_time_step_per_step() -> None:
+    """The file states speeds per second (issue 2); the simulation moves speed * time_step_s."""
+    doc = json.loads(json.dumps(_json_base()))
+    doc["time_step_s"] = 0.25
+    doc["crowd"] = {"speed": 1.2, "motion_noise": 0.1}
+    doc["target"] = {"speed": 1.0}
+    room = room_from_dict(doc)
+    assert room.crowd.speed == pytest.approx(0.3)
+    assert room.target.speed == pytest.approx(0.25)
+    assert room.crowd.motion_noise == pytest.approx(0.1)  # noise stays per step
+    again = room.to_dict()
+    assert again["crowd"]["speed"] == pytest.approx(1.2)
+    assert room_from_dict(again).content_hash == room.content_hash
