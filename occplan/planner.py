@@ -358,7 +358,7 @@ class Configuration:
 
     @property
     def stage(self) -> str:
-        return "refined" if self.refined else "screened"
+        return "refined" if self.refined else "screened" if self.screen else "not screened"
 
     def results(self) -> dict[int, Samples]:
         """The best-fidelity results: refined when there are any, else the screening runs."""
@@ -844,10 +844,7 @@ def plan(
     configs = [Configuration(c, p) for c in cands for p in priors]
     race = _Race(room, evaluator, fid, confidence, target_rmse, levels, say)
 
-    say(
-        f"screening {len(configs)} configurations ({fid.screen_runs} runs x {fid.screen_steps} steps)"
-    )
-    race.screen(configs)
+    _screen_by_camera_count(race, configs, n_values, say)
     prune_screened(configs, target_rmse, confidence)
 
     # Refine in order of cost until the cheapest configuration that meets the target is known.
@@ -902,7 +899,13 @@ def plan(
             nb = _neighbour(configs, chosen, dn)
             if nb is not None:
                 race.refine([nb], fid.min_runs)
-                if nb.status in ("not refined", "dominated", "infeasible", "screened"):
+                if nb.status in (
+                    "not refined",
+                    "dominated",
+                    "infeasible",
+                    "screened",
+                    "not screened",
+                ):
                     nb.note = (
                         nb.note + "; " if nb.note else ""
                     ) + f"refined as one camera {key[4:]}"
@@ -969,6 +972,41 @@ def plan(
     )
 
 
+def _screen_by_camera_count(
+    race: _Race,
+    configs: list[Configuration],
+    n_values: Sequence[int],
+    say: Callable[[str], None],
+) -> None:
+    """Screen N = 2, 3, ... in turn. Once some configuration is clearly feasible at screening (upper
+    bound at or below the target), configurations costing more than it cannot be recommended: of
+    those only the camera set with the best predicted RMSE for each N is screened (with every prior
+    mode), which keeps the trade-off figures complete at a fraction of the runs."""
+    f = race.fid
+    cut = math.inf
+    for n in n_values:
+        group = [c for c in configs if c.n_cameras == n]
+        if not group:
+            continue
+        best_pred = min(group, key=lambda c: (c.cameras.predicted_rmse, c.mounts)).mounts
+        todo = [c for c in group if c.cost <= cut or c.mounts == best_pred]
+        for c in group:
+            if c not in todo:
+                c.status, c.note = (
+                    "not screened",
+                    "costs more than a configuration already meeting the target",
+                )
+        say(
+            f"screening N = {n}: {len(todo)} configurations "
+            f"({f.screen_runs} runs x {f.screen_steps} steps, L = {f.screen_particles})"
+        )
+        race.screen(todo)
+        for c in todo:
+            s = c.screen[max(race.levels)]
+            if s.bounds(race.confidence)[1] <= race.target:
+                cut = min(cut, c.cost)
+
+
 @lru_cache(maxsize=8)
 def _placements(
     room: Room, n_occluders: int, n_grid: int, n_values: tuple[int, ...]
@@ -1026,7 +1064,12 @@ def _neighbour(
     same = [c for c in configs if c.n_cameras == n and c.prior.spec == chosen.prior.spec]
     if not same:
         return None
-    return min(same, key=lambda c: (not c.refined, c.worst_mean(), c.cost))
+
+    def rank(c: Configuration) -> tuple:
+        m = c.worst_mean()
+        return (not c.refined, not c.screen, m if math.isfinite(m) else math.inf, c.cost, c.mounts)
+
+    return min(same, key=rank)
 
 
 def _what_is_needed(

@@ -159,11 +159,21 @@ def test_infeasible_target_reports_best_achievable_and_needs():
     assert d["best_achievable"]["mounts"] == list(best.mounts)
 
 
-def test_racing_screens_everything_refines_few_and_drops_only_clear_losers():
+def test_racing_screens_refines_few_and_drops_only_clear_losers():
     p, ev = run_plan(4.5)
     fid = p.fidelity
     screens = [r for r in ev.requests if r.steps == fid.screen_steps]
-    assert len(screens) == len(p.configurations)  # every configuration screened once
+    screened = [c for c in p.configurations if c.screen]
+    assert len(screens) == len(screened)  # each screened once
+    # left out only when dearer than one clearly meeting the target at screening, and every N
+    # keeps one camera set with every prior mode (for the trade-off figures)
+    cut = min(c.cost for c in screened if c.screen[40].bounds(p.confidence)[1] <= 4.5)
+    for c in p.configurations:
+        if not c.screen:
+            assert c.status == "not screened" and c.cost > cut
+    for n in range(2, 6):
+        modes = {c.prior.spec for c in screened if c.n_cameras == n}
+        assert modes == {o.spec for o in p.priors}
     refined = [c for c in p.configurations if c.refined]
     assert 0 < len(refined) < len(p.configurations) / 2
     for c in p.configurations:
