@@ -419,23 +419,44 @@ def _shadows(edges: np.ndarray, apex: np.ndarray, far: float) -> shapely.Geometr
 
 
 def _part_at(geom: shapely.Geometry, apex: np.ndarray, tol: float) -> shapely.Geometry:
-    """The polygon of `geom` touching the apex (drops numerical crumbs); empty if none."""
+    """The polygons of `geom` touching the apex (drops numerical crumbs): one polygon, or a
+    MultiPolygon of lobes meeting at the apex (a camera in a reflex corner looking along both
+    walls); empty if none."""
     parts = [p for p in shapely.get_parts(geom) if isinstance(p, Polygon) and not p.is_empty]
+    pt = shapely.Point(apex)
+    parts = [p for p in parts if p.distance(pt) <= tol]
     if not parts:
         return Polygon()
-    pt = shapely.Point(apex)
-    d = np.array([p.distance(pt) for p in parts])
-    k = int(np.argmin(d))
-    return parts[k] if d[k] <= tol else Polygon()
+    return parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts)
 
 
 def _polar_sectors(
-    poly: shapely.Geometry, apex: np.ndarray, axis: np.ndarray, near: float
+    geom: shapely.Geometry, apex: np.ndarray, axis: np.ndarray, near: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Sector start slopes (h/d) and far edges of a polygon star-shaped from its vertex `apex`,
-    between two sentinel sectors (bearings outside the polygon) whose edge rejects every point."""
-    if poly.is_empty or poly.area == 0:
+    """Sector start slopes (h/d) and far edges of a polygon (or lobes) star-shaped from its vertex
+    `apex`; sentinel sectors, whose edge rejects every point, fill the bearings outside it."""
+    lobes = sorted(
+        (
+            lobe
+            for lobe in (_lobe_sectors(p, apex, axis, near) for p in shapely.get_parts(geom))
+            if lobe
+        ),
+        key=lambda lobe: lobe[0][0],
+    )
+    if not lobes:
         return np.zeros(0), np.zeros((0, 4))
+    reject = np.array([[*apex, apex[0] - axis[1], apex[1] + axis[0]]])  # every point on its right
+    slopes, edges = [np.array([-np.inf])], [reject]
+    for start, end, e in lobes:
+        slopes += [start, [end]]
+        edges += [e, reject]
+    return np.concatenate(slopes), np.vstack(edges)
+
+
+def _lobe_sectors(poly: shapely.Geometry, apex: np.ndarray, axis: np.ndarray, near: float):
+    """(starts, end, edges) of one star-shaped polygon with the apex on its boundary, or None."""
+    if poly.is_empty or poly.area == 0:
+        return None
     ring = np.asarray(poly.exterior.coords)[:-1]
     if not poly.exterior.is_ccw:
         ring = ring[::-1]
@@ -449,11 +470,8 @@ def _polar_sectors(
     start, end = slope[:-1], slope[1:]
     keep = end > start  # radial edges (shadow boundaries, walls through the apex) span no bearing
     if not keep.any():
-        return np.zeros(0), np.zeros((0, 4))
-    reject = np.array([[*apex, apex[0] - axis[1], apex[1] + axis[0]]])  # every point on its right
-    edges = np.vstack([reject, np.hstack([ring[:-1], ring[1:]])[keep], reject])
-    slopes = np.concatenate([[-np.inf], start[keep], [end[keep][-1]]])
-    return slopes, edges
+        return None
+    return start[keep], float(end[keep][-1]), np.hstack([ring[:-1], ring[1:]])[keep]
 
 
 def _arrangement(

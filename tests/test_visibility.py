@@ -19,8 +19,9 @@ from occplan.visibility import VisibilityMap, build_visibility, polar_sees, visi
 ROOMS = sorted((Path(__file__).parent.parent / "rooms").glob("*.toml"))
 
 # An L-shaped floor (reflex corner at (30, 30)) with two pillars, a shelf and a pillar against the
-# wall; cameras in a corner, at the reflex corner, on walls, looking along a wall, in the open with
-# a range limit and on an occluder's corner.
+# wall; cameras in a corner, at the reflex corner (one looking out of it along both walls: its view
+# is two lobes meeting at the camera), on walls, looking along a wall, in the open with a range
+# limit and on an occluder's corner.
 L_ROOM = {
     "format": "occplan-room/1",
     "name": "L with pillars",
@@ -35,6 +36,7 @@ L_ROOM = {
         {"id": "corner", "position": [0, 0], "aim_at": [30, 30]},
         {"id": "reflex", "position": [30, 30], "aim_at": [10, 10]},
         {"id": "reflex-wide", "position": [30, 30], "heading_deg": 225, "fov_deg": 170},
+        {"id": "reflex-out", "position": [30, 30], "heading_deg": 45, "fov_deg": 170},
         {"id": "east-wall", "position": [60, 15], "heading_deg": 180},
         {"id": "north-wall", "position": [15, 60], "heading_deg": -90, "fov_deg": 120},
         {"id": "open-ranged", "position": [25, 10], "heading_deg": 30, "max_range": 20},
@@ -141,6 +143,12 @@ def test_reflex_corner_and_pillar_shadows() -> None:
     # A wide camera in the reflex corner, looking into the L, sees down both arms, but not (5, 50)
     # behind the shelf: the segment crosses y = 41 at x = 16.25, inside the shelf (10..20).
     assert seen("reflex-wide", (5, 35), (45, 5), (5, 50)) == [True, True, False]
+    # Looking out of the reflex corner (FOV 170° centred on the missing quadrant): both arms, along
+    # the walls, are seen; the missing quadrant is not.
+    assert seen("reflex-out", (55, 25), (35, 29), (25, 55), (29, 35), (40, 40)) == [True] * 4 + [
+        False
+    ]
+    assert len(shapely.get_parts(vis.visible_polygons[ids.index("reflex-out")])) == 2
     # Points inside an occluder or outside the floor are never seen.
     assert not vis.sees(np.array([[15.0, 15.0], [45.0, 45.0], [-1.0, 5.0]])).any()
 
@@ -275,7 +283,9 @@ def test_region_count_bounded_by_line_arrangement(n: int) -> None:
 def test_visible_polygons_are_star_shaped_from_the_camera() -> None:
     vis = vis_of("l-pillars")
     free = vis.room.free_floor
-    for i, poly in enumerate(vis.visible_polygons):
+    for i, poly in [
+        (i, p) for i, g in enumerate(vis.visible_polygons) for p in shapely.get_parts(g)
+    ]:
         if poly.is_empty:
             continue
         ring = np.asarray(poly.exterior.coords)
@@ -285,21 +295,43 @@ def test_visible_polygons_are_star_shaped_from_the_camera() -> None:
         assert shapely.covers(buffered, segs[np.hypot(*(ring - c).T) > 1e-6]).all()
 
 
+def partition_room(with_partition: bool = True) -> Room:
+    """100 x 100 square, cameras c1 (0, 0) and c3 (100, 0) aimed at the centre (FOV 90°), and
+    optionally the partition [40, 60] x [55, 60]."""
+    return room_from_dict(
+        {
+            "format": "occplan-room/1",
+            "name": "square with a partition",
+            "floor": {"outline": [[0, 0], [100, 0], [100, 100], [0, 100]]},
+            "static_occluders": (
+                [{"name": "partition", "polygon": [[40, 55], [60, 55], [60, 60], [40, 60]]}]
+                if with_partition
+                else []
+            ),
+            "mounts": [
+                {"id": "c1", "position": [0, 0], "aim_at": [50, 50]},
+                {"id": "c3", "position": [100, 0], "aim_at": [50, 50]},
+            ],
+        }
+    )
+
+
 def test_two_corner_cameras_hand_worked_regions() -> None:
-    # Paper room, cameras c1 (0, 0) and c3 (100, 0), FOV 90° aimed at the centre: each sees the
-    # whole square except the shadow of the partition [40, 60] x [55, 60]. c1's shadow lies between
-    # the rays through (60, 55) and (40, 60) (y = 11x/12, y = 1.5x); c3's is the mirror image. Both
+    # Cameras c1 (0, 0) and c3 (100, 0), FOV 90° aimed at the centre: each sees the whole square
+    # except the shadow of the partition [40, 60] x [55, 60]. c1's shadow lies between the rays
+    # through (60, 55) and (40, 60) (y = 11x/12, y = 1.5x); c3's is the mirror image. Both
     # shadows overlap above the partition where y/1.5 <= x <= 100 - y/1.5, 60 <= y <= 75:
     #   area = integral_60^75 (100 - 4y/3) dy = 150.
     # Regions: unseen (that triangle), c1 only, c3 only, and c1+c3 in two parts (below the
     # partition, and the strip above it between the overlapping shadows' outer rays): 5 in all.
-    vis = vis_of("paper-sim", "n2")
-    assert vis.cameras.ids == ("c1", "c3")
+    room = partition_room()
+    vis = build_visibility(room, Cameras.from_mounts(room.mounts))
     areas = vis.coverage_areas()
     assert areas[0] == pytest.approx(150.0, rel=1e-9)
     assert sorted(len(r.cameras) for r in vis.regions) == [0, 1, 1, 2, 2]
     # Without the partition, both corner cameras see everything: a single region, no slivers
     # along the walls their FOV edges run on.
-    open_vis = vis_of("paper-sim-open", "n2")
+    room = partition_room(False)
+    open_vis = build_visibility(room, Cameras.from_mounts(room.mounts))
     assert [r.cameras for r in open_vis.regions] == [(0, 1)]
     assert open_vis.regions[0].area == pytest.approx(10000.0, rel=1e-12)
