@@ -17,7 +17,36 @@ from occplan.room import load_room, select_mounts
 from occplan.visibility import build_visibility
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
-PAPER = str(ROOMS / "paper-sim.toml")
+
+# The paper's 100 x 100 room with a partition [40, 60] x [55, 60] and its 8 mounts aimed at the
+# centre; "n2" = the two bottom corners. Free floor 9900; with n2 the unseen area is the triangle
+# above the partition where both corner cameras' shadows overlap, 150 (worked out in
+# tests/test_visibility.py::test_two_corner_cameras_hand_worked_regions).
+MOUNTS = {
+    "c1": [0, 0], "c2": [50, 0], "c3": [100, 0], "c4": [100, 50],
+    "c5": [100, 100], "c6": [50, 100], "c7": [0, 100], "c8": [0, 50],
+}  # fmt: skip
+ROOM = {
+    "format": "occplan-room/1",
+    "name": "Square with a partition",
+    "floor": {"outline": [[0, 0], [100, 0], [100, 100], [0, 100]]},
+    "static_occluders": [
+        {"name": "partition", "polygon": [[40, 55], [60, 55], [60, 60], [40, 60]]}
+    ],
+    "mounts": [{"id": k, "position": v, "aim_at": [50, 50]} for k, v in MOUNTS.items()],
+    "camera_sets": [
+        {"id": "n2", "mounts": ["c1", "c3"]},
+        {"id": "n3", "mounts": ["c1", "c3", "c6"]},
+        {"id": "n4", "mounts": ["c1", "c3", "c5", "c7"]},
+    ],
+}
+
+
+@pytest.fixture
+def paper(tmp_path) -> str:
+    path = tmp_path / "square.json"
+    path.write_text(json.dumps(ROOM))
+    return str(path)
 
 
 def run(capsys, *args: str) -> tuple[int, str, str]:
@@ -30,18 +59,20 @@ def run(capsys, *args: str) -> tuple[int, str, str]:
     return code, out, err
 
 
-def test_show_writes_plan_png_in_the_working_directory(tmp_path, monkeypatch, capsys) -> None:
+def test_show_writes_plan_png_in_the_working_directory(
+    paper, tmp_path, monkeypatch, capsys
+) -> None:
     monkeypatch.chdir(tmp_path)
-    code, out, _ = run(capsys, "show", PAPER, "--cameras", "n4")
+    code, out, _ = run(capsys, "show", paper, "--cameras", "n4")
     assert code == 0
     png = tmp_path / "plan.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "plan.png" in out and "4 cameras" in out
 
 
-def test_show_svg_has_legend_scale_bar_and_mount_labels(tmp_path, capsys) -> None:
+def test_show_svg_has_legend_scale_bar_and_mount_labels(paper, tmp_path, capsys) -> None:
     svg = tmp_path / "plan.svg"
-    code, out, _ = run(capsys, "show", PAPER, "--cameras", "n2", "-o", str(svg))
+    code, out, _ = run(capsys, "show", paper, "--cameras", "n2", "-o", str(svg))
     assert code == 0 and str(svg) in out
     text = svg.read_text()
     # n2 leaves 150 of the 9900 free units² unseen (see test_visibility): 1.5% -> "2%".
@@ -52,8 +83,8 @@ def test_show_svg_has_legend_scale_bar_and_mount_labels(tmp_path, capsys) -> Non
     assert "unused mount" in text  # c2, c4-c8 drawn as candidates
 
 
-def test_draw_plan_shades_every_region_and_reports_coverage() -> None:
-    room = load_room(PAPER)
+def test_draw_plan_shades_every_region_and_reports_coverage(paper) -> None:
+    room = load_room(paper)
     vis = build_visibility(room, Cameras.from_mounts(select_mounts(room, "n3")))
     ax = Figure().add_subplot()
     draw_plan(ax, room, visibility=vis)
@@ -67,18 +98,26 @@ def test_draw_plan_shades_every_region_and_reports_coverage() -> None:
     assert len(shaded) == len(vis.regions)
 
 
-def test_show_rejects_bad_output_and_cameras(tmp_path, capsys) -> None:
-    code, _, err = run(capsys, "show", PAPER, "-o", str(tmp_path / "plan.gif"))
+def test_show_rejects_bad_output_and_cameras(paper, tmp_path, capsys) -> None:
+    code, _, err = run(capsys, "show", paper, "-o", str(tmp_path / "plan.gif"))
     assert code == 2 and "plan.gif" in err and len(err.strip().splitlines()) == 1
-    code, _, err = run(capsys, "show", PAPER, "--cameras", "c1,c99", "-o", str(tmp_path / "a.png"))
+    code, _, err = run(capsys, "show", paper, "--cameras", "c1,c99", "-o", str(tmp_path / "a.png"))
     assert code == 2 and "c99" in err and len(err.strip().splitlines()) == 1
     code, _, err = run(capsys, "regions", str(tmp_path / "missing.toml"))
     assert code == 2 and "missing.toml" in err and "not found" in err
     assert not list(tmp_path.glob("*.png"))
 
 
-def test_regions_json_tiles_the_free_floor(capsys) -> None:
-    code, out, _ = run(capsys, "regions", PAPER, "--cameras", "n4", "--json")
+def test_show_every_sample_room(tmp_path, capsys) -> None:
+    for path in sorted(ROOMS.glob("*.toml")):
+        out = tmp_path / f"{path.stem}.png"
+        code, _, err = run(capsys, "show", str(path), "--cameras", "3", "-o", str(out))
+        assert code == 0, err
+        assert out.stat().st_size > 10_000
+
+
+def test_regions_json_tiles_the_free_floor(paper, capsys) -> None:
+    code, out, _ = run(capsys, "regions", paper, "--cameras", "n4", "--json")
     assert code == 0
     doc = json.loads(out)
     assert doc["cameras"] == ["c1", "c3", "c5", "c7"]
@@ -100,9 +139,9 @@ def test_regions_json_tiles_the_free_floor(capsys) -> None:
         assert by_count.get(key, 0.0) == pytest.approx(area, abs=1e-9)
 
 
-def test_regions_cameras_by_ids_equals_set_and_count(capsys) -> None:
+def test_regions_cameras_by_ids_equals_set_and_count(paper, capsys) -> None:
     outs = [
-        run(capsys, "regions", PAPER, "--cameras", spec, "--json")[1]
+        run(capsys, "regions", paper, "--cameras", spec, "--json")[1]
         for spec in ("n2", "c1,c3", "2")
     ]
     docs = [json.loads(o) for o in outs]
@@ -110,8 +149,8 @@ def test_regions_cameras_by_ids_equals_set_and_count(capsys) -> None:
     assert docs[0]["totals"]["seen_by"]["0"] == pytest.approx(150.0)
 
 
-def test_regions_table_lists_regions_and_totals(capsys) -> None:
-    code, out, _ = run(capsys, "regions", PAPER, "--cameras", "n2")
+def test_regions_table_lists_regions_and_totals(paper, capsys) -> None:
+    code, out, _ = run(capsys, "regions", paper, "--cameras", "n2")
     assert code == 0
     for text in ("c1, c3", "(none)", "totals", "free floor", "9900", "seen by 3+", "regions"):
         assert text in out, text
