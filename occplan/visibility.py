@@ -5,7 +5,8 @@ static occluders, walls (non-convex floors included) and the field of view.
 Visible polygon of camera i (`VisibilityMap.visible_polygons[i]`): the FOV wedge (and range disk)
 inside the free floor, minus the shadow every front-facing boundary edge casts (edges of static
 occluders and of the floor outline, so the reflex corners of a non-convex floor shadow too). It
-is star-shaped from the camera. Cameras mounted on a wall or in a corner sit on the boundary: the
+is star-shaped from the camera: a Polygon, or a MultiPolygon of lobes meeting at the camera (a
+camera in a reflex corner looking along both walls); empty when the camera faces a wall. Cameras mounted on a wall or in a corner sit on the boundary: the
 wedge is cut by the walls through the apex, edges through the apex cast no shadow, and a mount the
 loader accepted a rounding error outside the floor is nudged in (`APEX_NUDGE` x room size).
 
