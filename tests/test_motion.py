@@ -188,10 +188,11 @@ def test_crowd_covers_the_whole_free_floor(name):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["l-shaped", "retail-store", "airport-lounge"])
 def test_long_run_occupancy_has_no_holes(name):
-    """A long run: every 0.5 m cell of the free floor is visited, and no cell gets less than 5% of the
-    mean occupancy (no region is systematically avoided)."""
+    """A long run visits every 0.5 m cell of the free floor. (Occupancy is not flat: random waypoints
+    thin out towards walls and corners, density ~ x (1 - x) across a room, which is why the test
+    asks for no unvisited cell rather than for an even histogram.)"""
     room = load_room(ROOMS / f"{name}.toml")
     pos, _ = _walk(room, room.crowd.count, 40000, 8)
     missing, total, hist = _unvisited(room, pos, 0.5)
+    assert total > 200
     assert missing == 0
-    assert hist.min() > 0.05 * hist.mean()

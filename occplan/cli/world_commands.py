@@ -138,7 +138,10 @@ def priors(
             raise InputError(f"--sigma-v: must be positive and finite, got {sigma_v:g}")
         spec = PriorSpec("sigma-v", float(sigma_v))
     else:
-        spec = parse_prior(mode)
+        try:
+            spec = parse_prior(mode)
+        except InputError as exc:
+            raise InputError(str(exc).replace("--prior", "--mode", 1)) from None
     if steps < 1:
         raise InputError(f"--steps: must be at least 1, got {steps}")
     room = _load(room_path)
