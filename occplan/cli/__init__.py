@@ -23,11 +23,14 @@ from occplan.errors import OccplanError
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the console script."""
+    """Entry point of the console script.
+
+    Typer runs in standalone mode, so usage errors (unknown option, bad value) print click's usage
+    message with exit code 2 and `typer.Exit(code)` exits with its code. Errors derived from
+    `OccplanError` print as one red line with their own exit code.
+    """
     try:
-        code = app(args=argv, standalone_mode=False)
-        if isinstance(code, int) and code:  # typer.Exit(code) is returned, not raised
-            sys.exit(code)
+        app(args=argv, prog_name="occplan")
     except OccplanError as exc:
         err_console.print(
             f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True
@@ -36,14 +39,3 @@ def main(argv: list[str] | None = None) -> None:
     except KeyboardInterrupt:
         err_console.print("[yellow]interrupted[/]")
         sys.exit(130)
-    except SystemExit:
-        raise
-    except Exception as exc:  # click usage errors arrive here with standalone_mode=False
-        import click
-
-        if isinstance(exc, click.exceptions.ClickException):
-            exc.show()
-            sys.exit(exc.exit_code)
-        if isinstance(exc, click.exceptions.Abort):
-            sys.exit(130)
-        raise
