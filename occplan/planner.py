@@ -50,7 +50,11 @@ class Fidelity:
     """How hard the planner simulates. Screening: `screen_runs` runs of `screen_steps` steps with
     `screen_particles` particles. Refining: `min_runs` runs of `steps` steps with `particles`
     particles, more runs (up to `max_runs`) while the confidence interval straddles the target, and
-    for the recommendation until the 95% interval's half-width is at most `tight` x its mean."""
+    for the recommendation until the 95% interval's half-width is at most `tight` x its mean.
+
+    Short screening runs overstate RMSE_tr (the filter's start-up transient weighs more in a short
+    run), so screening drops a configuration as infeasible only when its lower confidence bound
+    exceeds the target by more than `screen_slack`."""
 
     name: str
     screen_particles: int
@@ -61,13 +65,16 @@ class Fidelity:
     min_runs: int
     max_runs: int
     tight: float
-    sensitivity_extremes: bool = True  # also run `none` and `perfect` across the crowd levels
+    screen_slack: (
+        float  # a screened configuration is dropped only if its LCB > target x (1 + slack)
+    )
+    sensitivity_extremes: bool  # also run `none` and `perfect` across the crowd sizes
 
 
 FIDELITIES: dict[str, Fidelity] = {
-    "quick": Fidelity("quick", 200, 300, 3, 300, 600, 3, 4, 0.25, False),
-    "standard": Fidelity("standard", 300, 400, 3, 500, 1500, 3, 6, 0.15),
-    "paper": Fidelity("paper", 500, 800, 3, 1000, 4000, 5, 10, 0.05),
+    "quick": Fidelity("quick", 200, 300, 3, 300, 600, 3, 4, 0.25, 0.3, False),
+    "standard": Fidelity("standard", 300, 400, 3, 500, 1500, 3, 6, 0.15, 0.25, False),
+    "paper": Fidelity("paper", 500, 800, 3, 1000, 4000, 5, 10, 0.05, 0.15, True),
 }
 DEFAULT_FIDELITY = "standard"
 
@@ -689,13 +696,15 @@ def paired_better(a: Samples, b: Samples, confidence: float) -> bool:
     return _bounds(d, confidence)[1] < 0
 
 
-def prune_screened(configs: Sequence[Configuration], target: float, confidence: float) -> None:
-    """Mark configurations clearly infeasible (lower bound above the target) or dominated (one
-    costing no more is clearly better on the same seeds)."""
+def prune_screened(
+    configs: Sequence[Configuration], target: float, confidence: float, slack: float = 0.0
+) -> None:
+    """Mark configurations clearly infeasible (lower bound above target x (1 + slack)) or dominated
+    (one costing no more is clearly better on the same seeds)."""
     live = [c for c in configs if c.screen]
     for c in live:
         s = next(iter(c.screen.values()))
-        if s.bounds(confidence)[0] > target:
+        if s.bounds(confidence)[0] > target * (1.0 + slack):
             c.status, c.note = "infeasible", "screening: lower confidence bound above the target"
     by_cost = sorted(live, key=lambda c: (c.cost, c.worst_mean()))
     for b in by_cost:
@@ -845,7 +854,7 @@ def plan(
     race = _Race(room, evaluator, fid, confidence, target_rmse, levels, say)
 
     _screen_by_camera_count(race, configs, n_values, say)
-    prune_screened(configs, target_rmse, confidence)
+    prune_screened(configs, target_rmse, confidence, fid.screen_slack)
 
     # Refine in order of cost until the cheapest configuration that meets the target is known.
     pool = sorted(
@@ -972,38 +981,82 @@ def plan(
     )
 
 
+def _best_camera_set(screened: Sequence[Configuration], m: int) -> tuple[str, ...]:
+    """The camera set with the lowest mean screened RMSE_tr over the prior modes screened for every
+    camera set of the group (the predicted RMSE breaks ties and decides when none is common)."""
+    kinds: dict[tuple[str, ...], dict[str, float]] = {}
+    pred: dict[tuple[str, ...], float] = {}
+    for c in screened:
+        kinds.setdefault(c.mounts, {})[c.prior.spec] = c.screen[m].mean
+        pred[c.mounts] = c.cameras.predicted_rmse
+    common = set.intersection(*(set(v) for v in kinds.values()))
+
+    def score(k: tuple[str, ...]) -> tuple[float, float, tuple[str, ...]]:
+        s = float(np.mean([kinds[k][p] for p in common])) if common else 0.0
+        return (s, pred[k], k)
+
+    return min(kinds, key=score)
+
+
 def _screen_by_camera_count(
     race: _Race,
     configs: list[Configuration],
     n_values: Sequence[int],
     say: Callable[[str], None],
 ) -> None:
-    """Screen N = 2, 3, ... in turn. Once some configuration is clearly feasible at screening (upper
-    bound at or below the target), configurations costing more than it cannot be recommended: of
-    those only the camera set with the best predicted RMSE for each N is screened (with every prior
-    mode), which keeps the trade-off figures complete at a fraction of the runs."""
+    """Screen N = 2, 3, ... in turn, in two passes per N.
+
+    1. Every camera set of size N with the two extremes, `none` and `perfect` (the cheapest runs).
+    2. The other prior modes (sensor levels, visual hull) for the best camera set of size N (lowest
+       mean RMSE_tr over the extremes) and any cheaper one; RMSE_tr is monotone in the priors'
+       accuracy, so a camera set beaten at both extremes is not simulated with the modes between.
+
+    Once some configuration is clearly feasible at screening (upper bound at or below the target),
+    configurations costing more cannot be recommended: of those only the camera set with the best
+    predicted RMSE for each N is screened, which keeps the trade-off figures complete."""
     f = race.fid
+    m = max(race.levels)
     cut = math.inf
+    extreme_kinds = ("none", "perfect")
     for n in n_values:
         group = [c for c in configs if c.n_cameras == n]
         if not group:
             continue
         best_pred = min(group, key=lambda c: (c.cameras.predicted_rmse, c.mounts)).mounts
-        todo = [c for c in group if c.cost <= cut or c.mounts == best_pred]
+        allowed = [c for c in group if c.cost <= cut or c.mounts == best_pred]
         for c in group:
-            if c not in todo:
-                c.status, c.note = (
-                    "not screened",
-                    "costs more than a configuration already meeting the target",
-                )
-        say(
-            f"screening N = {n}: {len(todo)} configurations "
-            f"({f.screen_runs} runs x {f.screen_steps} steps, L = {f.screen_particles})"
-        )
-        race.screen(todo)
-        for c in todo:
-            s = c.screen[max(race.levels)]
-            if s.bounds(race.confidence)[1] <= race.target:
+            if c not in allowed:
+                c.status = "not screened"
+                c.note = "costs more than a configuration already meeting the target"
+        extremes = [c for c in allowed if c.prior.kind in extreme_kinds]
+        if extremes:
+            say(
+                f"screening N = {n}: {len(extremes)} configurations with none/perfect priors "
+                f"({f.screen_runs} runs x {f.screen_steps} steps, L = {f.screen_particles})"
+            )
+            race.screen(extremes)
+            best = _best_camera_set(extremes, m)
+            best_cost = next(c.cameras.camera_cost for c in group if c.mounts == best)
+            rest = [
+                c
+                for c in allowed
+                if c.prior.kind not in extreme_kinds
+                and (c.mounts == best or c.cameras.camera_cost < best_cost)
+            ]
+            for c in allowed:
+                if c.prior.kind not in extreme_kinds and c not in rest:
+                    c.status = "not screened"
+                    c.note = f"camera set {','.join(best)} is better with none and perfect priors"
+        else:
+            rest = allowed
+        if rest:
+            say(
+                f"screening N = {n}: {len(rest)} configurations with the other prior modes "
+                f"({f.screen_runs} runs x {f.screen_steps} steps, L = {f.screen_particles})"
+            )
+            race.screen(rest)
+        for c in group:
+            if c.screen and c.screen[m].bounds(race.confidence)[1] <= race.target:
                 cut = min(cut, c.cost)
 
 

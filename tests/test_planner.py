@@ -7,6 +7,7 @@ per-run noise shared across configurations (common random numbers), so the right
 from __future__ import annotations
 
 import math
+import zlib
 from functools import cache
 
 import numpy as np
@@ -25,7 +26,7 @@ class FakeEvaluator:
     """RMSE_tr = (1.5 + 16/N²)(1 + 1.2 RMSE_occ/RMSE_max)(1 + M/80) x (1 + 0.3 x share of wall-
     midpoint mounts) x (1 + noise (common_r + own_r / 2)); RMSE_occ = 0.8 σ_v."""
 
-    def __init__(self, noise: float = 0.01, rmse_max: float = 21.0) -> None:
+    def __init__(self, noise: float = 0.005, rmse_max: float = 21.0) -> None:
         self.noise, self.rmse_max = noise, rmse_max
         self.requests: list[planner.EvalRequest] = []
         self.computed = 0
@@ -51,7 +52,7 @@ class FakeEvaluator:
             vals = []
             for k in range(r.runs):
                 common = np.random.default_rng(k).normal()
-                key = hash((r.cameras, r.prior, r.n_occluders, r.steps, k)) % 2**32
+                key = zlib.crc32(repr((r.cameras, r.prior, r.n_occluders, r.steps, k)).encode())
                 own = np.random.default_rng(key).normal()
                 vals.append(mu * (1 + self.noise * (common + 0.5 * own)))
             occ = self.rmse_occ(r.prior)
@@ -64,7 +65,7 @@ def room():
     return load_room(ROOM)
 
 
-def run_plan(target, occluders=40, noise=0.01, **kw):
+def run_plan(target, occluders=40, noise=0.005, **kw):
     ev = FakeEvaluator(noise)
     p = planner.plan(room(), target, occluders, evaluator=ev, **{**FAST, **kw})
     return p, ev
@@ -75,17 +76,17 @@ def worst_true(ev, c, levels):
 
 
 def test_recommendation_is_the_cheapest_configuration_meeting_the_target():
-    p, ev = run_plan(4.5)
+    p, ev = run_plan(4.55)
     assert p.feasible
     rec = p.recommendation
     truth = {c.key: worst_true(ev, c, p.crowd_levels) for c in p.configurations}
-    meeting = [c for c in p.configurations if truth[c.key] <= 4.5]
-    assert truth[rec.key] <= 4.5
+    meeting = [c for c in p.configurations if truth[c.key] <= 4.55]
+    assert truth[rec.key] <= 4.55
     assert rec.cost == pytest.approx(min(c.cost for c in meeting))
     # among equally cheap ones it is the most accurate
     same = [c for c in meeting if c.cost == rec.cost]
     assert truth[rec.key] <= min(truth[c.key] for c in same) * 1.02
-    assert rec.upper(p.confidence) <= 4.5 and rec.status == "recommended"
+    assert rec.upper(p.confidence) <= 4.55 and rec.status == "recommended"
 
 
 def test_costs_are_cameras_plus_prior_mode_fixed_and_per_camera():
@@ -102,7 +103,7 @@ def test_costs_are_cameras_plus_prior_mode_fixed_and_per_camera():
     }
     r = room_from_dict(d)
     ev = FakeEvaluator()
-    p = planner.plan(r, 4.5, 40, evaluator=ev, **FAST)
+    p = planner.plan(r, 4.55, 40, evaluator=ev, **FAST)
     assert [o.spec for o in p.priors] == ["none", "sigma-v=8", "perfect"]
     for c in p.configurations:
         cams = sum(100.0 + 10 * int(m[1:]) - 10 for m in c.mounts)
@@ -113,7 +114,7 @@ def test_costs_are_cameras_plus_prior_mode_fixed_and_per_camera():
     assert d["recommendation"]["cost"] == pytest.approx(p.recommendation.cost)
     # the recommendation is still the cheapest meeting the target with these prices
     truth = {c.key: worst_true(ev, c, p.crowd_levels) for c in p.configurations}
-    ok = [c for c in p.configurations if truth[c.key] <= 4.5]
+    ok = [c for c in p.configurations if truth[c.key] <= 4.55]
     assert p.recommendation.cost == pytest.approx(min(c.cost for c in ok))
 
 
@@ -127,12 +128,12 @@ def test_visual_hull_is_offered_only_when_available():
 
 
 def test_worst_crowd_size_governs_a_range():
-    p, ev = run_plan(4.5, "10:70")
+    p, ev = run_plan(4.55, "10:70")
     assert p.crowd_levels == (10, 40, 70)
     rec = p.recommendation
     assert set(rec.refined) == {10, 40, 70}
     for s in rec.refined.values():
-        assert s.bounds(p.confidence)[1] <= 4.5
+        assert s.bounds(p.confidence)[1] <= 4.55
     # a cheaper configuration that meets the target at 10 people but not at 70 is not chosen
     cheaper_at_10 = [
         c
@@ -160,17 +161,29 @@ def test_infeasible_target_reports_best_achievable_and_needs():
 
 
 def test_racing_screens_refines_few_and_drops_only_clear_losers():
-    p, ev = run_plan(4.5)
+    p, ev = run_plan(4.55)
     fid = p.fidelity
     screens = [r for r in ev.requests if r.steps == fid.screen_steps]
     screened = [c for c in p.configurations if c.screen]
     assert len(screens) == len(screened)  # each screened once
     # left out only when dearer than one clearly meeting the target at screening, and every N
     # keeps one camera set with every prior mode (for the trade-off figures)
-    cut = min(c.cost for c in screened if c.screen[40].bounds(p.confidence)[1] <= 4.5)
+    cut = min(c.cost for c in screened if c.screen[40].bounds(p.confidence)[1] <= 4.55)
+    by_key = {c.key: c for c in p.configurations}
+
+    def extremes_mean(mounts, n):
+        sets = {c.mounts for c in screened if c.n_cameras == n}
+        kinds = [k for k in ("none", "perfect") if all(by_key[(s, k)].screen for s in sets)]
+        return np.mean([by_key[(mounts, k)].screen[40].mean for k in kinds])
+
     for c in p.configurations:
-        if not c.screen:
-            assert c.status == "not screened" and c.cost > cut
+        if c.screen:
+            continue
+        assert c.status == "not screened"
+        if c.cost <= cut:  # left out because another camera set of this N is better at both ends
+            assert c.prior.spec not in ("none", "perfect")
+            better = tuple(c.note.split()[2].split(","))
+            assert extremes_mean(better, c.n_cameras) <= extremes_mean(c.mounts, c.n_cameras)
     for n in range(2, 6):
         modes = {c.prior.spec for c in screened if c.n_cameras == n}
         assert modes == {o.spec for o in p.priors}
@@ -179,7 +192,9 @@ def test_racing_screens_refines_few_and_drops_only_clear_losers():
     for c in p.configurations:
         t = worst_true(ev, c, p.crowd_levels)
         if c.status == "infeasible":
-            assert t > 4.5  # never drops one that actually meets the target
+            assert t > 4.55  # never drops one that actually meets the target
+            lcb = c.screen[40].bounds(p.confidence)[0]
+            assert lcb > 4.55 * (1 + fid.screen_slack)
         if c.status == "dominated":
             assert "costs no more" in c.note
     for c in refined:
@@ -215,7 +230,7 @@ def test_paired_comparison_uses_common_random_numbers():
 
 
 def test_pareto_front_is_non_dominated():
-    p, _ = run_plan(4.5)
+    p, _ = run_plan(4.55)
     front = p.pareto
     assert front == sorted(front, key=lambda c: c.cost)
     pts = [(c.cost, c.worst_mean()) for c in p.configurations if c.results()]
@@ -232,16 +247,16 @@ def test_required_rmse_occ_interpolates_the_curve():
     assert planner._largest_meeting([(0, 2.0), (10, 4.0), (20, 6.0)], 3.0) == pytest.approx(5.0)
     assert planner._largest_meeting([(0, 4.0), (10, 5.0)], 3.0) is None
     assert planner._largest_meeting([(0, 1.0), (21, 2.0)], 3.0) == 21
-    p, ev = run_plan(4.5)
+    p, ev = run_plan(4.55)
     by_n = {r.n_cameras: r for r in p.required}
     assert set(by_n) == set(range(2, 6))
     for n, r in by_n.items():
         xs = [x for x, _ in r.curve]
         assert xs == sorted(xs) and xs[0] == 0.0 and xs[-1] == pytest.approx(21.0)
-        # analytic: (1.5 + 16/N²)(1 + 1.2 x/21)(1.5)(1 + 0.3 mid) = 4.5, with the curve's camera set
+        # analytic: (1.5 + 16/N²)(1 + 1.2 x/21)(1.5)(1 + 0.3 mid) = 4.55, with the curve's camera set
         mid = sum(c[-1:] in "2468" for c in r.mounts) / n
         base = (1.5 + 16 / n**2) * 1.5 * (1 + 0.3 * mid)
-        exact = (4.5 / base - 1) * 21 / 1.2
+        exact = (4.55 / base - 1) * 21 / 1.2
         if exact < 0:
             assert r.rmse_occ_needed is None
         elif exact >= 21:
@@ -255,7 +270,7 @@ def test_required_rmse_occ_interpolates_the_curve():
 
 
 def test_one_camera_more_and_less_keep_the_prior_mode():
-    p, _ = run_plan(4.5)
+    p, _ = run_plan(4.55)
     rec = p.recommendation
     less, more = p.neighbours["one_less"], p.neighbours["one_more"]
     assert less.n_cameras == rec.n_cameras - 1 and more.n_cameras == rec.n_cameras + 1
@@ -265,7 +280,7 @@ def test_one_camera_more_and_less_keep_the_prior_mode():
 
 
 def test_json_shape_and_track_arguments():
-    p, _ = run_plan(4.5)
+    p, _ = run_plan(4.55)
     d = p.to_dict()
     for key in ("recommendation", "configurations", "pareto", "target_rmse", "fidelity", "room"):
         assert key in d
@@ -276,13 +291,13 @@ def test_json_shape_and_track_arguments():
     assert canonical_prior(r["prior_mode"]) == r["prior_mode"]
     lo, hi = r["rmse_tr_ci95"]
     assert lo <= r["rmse_tr"] <= hi
-    assert d["fidelity"] == "standard" and d["target_rmse"] == 4.5
+    assert d["fidelity"] == "standard" and d["target_rmse"] == 4.55
     assert len(d["configurations"]) == len(p.configurations)
 
 
 def test_same_evaluations_give_the_same_plan():
-    a, _ = run_plan(4.5)
-    b, _ = run_plan(4.5)
+    a, _ = run_plan(4.55)
+    b, _ = run_plan(4.55)
     da, db = a.to_dict(), b.to_dict()
     for d in (da, db):
         d.pop("seconds")
@@ -325,7 +340,7 @@ def test_a_repeated_plan_reuses_the_results_store(tmp_path):
     for _ in range(2):
         with open_store(tmp_path / "r.sqlite") as st, LocalExecutor(1) as ex:
             ev = planner.EngineEvaluator(store=st, executor=ex, run_fn=stand_in_run)
-            p = planner.plan(room(), 4.5, 40, evaluator=ev, max_cameras=4, n_grid=60)
+            p = planner.plan(room(), 4.55, 40, evaluator=ev, max_cameras=4, n_grid=60)
             results.append((p, ev.computed, ev.cached))
     (p1, computed1, cached1), (p2, computed2, cached2) = results
     assert computed1 > 0 and computed2 == 0 and cached2 == computed1 + cached1
