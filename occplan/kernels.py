@@ -34,6 +34,8 @@ import math
 import numpy as np
 from numba import njit
 
+from occplan.motion import _draw_target, _step_free  # the world's free-floor kernels
+
 # Abramowitz & Stegun 7.1.28
 _A1 = 0.0705230784
 _A2 = 0.0422820123
@@ -110,15 +112,15 @@ def erf_fast_array(x):
 # ---------------------------------------------------------------------------------------------
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _q_row_fast(ex, ey, r, i, tab, half_d, out, add, buf, ibuf):
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
     # No array views in here: each view costs reference-count traffic per call.
     iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_wx, gen_wy, sxx, sxy, syy, isd = tab
     n_iso = iso_k.shape[0]
     n_gen = sxx.shape[0]
     if not add:
-        for m in range(out.shape[0]):
-            out[m] = 0.0
+        for m in range(out.shape[1]):
+            out[o, m] = 0.0
     clip = ERF_CLIP
     # isotropic: across args k(D/2 ∓ b), along args k a and k (r - a)
     n = 0
@@ -143,7 +145,7 @@ def _q_row_fast(ex, ey, r, i, tab, half_d, out, add, buf, ibuf):
         nc, dc = _erf_sum_parts(k * (r - a), k * a)
         buf[3, j] = 0.25 * (na * nc) / (da * dc)
     for j in range(n):
-        out[ibuf[j]] += buf[3, j]
+        out[o, ibuf[j]] += buf[3, j]
     # general Σ: conditional along-ray mean e·adj(Σ)(μ-c) / Var b, screened without square roots
     n = 0
     c2 = 2.0 * clip * clip
@@ -172,23 +174,24 @@ def _q_row_fast(ex, ey, r, i, tab, half_d, out, add, buf, ibuf):
         nc, dc = _erf_sum_parts(k * buf[4, j], k * buf[1, j])
         buf[3, j] = 0.25 * (na * nc) / (da * dc)
     for j in range(n):
-        out[n_iso + ibuf[j]] += buf[3, j]
+        out[o, n_iso + ibuf[j]] += buf[3, j]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _q_row_exact(ex, ey, r, i, tab, half_d, out, add):
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _q_row_exact(ex, ey, r, i, tab, half_d, out, o, add):
     """Every term with math.erf, general formula (isotropic priors included)."""
     iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_wx, gen_wy, sxx, sxy, syy, isd = tab
     n_iso = iso_k.shape[0]
     if not add:
-        out[:] = 0.0
+        for m in range(out.shape[1]):
+            out[o, m] = 0.0
     for m in range(n_iso):
         b = ex * iso_dmy[i, m] - ey * iso_dmx[i, m]
         a = ex * iso_dmx[i, m] + ey * iso_dmy[i, m]
         k = iso_k[m]
         across = math.erf(k * (half_d - b)) + math.erf(k * (half_d + b))
         along = math.erf(k * (r - a)) + math.erf(k * a)
-        out[m] += 0.25 * across * along
+        out[o, m] += 0.25 * across * along
     for m in range(sxx.shape[0]):
         b = ex * gen_dmy[i, m] - ey * gen_dmx[i, m]
         sbb = sxx[m] * ey * ey - 2.0 * sxy[m] * ex * ey + syy[m] * ex * ex
@@ -197,15 +200,7 @@ def _q_row_exact(ex, ey, r, i, tab, half_d, out, add):
         c_ = r * sbb * isd[m] * k - e_
         across = math.erf(k * (half_d - b)) + math.erf(k * (half_d + b))
         along = math.erf(c_) + math.erf(e_)
-        out[n_iso + m] += 0.25 * across * along
-
-
-@njit(cache=True, inline="always")
-def _q_row(exact, ex, ey, r, i, tab, half_d, out, add, buf, ibuf):
-    if exact:
-        _q_row_exact(ex, ey, r, i, tab, half_d, out, add)
-    else:
-        _q_row_fast(ex, ey, r, i, tab, half_d, out, add, buf, ibuf)
+        out[o, n_iso + m] += 0.25 * across * along
 
 
 # ---------------------------------------------------------------------------------------------
@@ -353,14 +348,6 @@ def active_occluders(points, visible, cams, means, sig_maj, sqrt_alpha, half_d, 
 # ---------------------------------------------------------------------------------------------
 
 
-@njit(cache=True, fastmath={"nsz", "arcp", "contract", "reassoc"})
-def _clamped_product(acc):
-    p = 1.0
-    for m in range(acc.shape[0]):
-        p *= max(1.0 - acc[m], 0.0)
-    return p
-
-
 @njit(cache=True, error_model="numpy")
 def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out):
     """log p(η | x) for every particle with Gaussian occluder priors.
@@ -369,7 +356,8 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     that see the object, Z' those that do not but whose visibility region contains x, p_i the
     detection probabilities and p^mv_S(x) = Π_m max(0, 1 - Σ_{s∈S} q_s^m(x)) (eq. 5). With every
     p_i = 1 this is the recursion of eq. 6. p = 0 (log -inf) when a camera of O cannot see x.
-    The sum over T is built by subset sums: acc_T = acc_{T minus its lowest camera} + q_lowest."""
+    The sum over T is built by subset sums, acc_T = acc_{T minus its lowest camera} + q_lowest, over
+    the occluders some unseen camera's q touches (the others give every T the same factor)."""
     a = tables[2].shape[0] + tables[7].shape[0]
     n_p = points.shape[0]
     n = cams.shape[0]
@@ -386,6 +374,8 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     qz = np.empty((max(nz_max, 1), a))
     buf = np.empty((5, a))
     ibuf = np.empty(a, dtype=np.int64)
+    sidx = np.empty(a, dtype=np.int64)
+    base2 = np.empty((1, a))
     log_pdet_o = 0.0
     for i in range(n):
         if seen[i]:
@@ -406,35 +396,61 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
         if not ok:
             out[l] = -np.inf
             continue
-        base = acc[0]
-        base[:] = 0.0
+        for m in range(a):
+            base2[0, m] = 0.0
         for i in range(n):
             if not seen[i]:
                 continue
             rx = x - cams[i, CX]
             ry = y - cams[i, CY]
             r = math.sqrt(rx * rx + ry * ry)
-            _q_row(exact, rx / r, ry / r, r, i, tables, half_d, base, True, buf, ibuf)
+            if exact:
+                _q_row_exact(rx / r, ry / r, r, i, tables, half_d, base2, 0, True)
+            else:
+                _q_row_fast(rx / r, ry / r, r, i, tables, half_d, base2, 0, True, buf, ibuf)
         for j in range(nz):
             i = zlist[j]
             rx = x - cams[i, CX]
             ry = y - cams[i, CY]
             r = math.sqrt(rx * rx + ry * ry)
-            _q_row(exact, rx / r, ry / r, r, i, tables, half_d, qz[j], False, buf, ibuf)
-        total = _clamped_product(base)
-        coef[0] = 1.0
-        for t in range(1, 1 << nz):
-            prev = t & (t - 1)
-            low = 0
-            while not (t >> low) & 1:
-                low += 1
-            coef[t] = -coef[prev] * cams[zlist[low], PDET]
-            row = acc[t]
-            prow = acc[prev]
-            qrow = qz[low]
-            for m in range(a):
-                row[m] = prow[m] + qrow[m]
-            total += coef[t] * _clamped_product(row)
+            if exact:
+                _q_row_exact(rx / r, ry / r, r, i, tables, half_d, qz, j, False)
+            else:
+                _q_row_fast(rx / r, ry / r, r, i, tables, half_d, qz, j, False, buf, ibuf)
+        # Occluders that no unseen camera's q touches give the same factor to every subset T.
+        ns = 0
+        common = 1.0
+        for m in range(a):
+            touched = False
+            for j in range(nz):
+                if qz[j, m] != 0.0:
+                    touched = True
+            if touched:
+                sidx[ns] = m
+                ns += 1
+            else:
+                common *= max(1.0 - base2[0, m], 0.0)
+        total = 0.0
+        if common > 0.0:
+            coef[0] = 1.0
+            total = 1.0
+            for jj in range(ns):
+                v = base2[0, sidx[jj]]
+                acc[0, jj] = v
+                total *= max(1.0 - v, 0.0)
+            for t in range(1, 1 << nz):
+                prev = t & (t - 1)
+                low = 0
+                while not (t >> low) & 1:
+                    low += 1
+                coef[t] = -coef[prev] * cams[zlist[low], PDET]
+                prod = 1.0
+                for jj in range(ns):
+                    v = acc[prev, jj] + qz[low, sidx[jj]]
+                    acc[t, jj] = v
+                    prod *= max(1.0 - v, 0.0)
+                total += coef[t] * prod
+            total *= common
         out[l] = math.log(total) + log_pdet_o if total > 0.0 else -np.inf
 
 
@@ -556,7 +572,7 @@ def occlusion_probability_all(points, cams, tables, order, k_total, half_d, exac
     n = cams.shape[0]
     a = order.shape[0]
     out = np.zeros((n_p, n, k_total))
-    row = np.empty(a)
+    row = np.empty((1, a))
     buf = np.empty((5, a))
     ibuf = np.empty(a, dtype=np.int64)
     for l in range(n_p):  # noqa: E741
@@ -566,7 +582,79 @@ def occlusion_probability_all(points, cams, tables, order, k_total, half_d, exac
             r = math.sqrt(rx * rx + ry * ry)
             if r == 0.0:
                 continue
-            _q_row(exact, rx / r, ry / r, r, i, tables, half_d, row, False, buf, ibuf)
+            if exact:
+                _q_row_exact(rx / r, ry / r, r, i, tables, half_d, row, 0, False)
+            else:
+                _q_row_fast(rx / r, ry / r, r, i, tables, half_d, row, 0, False, buf, ibuf)
             for j in range(a):
-                out[l, i, order[j]] = row[j]
+                out[l, i, order[j]] = row[0, j]
     return out
+
+
+# ---------------------------------------------------------------------------------------------
+# The importance density of 4.1 (the tracker's propagation), compiled
+# ---------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, error_model="numpy")
+def predict_positions(x, tau, s, p_at, p_away):
+    """κ = E[x(t) | u(t-1)] = x + s P_MTT (τ - x)/|τ - x| (E[direction to a new target] taken as 0)."""
+    n = x.shape[0]
+    out = np.empty((n, 2))
+    for l in range(n):  # noqa: E741
+        dx = tau[l, 0] - x[l, 0]
+        dy = tau[l, 1] - x[l, 1]
+        dist = math.sqrt(dx * dx + dy * dy)
+        p_mtt = p_at[0] if dist < s[l] else p_away[0]
+        g = p_mtt * s[l] / dist if dist > 0.0 else 0.0
+        out[l, 0] = x[l, 0] + g * dx
+        out[l, 1] = x[l, 1] + g * dy
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def propagate_particles(x, tau, s, parents, p_at, p_away, sigma_nu, phi, space, rng, max_tries):
+    """u_ℓ(t) ~ f(u(t) | u_{parent ℓ}(t-1)): regime by (β, λ) at / away from the target, CT draws a
+    new line-of-sight target then moves, MTT moves s toward τ plus N(0, σ_ν² I), W stays; a step
+    that would cross the free floor's boundary is not taken and the target is redrawn. Speed
+    s = (1 - φ) s + φ |Δx| after a move. Returns x, τ, s, regime (0 MTT, 1 CT, 2 W)."""
+    n = parents.shape[0]
+    xo = np.empty((n, 2))
+    to = np.empty((n, 2))
+    so = np.empty(n)
+    reg = np.empty(n, dtype=np.int8)
+    for l in range(n):  # noqa: E741
+        k = parents[l]
+        px, py = x[k, 0], x[k, 1]
+        tx, ty = tau[k, 0], tau[k, 1]
+        sp = s[k]
+        dx, dy = tx - px, ty - py
+        dist = math.sqrt(dx * dx + dy * dy)
+        probs = p_at if dist < sp else p_away
+        u = rng.random()
+        r = 0 if u < probs[0] else (1 if u < probs[0] + probs[1] else 2)
+        nux = sigma_nu * rng.standard_normal()
+        nuy = sigma_nu * rng.standard_normal()
+        if r == 1:
+            tx, ty = _draw_target(space, rng, px, py, max_tries)
+            dx, dy = tx - px, ty - py
+            dist = math.sqrt(dx * dx + dy * dy)
+        nx, ny = px, py
+        if r != 2:
+            if dist > 0.0:
+                nx = px + sp * dx / dist + nux
+                ny = py + sp * dy / dist + nuy
+            else:
+                nx = px + nux
+                ny = py + nuy
+            if _step_free(space, px, py, nx, ny):
+                step = math.sqrt((nx - px) ** 2 + (ny - py) ** 2)
+                sp = (1.0 - phi) * sp + phi * step
+            else:
+                nx, ny = px, py
+                tx, ty = _draw_target(space, rng, px, py, max_tries)
+        xo[l, 0], xo[l, 1] = nx, ny
+        to[l, 0], to[l, 1] = tx, ty
+        so[l] = sp
+        reg[l] = r
+    return xo, to, so, reg

@@ -1,7 +1,7 @@
 """Resampling schemes for the particle filter (the "Resample" procedure of the paper's Fig. 4).
 
 Every scheme has the same signature: normalised weights (L,) and a `numpy.random.Generator` in,
-L ancestor indices out. The cumulative sum of the weights is forced to end at exactly 1, so round-off
+L ancestor indices out (or `n` of them when given, e.g. L particles drawn from n > L candidates). The cumulative sum of the weights is forced to end at exactly 1, so round-off
 can never produce an index past the last particle, and a particle of weight 0 is never chosen.
 """
 
@@ -13,7 +13,7 @@ import numpy as np
 
 from occplan.errors import InputError
 
-Resampler = Callable[[np.ndarray, np.random.Generator], np.ndarray]
+Resampler = Callable[..., np.ndarray]
 
 
 def _cumulative(weights: np.ndarray) -> np.ndarray:
@@ -34,37 +34,37 @@ def _pick(c: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.searchsorted(c, u, side="right").astype(np.intp)
 
 
-def systematic(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """One uniform offset, L evenly spaced points: each particle gets floor(Lw) or ceil(Lw) copies."""
+def systematic(weights: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    """One uniform offset, n evenly spaced points: each particle gets floor(nw) or ceil(nw) copies."""
     c = _cumulative(weights)
-    n = len(c)
+    n = len(c) if n is None else int(n)
     u = (rng.random() + np.arange(n)) / n
     return _pick(c, u)
 
 
-def stratified(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """One independent uniform in each of the L strata [k/L, (k+1)/L)."""
+def stratified(weights: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    """One independent uniform in each of the n strata [k/n, (k+1)/n)."""
     c = _cumulative(weights)
-    n = len(c)
+    n = len(c) if n is None else int(n)
     u = (rng.random(n) + np.arange(n)) / n
     return _pick(c, u)
 
 
-def multinomial(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """L independent draws from the weights (sorted, so that children of a parent are adjacent)."""
+def multinomial(weights: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    """n independent draws from the weights (sorted, so that children of a parent are adjacent)."""
     c = _cumulative(weights)
-    u = np.sort(rng.random(len(c)))
+    u = np.sort(rng.random(len(c) if n is None else int(n)))
     return _pick(c, u)
 
 
-def residual(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """floor(L w) copies of each particle, the remaining R draws multinomially on the residuals."""
+def residual(weights: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    """floor(n w) copies of each particle, the remaining R draws multinomially on the residuals."""
     c = _cumulative(weights)
-    n = len(c)
+    n = len(c) if n is None else int(n)
     w = np.diff(c, prepend=0.0)
     counts = np.floor(n * w).astype(np.intp)
     rest = n - int(counts.sum())
-    idx = np.repeat(np.arange(n), counts)
+    idx = np.repeat(np.arange(len(c)), counts)
     if rest > 0:
         resid = n * w - counts
         resid = np.clip(resid, 0.0, None)

@@ -89,3 +89,18 @@ def test_bad_inputs():
         systematic(np.zeros(5), np.random.default_rng(0))
     with pytest.raises(ValueError):
         systematic(np.array([0.5, np.nan]), np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("name", SCHEMES)
+def test_draw_fewer_than_candidates(name):
+    """n = 100 draws from 1000 candidates: right count, unbiased in total mass per block."""
+    rng = np.random.default_rng(8)
+    w = rng.random(1000)
+    w /= w.sum()
+    idx = RESAMPLERS[name](w, rng, 100)
+    assert idx.shape == (100,) and idx.max() < 1000 and np.all(w[idx] > 0)
+    counts = np.zeros(1000)
+    for _ in range(300):
+        counts += np.bincount(RESAMPLERS[name](w, rng, 100), minlength=1000)
+    block = counts.reshape(10, 100).sum(axis=1) / 300
+    assert np.allclose(block, 100 * w.reshape(10, 100).sum(axis=1), atol=1.5)

@@ -1,0 +1,154 @@
+"""Tracker speed: ms per ASIR step and ns per likelihood term, against the plain NumPy reference.
+
+For L = 1000 particles, M = 40 people and N = 2, 4, 8 cameras (camera sets n2, n4, n8) on
+rooms/paper-sim-open.toml, with priors none, perfect and sigma-v=8:
+
+- ms/step: one full filter step (two likelihood evaluations, resampling, propagation), CPU time
+  of this process (time.process_time: the machine is shared, wall time would count others' work);
+- lik ms: one likelihood evaluation (of the two per step) on clouds recorded from the run;
+- ns/term: lik time / (L N M), a term being one (particle, camera, occluder) triple;
+- ref x: the plain NumPy reference (tests/reference_likelihood.py) on the same clouds, same run,
+  time ratio reference / fast.
+
+Targets (issue 4): >= 10x the reference for sigma-v=8, <= 3 ms per step at N = 4 on one core, time
+per step about linear in N (the paper's Fig. 13), never like 2^N.
+
+    python benchmarks/bench_tracker.py [--steps 150] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+import reference_likelihood as ref  # noqa: E402
+
+from occplan.priors import make_priors, parse_prior  # noqa: E402
+from occplan.room import load_room  # noqa: E402
+from occplan.seeding import stream  # noqa: E402
+from occplan.tracker import Tracker, TrackerSettings, _kind  # noqa: E402
+from occplan.visibility import build_visibility  # noqa: E402
+from occplan.world import resolve_cameras, simulate_world  # noqa: E402
+
+
+def cpu() -> float:
+    return time.process_time()
+
+
+def run(room, camset: str, prior: str, steps: int, warm: int, seed: int, ref_reps: int):
+    cams = resolve_cameras(room, camset)
+    vis = build_visibility(room, cams)
+    M = 40
+    T = warm + steps
+    trace = simulate_world(room, cams, M, T, seed, visibility=vis)
+    pri = make_priors(trace, parse_prior(prior), room, stream(seed, "priors"))
+    kind = _kind(pri.kind)
+    settings = TrackerSettings()
+    tr = Tracker(room, cams, settings, stream(seed, "tracker"), vis, diameter=trace.diameter)
+    step_prior = [tr.step_priors(kind, *pri.at(t), trace.diameter) for t in range(T)]
+    for t in range(warm):
+        tr.step(trace.measurements[t], kind, step_prior[t])
+    clouds = []
+    c0 = cpu()
+    for t in range(warm, T):
+        if len(clouds) < 8 and t % max(steps // 8, 1) == 0:
+            clouds.append((tr.predicted(), trace.measurements[t], t))
+        tr.step(trace.measurements[t], kind, step_prior[t])
+    ms_step = 1000.0 * (cpu() - c0) / steps
+    # likelihood alone, fast and reference, on the same recorded clouds
+    like = tr.like
+    reps = 20
+    c0 = cpu()
+    for _ in range(reps):
+        for pts, z, t in clouds:
+            like.log_likelihood(pts, z, kind, step_prior[t])
+    lik_ms = 1000.0 * (cpu() - c0) / (reps * len(clouds))
+    c0 = cpu()
+    n_ref = 0
+    worst = 0.0
+    for _ in range(ref_reps):
+        for pts, z, t in clouds:
+            means, covs = pri.at(t)
+            visible = vis.sees(pts)
+            b = ref.log_likelihood(
+                pts, z, cams, kind, means, covs, trace.diameter, visible, erf=ref.erf_fast_np
+            )
+            n_ref += 1
+            a = like.log_likelihood(pts, z, kind, step_prior[t])
+            top = np.max(b)
+            if np.isfinite(top):
+                fa, fb = np.exp(a - top), np.exp(b - top)
+                big = fb > 1e-13
+                if big.any():
+                    worst = max(worst, float(np.max(np.abs(fa[big] - fb[big]) / fb[big])))
+    # the comparison's own fast call is small next to the reference; subtract it
+    ref_ms = 1000.0 * (cpu() - c0) / max(n_ref, 1) - lik_ms
+    L = settings.n_particles
+    N = len(cams)
+    return {
+        "cameras": camset,
+        "N": N,
+        "prior": prior,
+        "ms_step": ms_step,
+        "lik_ms": lik_ms,
+        "ns_term": 1e6 * lik_ms / (L * N * M),
+        "ref_x": ref_ms / lik_ms,
+        "max_rel": worst,
+        "rmse_occ": pri.rmse_occ,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=150)
+    ap.add_argument("--warm", type=int, default=30)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--quick", action="store_true", help="N = 4 only, fewer steps")
+    args = ap.parse_args()
+    room = load_room(ROOT / "rooms" / "paper-sim-open.toml")
+    sets = ["n4"] if args.quick else ["n2", "n4", "n8"]
+    steps = 40 if args.quick else args.steps
+    rows = []
+    print(
+        f"occplan tracker benchmark: L=1000, M=40, paper-sim-open, {steps} timed steps, pid {os.getpid()}"
+    )
+    print(
+        f"{'cams':>5} {'N':>2} {'prior':>10} {'ms/step':>8} {'lik ms':>7} {'ns/term':>8} {'ref x':>7} {'max rel diff':>12}"
+    )
+    for camset in sets:
+        for prior in ("none", "perfect", "sigma-v=8"):
+            r = run(room, camset, prior, steps, args.warm, args.seed, ref_reps=1)
+            rows.append(r)
+            print(
+                f"{r['cameras']:>5} {r['N']:>2} {r['prior']:>10} {r['ms_step']:8.2f} {r['lik_ms']:7.3f} "
+                f"{r['ns_term']:8.2f} {r['ref_x']:7.1f} {r['max_rel']:12.1e}"
+            )
+    by = {(r["N"], r["prior"]): r for r in rows}
+    print()
+    if (4, "sigma-v=8") in by:
+        r = by[(4, "sigma-v=8")]
+        print(f"target >= 10x reference (sigma-v=8, N=4): {r['ref_x']:.1f}x")
+        print(
+            f"target <= 3 ms/step at N=4: none {by[(4, 'none')]['ms_step']:.2f}, "
+            f"perfect {by[(4, 'perfect')]['ms_step']:.2f}, sigma-v=8 {r['ms_step']:.2f} ms"
+        )
+    if (2, "sigma-v=8") in by and (8, "sigma-v=8") in by:
+        for prior in ("none", "sigma-v=8"):
+            a, b = by[(2, prior)]["ms_step"], by[(8, prior)]["ms_step"]
+            la, lb = by[(2, prior)]["lik_ms"], by[(8, prior)]["lik_ms"]
+            print(
+                f"growth N=2 -> 8 ({prior}): step x{b / a:.2f}, likelihood x{lb / la:.2f} "
+                f"(linear: x4, 2^N: x64)"
+            )
+
+
+if __name__ == "__main__":
+    main()
