@@ -521,6 +521,11 @@ def _read_mesh(path: Path, opts: ImportOptions) -> FloorPlan:
         raise InputError(f"{src}: not a readable mesh file ({_why(exc)})") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise InputError(f"{src}: not a readable mesh file (no triangles found)")
+    if np.shape(mesh.vertices)[1:] != (3,):
+        raise InputError(f"{src}: not a readable mesh file (vertices are not 3-D points)")
+    faces = np.asarray(mesh.faces)
+    if faces.min() < 0 or faces.max() >= len(mesh.vertices):
+        raise InputError(f"{src}: not a readable mesh file (a face refers to a missing vertex)")
     if not np.isfinite(mesh.vertices).all():
         raise InputError(f"{src}: the mesh has non-finite vertex coordinates")
     notes: list[str] = []
@@ -555,13 +560,19 @@ def _read_mesh(path: Path, opts: ImportOptions) -> FloorPlan:
             lo, hi = body.bounds[:, 2]
             if not lo < z < hi:
                 continue
-            section = body.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
-            if section is None:
-                continue
-            plane, _ = section.to_2D(to_2D=to_plane)
+            try:  # trimesh asserts on degenerate geometry (e.g. a corrupted, huge coordinate)
+                section = body.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
+                if section is None:
+                    continue
+                plane, _ = section.to_2D(to_2D=to_plane)
+                closed = list(plane.polygons_closed)
+            except Exception as exc:
+                raise InputError(
+                    f"{src}: cannot cut the mesh at the scan-line height ({_why(exc)})"
+                ) from None
             polys = [
                 g
-                for p in plane.polygons_closed
+                for p in closed
                 if p is not None
                 for g in _polygons(shapely.make_valid(p))
                 if g.area > 0
