@@ -45,6 +45,8 @@ COLUMNS: dict[str, tuple[str, ...]] = {
     ),
     "fig10": ("prior", "sigma_v", "rmse_occ", "rmse_tr", "ci95_lo", "ci95_hi", "runs"),
     "fig11": (
+        "reading",
+        "target_rmse_tr",
         "n_cameras",
         "required_rmse_occ",
         "status",
@@ -273,6 +275,17 @@ def _md_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     return "\n".join(lines)
 
 
+SQRT2 = math.sqrt(2.0)
+VS_HEADERS = ["quantity", "ours (2-D RMSE)", "ours ÷ √2 (per axis)", "paper"]
+
+
+def _vs(label: str, ours: float, paper: Any, *, length: bool = True, digits: int = 2) -> list[str]:
+    """A row of a comparison table. occplan's RMSE is 2-D; the paper's lengths fit a per-axis RMSE
+    (docs/reproduction.md), so lengths also appear divided by √2. Ratios do not depend on it."""
+    p = paper if isinstance(paper, str) else _f(paper, digits)
+    return [label, _f(ours, digits), _f(ours / SQRT2, digits) if length else "(ratio)", p]
+
+
 def _settings_line(ctx: Context, room: Room, **extra: Any) -> str:
     f = ctx.fidelity
     parts = [f"room `{Path(room.source).name}`", f"fidelity `{f.name}`"]
@@ -436,11 +449,11 @@ def fig9(ctx: Context) -> FigureOutput:
         + _settings_line(ctx, room, runs=sw.runs, steps=sw.steps, particles=sw.particles, M=40),
         "",
         _md_table(
-            ["quantity", "ours", "paper"],
+            VS_HEADERS,
             [
-                ["RMSE_occ at σ_v = 8", _f(occ8), _f(PAPER["rmse_occ_sigma8"])],
-                ["RMSE_max (static occluder)", _f(rmax), _f(PAPER["rmse_max_static"], 1)],
-                ["no-tracking RMSE (dotted line)", _f(no_track), "drawn, not stated"],
+                _vs("RMSE_occ at σ_v = 8", occ8, PAPER["rmse_occ_sigma8"]),
+                _vs("RMSE_max (static occluder)", rmax, PAPER["rmse_max_static"]),
+                _vs("no-tracking RMSE (dotted line)", no_track, "drawn, not stated"),
             ],
         ),
         "",
@@ -537,26 +550,24 @@ def fig10(ctx: Context) -> FigureOutput:
         ),
         "",
         _md_table(
-            ["quantity", "ours", "paper"],
+            VS_HEADERS,
             [
-                ["RMSE_max (no static occluder)", _f(none.rmse_max), _f(PAPER["rmse_max_open"], 1)],
-                [
+                _vs("RMSE_max (no static occluder)", none.rmse_max, PAPER["rmse_max_open"]),
+                _vs(
                     "RMSE_tr none / perfect",
-                    _f(ratio),
-                    _f(PAPER["fig10_ratio_none_perfect"]),
-                ],
-                ["RMSE_tr = RMSE_occ at", _f(cross), _f(PAPER["fig10_crossing"])],
-                [
+                    ratio,
+                    PAPER["fig10_ratio_none_perfect"],
+                    length=False,
+                ),
+                _vs("RMSE_tr = RMSE_occ at", cross, PAPER["fig10_crossing"]),
+                _vs(
                     "RMSE_tr none / at the crossing",
-                    _f(ratio_cross),
-                    _f(PAPER["fig10_ratio_none_crossing"]),
-                ],
-                [
-                    "RMSE_tr, perfect priors",
-                    _f(perfect.rmse_tr),
-                    f"{implied_perfect:.2f} (implied)",
-                ],
-                ["RMSE_tr, no priors", _f(none.rmse_tr), f"{implied_none:.2f} (implied)"],
+                    ratio_cross,
+                    PAPER["fig10_ratio_none_crossing"],
+                    length=False,
+                ),
+                _vs("RMSE_tr, perfect priors", perfect.rmse_tr, f"{implied_perfect:.2f} (implied)"),
+                _vs("RMSE_tr, no priors", none.rmse_tr, f"{implied_none:.2f} (implied)"),
             ],
         ),
         "",
@@ -571,55 +582,64 @@ def fig10(ctx: Context) -> FigureOutput:
 # ---------------------------------------------------------------------------------------------
 
 
+FIG11_READINGS = (("per-axis", SQRT2), ("2-D", 1.0))
+
+
 def fig11(ctx: Context) -> FigureOutput:
+    """Two readings of the paper's target RMSE_tr = 3: per axis (3√2 = 4.24 in occplan's 2-D RMSE,
+    the reading the paper's RMSE_max supports) and 2-D."""
     f = ctx.fidelity
     target = PAPER["fig11_target"]
     sw = _fig10_sweep(ctx, f.n_cameras, f.fig11_sigma_levels)
     room = sw.room
     summ = ctx.run(sw, "fig11").summaries()
     rows = []
-    for n in sorted({s.n_cameras for s in summ}):
-        ss = _by(summ, n_cameras=n)
-        x, y = curve_points(ss)
-        req, status = required_rmse_occ(x, y, target)
-        rows.append(
-            {
-                "n_cameras": n,
-                "required_rmse_occ": req,
-                "status": status,
-                "rmse_tr_perfect": _one(ss, prior="perfect").rmse_tr,
-                "rmse_tr_none": _one(ss, prior="none").rmse_tr,
-                "rmse_max": _one(ss, prior="none").rmse_max,
-            }
-        )
+    for reading, scale in FIG11_READINGS:
+        for n in sorted({s.n_cameras for s in summ}):
+            ss = _by(summ, n_cameras=n)
+            x, y = curve_points(ss)
+            req, status = required_rmse_occ(x, y, target * scale)
+            rows.append(
+                {
+                    "reading": reading,
+                    "target_rmse_tr": target * scale,
+                    "n_cameras": n,
+                    "required_rmse_occ": req,
+                    "status": status,
+                    "rmse_tr_perfect": _one(ss, prior="perfect").rmse_tr,
+                    "rmse_tr_none": _one(ss, prior="none").rmse_tr,
+                    "rmse_max": _one(ss, prior="none").rmse_max,
+                }
+            )
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
-    ok = [r for r in rows if r["status"] == "reached"]
-    free = [r for r in rows if r["status"] == "no-prior-needed"]
-    ax.plot(
-        [r["n_cameras"] for r in ok],
-        [r["required_rmse_occ"] for r in ok],
-        "o-",
-        label=f"RMSE$_{{occ}}$ needed for RMSE$_{{tr}}$ = {target:g}",
-    )
-    if free:
-        ax.plot(
-            [r["n_cameras"] for r in free],
-            [r["required_rmse_occ"] for r in free],
-            "s",
-            mfc="none",
-            label="no prior needed (RMSE$_{max}$)",
-        )
     rmax = float(np.mean([r["rmse_max"] for r in rows]))
-    ax.axhline(rmax, linestyle=":", color="k", label="RMSE$_{max}$")
+    for (reading, scale), style in zip(FIG11_READINGS, ("o-", "o--"), strict=True):
+        rr = [r for r in rows if r["reading"] == reading and r["status"] != "unreachable"]
+        ax.plot(
+            [r["n_cameras"] for r in rr],
+            [r["required_rmse_occ"] for r in rr],
+            style,
+            label=f"RMSE$_{{tr}}$ = {target:g} {reading} ({target * scale:.2f} 2-D)",
+        )
+    ax.axhline(rmax, linestyle=":", color="k", label="RMSE$_{max}$: no prior needed")
     ax.set_xlabel("Number of cameras N")
-    ax.set_ylabel("RMSE$_{occ}$")
+    ax.set_ylabel("RMSE$_{occ}$ needed (2-D)")
     ax.set_title(f"Fig. 11: target RMSE$_{{tr}}$ = {target:g}, M = 40, no static occluder")
     ax.set_ylim(0, rmax * 1.1)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    reached = [r["required_rmse_occ"] for r in rows if r["status"] != "unreachable"]
-    increasing = all(b >= a - 1e-9 for a, b in zip(reached, reached[1:], strict=False))
+    claims = []
+    for reading, _ in FIG11_READINGS:
+        rr = [r for r in rows if r["reading"] == reading]
+        reached = [r["required_rmse_occ"] for r in rr if r["status"] != "unreachable"]
+        increasing = all(b >= a - 1e-9 for a, b in zip(reached, reached[1:], strict=False))
+        free = [r["n_cameras"] for r in rr if r["status"] == "no-prior-needed"]
+        claims.append(
+            f"{reading} reading: needed RMSE_occ non-decreasing in N (paper: yes): "
+            f"{'yes' if increasing else 'no'}; no prior needed from N = "
+            f"{min(free) if free else '-'} on (paper: with enough cameras)."
+        )
     md = [
         f"### Fig. 11: RMSE_occ needed for RMSE_tr = {target:g} vs N (M = 40, no static occluder)",
         "",
@@ -634,13 +654,16 @@ def fig11(ctx: Context) -> FigureOutput:
         ),
         "",
         "The paper states no numbers for this figure; its claims are that the prior accuracy "
-        "needed falls as cameras are added and that with enough cameras no prior is needed.",
+        "needed falls as cameras are added and that with enough cameras no prior is needed. "
+        f"The target is read per axis ({target:g}√2 = {target * SQRT2:.2f} in occplan's 2-D RMSE) "
+        "and as 2-D; RMSE_occ values are 2-D.",
         "",
         _md_table(
-            ["N", "RMSE_occ needed", "status", "RMSE_tr perfect", "RMSE_tr none"],
+            ["N", "reading", "RMSE_occ needed", "status", "RMSE_tr perfect", "RMSE_tr none"],
             [
                 [
                     r["n_cameras"],
+                    r["reading"],
                     _f(r["required_rmse_occ"]),
                     r["status"],
                     _f(r["rmse_tr_perfect"]),
@@ -650,10 +673,13 @@ def fig11(ctx: Context) -> FigureOutput:
             ],
         ),
         "",
-        f"Needed RMSE_occ non-decreasing in N (paper: yes): {'yes' if increasing else 'no'}; "
-        f"some N needs no prior (paper: yes): {'yes' if free else 'no'}.",
+        *claims,
     ]
-    head = f"{len(ok)} N reached, {len(free)} need no prior"
+    per_axis = [r for r in rows if r["reading"] == "per-axis"]
+    head = (
+        f"per-axis target: {sum(r['status'] != 'unreachable' for r in per_axis)} of "
+        f"{len(per_axis)} N reachable"
+    )
     return _finish(ctx, "fig11", rows, fig, "\n".join(md), head)
 
 
@@ -898,7 +924,8 @@ def fig15(ctx: Context) -> FigureOutput:
     from occplan.seeding import run_seed
 
     seeds = [run_seed(ctx.base_seed, r) for r in range(min(f.fig15_runs, 5))]
-    sigma = calibrate_sigma_v(room, PAPER["fig15_rmse_occ"], 20, FIG15_STEPS, seeds)
+    # the paper's 14.2 in read per axis, as its RMSE_max supports: 14.2 √2 in occplan's 2-D RMSE
+    sigma = calibrate_sigma_v(room, PAPER["fig15_rmse_occ"] * SQRT2, 20, FIG15_STEPS, seeds)
     sw = Sweep(
         room=room,
         camera_sets=_sets(room, f.fig15_n_cameras),
@@ -961,24 +988,23 @@ def fig15(ctx: Context) -> FigureOutput:
             steps=FIG15_STEPS,
             particles=sw.particles,
             M=20,
-            sigma_v=f"{sigma:g} in (chosen so that RMSE_occ ≈ 14.2 in)",
+            sigma_v=f"{sigma:g} in (chosen so that RMSE_occ ÷ √2 ≈ 14.2 in)",
         )
         + f" The object walks a rounded rectangle of {len(path)} steps "
         f"({np.sum(np.linalg.norm(np.diff(np.r_[path, path[:1]], axis=0), axis=1)):.0f} {room.units}); "
         "the people are virtual and do not avoid it, as in the paper.",
         "",
         _md_table(
-            ["quantity", "ours", "paper"],
+            VS_HEADERS,
             [
-                ["RMSE_max (in)", _f(rmax, 1), _f(PAPER["fig15_rmse_max"], 1)],
+                _vs("RMSE_max (in)", rmax, PAPER["fig15_rmse_max"], digits=1),
+                _vs(
+                    "RMSE_occ of the middle curve (in)", occ_mid, PAPER["fig15_rmse_occ"], digits=1
+                ),
                 [
-                    "RMSE_occ of the middle curve (in)",
-                    _f(occ_mid, 1),
-                    _f(PAPER["fig15_rmse_occ"], 1),
-                ],
-                [
-                    f"gain from priors at N = {ns[0]} vs N = {ns[-1]}",
+                    f"gain from priors (none - perfect) at N = {ns[0]} vs N = {ns[-1]}",
                     f"{_f(gap[ns[0]], 1)} vs {_f(gap[ns[-1]], 1)}",
+                    f"{_f(gap[ns[0]] / SQRT2, 1)} vs {_f(gap[ns[-1]] / SQRT2, 1)}",
                     "larger at small N",
                 ],
             ],
