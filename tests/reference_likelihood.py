@@ -63,29 +63,54 @@ def q_paper(points, cameras: Cameras, means, covs, diameter, erf=scipy_erf) -> n
     return 0.25 * across * along
 
 
-def all_clear_paper(q: np.ndarray, subset) -> np.ndarray:
-    """p_S^mv(x), eq. 5, clamped at 0: (L,)."""
+def all_clear_paper(q: np.ndarray, subset, return_sensitivity=False):
+    """p_S^mv(x), eq. 5, clamped at 0: (L,).
+
+    With return_sensitivity, also Σ_m (Σ_{s∈S} q_s^m) Π_{m'≠m} f_{m'} (f the clamped factors): the
+    product's absolute round-off is ~1e-16 of this, since each factor 1 - Σ q is computed with an
+    absolute error ~1e-16 Σ q (large relative to the factor when it is near 0)."""
     sel = list(subset)
     if not sel:
-        return np.ones(q.shape[0])
-    return np.prod(np.clip(1.0 - q[:, sel, :].sum(axis=1), 0.0, None), axis=1)
+        one = np.ones(q.shape[0])
+        return (one, np.zeros(q.shape[0])) if return_sensitivity else one
+    sums = q[:, sel, :].sum(axis=1)
+    f = np.clip(1.0 - sums, 0.0, None)
+    p = np.prod(f, axis=1)
+    if not return_sensitivity:
+        return p
+    k = f.shape[1]
+    others = np.empty_like(f)
+    for m in range(k):  # leave-one-out products
+        others[:, m] = np.prod(np.delete(f, m, axis=1), axis=1)
+    return p, np.sum(sums * others, axis=1)
 
 
-def pattern_gaussian(q, visible, seen, p_detect) -> np.ndarray:
+def pattern_gaussian(q, visible, seen, p_detect, return_scale=False):
     """p(η | x) by explicit inclusion-exclusion over subsets T of the unseen cameras (eq. 6 with
-    detection probabilities), restricted to cameras whose visibility region contains x (4.3)."""
+    detection probabilities), restricted to cameras whose visibility region contains x (4.3).
+
+    With return_scale, also the round-off scale: the sum of the terms' absolute values and of their
+    sensitivities to the factors' round-off (all_clear_paper). The sum cancels, so its round-off in
+    any implementation is ~1e-16 of this scale, not of p."""
     seen = np.asarray(seen, bool)
     O = list(np.nonzero(seen)[0])  # noqa: E741  (the paper-like name of the seen set)
     Z = list(np.nonzero(~seen)[0])
     total = np.zeros(q.shape[0])
+    scale = np.zeros(q.shape[0])
     for size in range(len(Z) + 1):
         for T in itertools.combinations(Z, size):
             mask = np.all(visible[:, list(T)], axis=1) if T else np.ones(q.shape[0], bool)
             coef = (-1.0) ** size * np.prod([p_detect[j] for j in T])
-            total += np.where(mask, coef * all_clear_paper(q, O + list(T)), 0.0)
+            pt, sens = all_clear_paper(q, O + list(T), return_sensitivity=True)
+            term = np.where(mask, coef * pt, 0.0)
+            total += term
+            scale += np.where(mask, abs(coef) * (pt + sens), 0.0)
     consistent = np.all(visible[:, O], axis=1) if O else np.ones(q.shape[0], bool)
-    p = np.prod([p_detect[i] for i in O]) * np.clip(total, 0.0, None)
-    return np.where(consistent, p, 0.0)
+    pdo = np.prod([p_detect[i] for i in O])
+    p = np.where(consistent, pdo * np.clip(total, 0.0, None), 0.0)
+    if return_scale:
+        return p, np.where(consistent, pdo * scale, 0.0)
+    return p
 
 
 def segment_distance(p, a, b) -> np.ndarray:
@@ -131,9 +156,10 @@ def measurement_loglik(points, z, cameras) -> np.ndarray:
 
 
 def log_likelihood(
-    points, z, cameras, kind, means, covs, diameter, visible, erf=scipy_erf
-) -> np.ndarray:
-    """log f(Z, η | x) = log p(η | x) + log f(Z | η, x), (L,)."""
+    points, z, cameras, kind, means, covs, diameter, visible, erf=scipy_erf, return_scale=False
+):
+    """log f(Z, η | x) = log p(η | x) + log f(Z | η, x), (L,); with return_scale also the log of
+    the round-off scale (see pattern_gaussian; equal to the likelihood for the extremes)."""
     z = np.asarray(z, float)
     seen = np.isfinite(z)
     pd = cameras.p_detect
@@ -143,8 +169,14 @@ def log_likelihood(
         p = pattern_perfect(points, cameras, means, diameter, visible, seen, pd)
     else:
         q = q_paper(points, cameras, means, covs, diameter, erf)
-        p = pattern_gaussian(q, visible, seen, pd)
+        p, scale = pattern_gaussian(q, visible, seen, pd, return_scale=True)
+    if kind != "gaussian":
+        scale = p
     with np.errstate(divide="ignore"):
         logp = np.log(p)
+        log_scale = np.log(scale)
     meas = measurement_loglik(points, z, cameras) if seen.any() else 0.0
-    return np.where(p > 0, logp + meas, -np.inf)
+    ll = np.where(p > 0, logp + meas, -np.inf)
+    if return_scale:
+        return ll, np.where(scale > 0, log_scale + meas, -np.inf)
+    return ll

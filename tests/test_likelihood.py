@@ -1,0 +1,409 @@
+"""The likelihood against independent oracles: Monte Carlo for q (eq. 4), brute-force occluder
+sampling with exact line-of-sight tests for p(η | x) (eqs. 5-6, 4.3, p_detect), and the plain NumPy
+reference (tests/reference_likelihood.py) for the compiled kernels (1e-9 relative)."""
+
+import itertools
+import zlib
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from reference_likelihood import (
+    erf_fast_np,
+    log_likelihood,
+    scipy_erf,
+    segment_distance,
+)
+from scipy.special import erf
+from scipy.stats import norm
+
+from occplan import kernels
+from occplan.camera import Cameras, in_field_of_view, measurement_std, project
+from occplan.errors import InputError
+from occplan.likelihood import (
+    GaussianPriors,
+    Likelihood,
+    all_clear_probability,
+    measurement_log_likelihood,
+    occlusion_probability,
+    pattern_probability,
+)
+from occplan.room import Mount, load_room, select_mounts
+from occplan.visibility import build_visibility
+
+D = 3.33
+
+
+@pytest.fixture(scope="module")
+def open_room():
+    return load_room("rooms/paper-sim-open.toml")
+
+
+@pytest.fixture(scope="module")
+def block_room():
+    return load_room("rooms/paper-sim.toml")
+
+
+def _cams(room, spec):
+    return Cameras.from_mounts(select_mounts(room, spec))
+
+
+def _rot(theta):
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def _cov(s_major, s_minor, theta):
+    R = _rot(theta)
+    return R @ np.diag([s_major**2, s_minor**2]) @ R.T
+
+
+def _mc_rectangle(rng, cam, x, mu, cov, diameter, n=400_000):
+    """Share of occluder centres ~ N(mu, cov) inside A_s(x): 0 <= along <= |x - c|, |across| <= D/2."""
+    y = rng.multivariate_normal(mu, cov, size=n) - cam
+    e = (x - cam) / np.linalg.norm(x - cam)
+    a = y @ e
+    b = y @ np.array([-e[1], e[0]])
+    inside = (a >= 0) & (a <= np.linalg.norm(x - cam)) & (np.abs(b) <= diameter / 2)
+    return inside.mean(), n
+
+
+# --- erf ----------------------------------------------------------------------------------------
+
+
+def test_fast_erf_error_bound_odd_and_monotone():
+    x = np.linspace(-8, 8, 400_001)
+    f = kernels.erf_fast_array(x)
+    assert np.max(np.abs(f - erf(x))) <= kernels.ERF_FAST_MAX_ERROR
+    assert np.array_equal(f, -kernels.erf_fast_array(-x))
+    assert np.all(np.diff(f) >= 0)
+    assert np.allclose(f, erf_fast_np(x), rtol=0, atol=1e-14)  # the reference has the same function
+
+
+# --- q_s^m(x), eq. 4 ------------------------------------------------------------------------------
+
+
+def _one_camera():
+    m = Mount("c", (0.0, 0.0), 0.0, load_room("rooms/paper-sim-open.toml").camera_model)
+    return Cameras.from_mounts([m])
+
+
+@pytest.mark.parametrize(
+    "mu, smaj, smin, theta",
+    [
+        ((25.0, 1.0), 6.0, 6.0, 0.0),  # isotropic, D small against σ
+        ((25.0, 0.5), 1.0, 1.0, 0.0),  # isotropic, σ below D: eq. 4 is exact for the rectangle
+        ((30.0, -2.0), 8.0, 4.0, 0.7),  # tilted and elongated, D small against σ
+        ((10.0, 3.0), 12.0, 5.0, 2.0),
+    ],
+)
+def test_q_matches_monte_carlo(mu, smaj, smin, theta):
+    rng = np.random.default_rng(11)
+    cams = _one_camera()
+    x = np.array([[50.0, 0.0], [40.0, 12.0]])
+    cov = _cov(smaj, smin, theta)
+    q = occlusion_probability(x, cams, np.array([mu]), cov[None], D)[:, 0, 0]
+    qf = occlusion_probability(x, cams, np.array([mu]), cov[None], D, erf="fast")[:, 0, 0]
+    for k in range(len(x)):
+        p_mc, n = _mc_rectangle(rng, np.zeros(2), x[k], np.array(mu), cov, D)
+        se = np.sqrt(max(p_mc * (1 - p_mc), 1e-6) / n)
+        # small-D approximation: conditioning the along factor at the centre line errs by
+        # O((D/2)² / σ_min²) relative for a tilted prior
+        approx = 0.0 if smaj == smin else 0.5 * (D / 2 / smin) ** 2 * p_mc
+        assert abs(q[k] - p_mc) <= 5 * se + approx + 1e-5, (k, q[k], p_mc)
+        assert abs(qf[k] - q[k]) <= 1e-6
+
+
+def test_q_where_the_small_d_approximation_breaks():
+    """A tilted prior much narrower than D across the ray: eq. 4 conditions the along factor on the
+    ray's centre line, which this prior's mass misses; q stays a probability but errs visibly."""
+    rng = np.random.default_rng(12)
+    cams = _one_camera()
+    x = np.array([[40.0, 0.0]])
+    cov = _cov(6.0, 0.2, 0.15)  # 0.2 across vs D/2 = 1.67, tilted 0.15 rad from the ray
+    mu = np.array([[44.0, 1.2]])  # near the end of the segment, off the centre line
+    q = occlusion_probability(x, cams, mu, cov[None], D)[0, 0, 0]
+    p_mc, n = _mc_rectangle(rng, np.zeros(2), x[0], mu[0], cov, D)
+    assert 0.0 <= q <= 1.0
+    assert abs(q - p_mc) > 0.05  # documented breakdown (docs/tracker.md)
+    # while an isotropic prior of the same width is still exact
+    iso = np.eye(2) * 0.2**2
+    q_iso = occlusion_probability(x, cams, mu, iso[None], D)[0, 0, 0]
+    p_iso, n = _mc_rectangle(rng, np.zeros(2), x[0], mu[0], iso, D)
+    assert abs(q_iso - p_iso) <= 5 * np.sqrt(p_iso * (1 - p_iso) / n) + 1e-5
+
+
+def test_q_segment_limits():
+    """Only occluders between the camera and the object occlude: not beyond x, not behind the camera."""
+    cams = _one_camera()
+    x = np.array([[40.0, 0.0]])
+    cov = (np.eye(2) * 1.0)[None]
+    mid = occlusion_probability(x, cams, np.array([[20.0, 0.0]]), cov, D)[0, 0, 0]
+    beyond = occlusion_probability(x, cams, np.array([[48.0, 0.0]]), cov, D)[0, 0, 0]
+    behind = occlusion_probability(x, cams, np.array([[-8.0, 0.0]]), cov, D)[0, 0, 0]
+    at_end = occlusion_probability(x, cams, np.array([[40.0, 0.0]]), cov, D)[0, 0, 0]
+    across = erf(D / 2 / np.sqrt(2))  # P(|b| <= D/2) for σ = 1
+    assert mid == pytest.approx(across, rel=1e-9)
+    assert beyond < 1e-12 and behind < 1e-12
+    assert at_end == pytest.approx(across / 2, rel=1e-9)  # half the prior lies beyond x
+
+
+def test_degenerate_covariance_is_the_rectangle_indicator():
+    cams = _one_camera()
+    x = np.array([[40.0, 0.0]])
+    zero = np.zeros((2, 2, 2))
+    q = occlusion_probability(x, cams, np.array([[20.0, 1.0], [20.0, 2.0]]), zero, D)[0, 0]
+    assert q[0] == pytest.approx(1.0) and q[1] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_all_clear_is_clamped_where_rectangles_overlap(open_room):
+    """Every camera's rectangle ends at x: a prior sitting on x makes Σ_s q_s > 1 (approximation
+    (d) overshoots); eq. 5's factors are clamped at 0 and p(η | x) stays a probability."""
+    cams = _cams(open_room, "n8")
+    x = np.array([[50.0, 50.0]])
+    mu = np.array([[50.0, 50.0]])
+    cov = (np.eye(2) * 0.5)[None]
+    q = occlusion_probability(x, cams, mu, cov, D)
+    assert q.sum() > 1.0
+    assert all_clear_probability(x, cams, mu, cov, D)[0] == 0.0
+    for seen in itertools.product([False, True], repeat=4):
+        sub = _cams(open_room, "n4")
+        p = pattern_probability(x, np.array(seen), sub, mu, cov, D)
+        assert 0.0 <= p[0] <= 1.0
+
+
+# --- the full likelihood: compiled kernels against the NumPy reference, 1e-9 relative ----------
+
+
+def _random_scene(rng, room, camset, n_points=250, k=30):
+    cams = _cams(room, camset)
+    vis = build_visibility(room, cams)
+    pts = rng.uniform(2, 98, (n_points, 2))
+    mu = rng.uniform(0, 100, (k, 2))
+    A = rng.normal(size=(k, 2, 2)) * rng.uniform(0.3, 6, (k, 1, 1))
+    covs = A @ np.swapaxes(A, 1, 2)
+    n_iso = k // 2
+    covs[:n_iso] = np.eye(2) * rng.uniform(0.5, 40, (n_iso, 1, 1))
+    covs[0] = 0.0  # a degenerate one
+    truth = pts[rng.integers(len(pts))]
+    z = project(cams, truth[None])[0] + rng.normal(0, 2, len(cams))
+    return cams, vis, pts, mu, covs, z
+
+
+def _assert_agree(a, b, log_scale=None, rtol=1e-9, floor=1e-14):
+    """Likelihoods agree to `rtol` relative, or to `floor` times the round-off scale of eq. 6's
+    inclusion-exclusion (the sum of its terms' absolute values: the sum cancels, so no
+    implementation gets a value far below that scale to 1e-9 relative). Scaled by the cloud's
+    largest likelihood to stay in floating-point range."""
+    top = max(np.max(a), np.max(b))
+    if not np.isfinite(top):
+        assert np.all(np.isneginf(a)) and np.all(np.isneginf(b))
+        return
+    fa, fb = np.exp(a - top), np.exp(b - top)
+    scale = fb if log_scale is None else np.exp(np.minimum(log_scale - top, 700.0))
+    assert np.all(np.abs(fa - fb) <= rtol * fb + floor * scale)
+
+
+@pytest.mark.parametrize("room_name", ["open_room", "block_room"])
+@pytest.mark.parametrize("camset", ["n2", "n4", "n8"])
+def test_kernels_match_reference(request, room_name, camset, seed=0):
+    room = request.getfixturevalue(room_name)
+    rng = np.random.default_rng(zlib.crc32(f"{room_name}/{camset}/{seed}".encode()))
+    cams, vis, pts, mu, covs, z = _random_scene(rng, room, camset)
+    visible = vis.sees(pts)
+    pd_cams = replace(cams, p_detect=rng.uniform(0.6, 1.0, len(cams)))
+    for trial in range(4):
+        zz = z.copy()
+        zz[rng.random(len(cams)) < 0.5] = np.nan
+        c = pd_cams if trial % 2 else cams
+        for kind in ("gaussian", "perfect", "none"):
+            for erf_mode, ref_erf in (("fast", erf_fast_np), ("exact", scipy_erf)):
+                like = Likelihood(c, D, visibility=vis, erf=erf_mode)
+                got = like.log_likelihood(pts, zz, kind, GaussianPriors.build(mu, covs, D))
+                want, scale = log_likelihood(
+                    pts, zz, c, kind, mu, covs, D, visible, erf=ref_erf, return_scale=True
+                )
+                _assert_agree(got, want, scale)
+
+
+def test_cloud_skipping_changes_nothing(open_room):
+    """Dropping occluders that cannot reach the cloud's lines of sight (zcut) leaves the result."""
+    rng = np.random.default_rng(5)
+    cams = _cams(open_room, "n4")
+    pts = np.array([50.0, 40.0]) + rng.normal(0, 1.5, (400, 2))
+    mu = rng.uniform(0, 100, (40, 2))
+    covs = np.eye(2)[None] * rng.uniform(0.5, 4, (40, 1, 1))
+    z = project(cams, np.array([[50.0, 40.0]]))[0]
+    z[[1, 3]] = np.nan
+    pri = GaussianPriors.build(mu, covs, D)
+    a = Likelihood(cams, D).log_likelihood(pts, z, "gaussian", pri)
+    b = Likelihood(cams, D, zcut=None).log_likelihood(pts, z, "gaussian", pri)
+    _assert_agree(a, b, rtol=1e-12, floor=0.0)
+
+
+# --- p(η | x) against brute force: sampled occluders, exact lines of sight ----------------------
+
+
+def _in_rectangle(occ, cam, x, diameter):
+    """(n, K) bool: occluder centres inside A_s(x), the rectangle of eq. 4."""
+    e = (x - cam) / np.linalg.norm(x - cam)
+    rel = occ - cam
+    a = rel @ e
+    b = rel @ np.array([-e[1], e[0]])
+    return (a >= 0) & (a <= np.linalg.norm(x - cam)) & (np.abs(b) <= diameter / 2)
+
+
+def _brute_force_patterns(rng, cams, vis, x, mu, covs, diameter, n=60_000):
+    """Empirical distribution of η at x: occluders drawn from their priors, a camera sees x when
+    its static view is clear, no occluder centre is within D/2 of the sight line (the world's rule)
+    and it detects (p_detect). Also returns the bound on what eqs. 4-5 neglect, measured on the same
+    samples: the mass where two cameras' rectangles overlap (step (d)) and the mass in the stadium's
+    round ends that the rectangle leaves out (step (b) of eq. 4 uses the rectangle)."""
+    N = len(cams)
+    static = vis.sees(x[None])[0] if vis is not None else in_field_of_view(cams, x[None])[0]
+    occ = np.stack(
+        [rng.multivariate_normal(m, c, size=n) for m, c in zip(mu, covs, strict=True)], 1
+    )
+    seen = np.empty((n, N), bool)
+    rect = []
+    neglected = 0.0
+    for i in range(N):
+        d = segment_distance(occ, cams.positions[i], x)  # (n, K)
+        block = d < diameter / 2
+        seen[:, i] = static[i] & ~np.any(block, axis=1)
+        r = _in_rectangle(occ, cams.positions[i], x, diameter)
+        if static[i]:
+            neglected += np.sum(np.mean(block & ~r, axis=0))
+            rect.append(r)
+    for r1, r2 in itertools.combinations(rect, 2):
+        neglected += np.sum(np.mean(r1 & r2, axis=0))
+    seen &= rng.random((n, N)) < cams.p_detect
+    keys, counts = np.unique(seen, axis=0, return_counts=True)
+    freq = {tuple(bool(v) for v in k): c / n for k, c in zip(keys, counts, strict=True)}
+    return freq, n, neglected
+
+
+def _check_patterns(rng, cams, vis, points, mu, covs, tol=0.0):
+    """Every pattern's p(η | x) against brute force, within 5 standard errors plus what the
+    approximation neglects (each of the 2^|Z| inclusion-exclusion terms can be off by it)."""
+    worst = 0.0
+    for x in points:
+        freq, n, neglected = _brute_force_patterns(rng, cams, vis, x, mu, covs, D)
+        allowed = 2 ** len(cams) * neglected + tol
+        total = 0.0
+        for eta in itertools.product([False, True], repeat=len(cams)):
+            p = pattern_probability(x[None], np.array(eta), cams, mu, covs, D, visibility=vis)[0]
+            total += p
+            f = freq.get(eta, 0.0)
+            se = np.sqrt(max(f * (1 - f), 1.0 / n) / n)
+            assert abs(p - f) <= 5 * se + allowed, (x, eta, p, f, allowed)
+            worst = max(worst, abs(p - f))
+        assert total == pytest.approx(1.0, abs=2 ** len(cams) * allowed + 1e-9)
+    return worst
+
+
+def _priors_on_sight_lines(rng, cams, x, k=8, sigma=(2.0, 4.0), t=(0.15, 0.6), iso=True):
+    """Priors centred along the lines of sight to x (where they matter), away from x itself."""
+    mu, covs = [], []
+    for _ in range(k):
+        i = rng.integers(len(cams))
+        mu.append(
+            cams.positions[i] + rng.uniform(*t) * (x - cams.positions[i]) + rng.normal(0, 1, 2)
+        )
+        a, b = rng.uniform(*sigma), rng.uniform(*sigma)
+        covs.append(np.eye(2) * a**2 if iso else _cov(max(a, b), min(a, b), rng.uniform(0, np.pi)))
+    return np.array(mu), np.stack(covs)
+
+
+def test_pattern_probability_cameras_far_apart(open_room):
+    rng = np.random.default_rng(21)
+    cams = _cams(open_room, "n4")
+    vis = build_visibility(open_room, cams)
+    x = np.array([[50.0, 50.0], [35.0, 60.0]])
+    for iso in (True, False):
+        mu, covs = _priors_on_sight_lines(rng, cams, x[0], iso=iso)
+        # anisotropic priors add eq. 4's along-factor approximation (D small against σ here)
+        _check_patterns(rng, cams, vis, x, mu, covs, tol=0.0 if iso else 0.004)
+
+
+def test_pattern_probability_with_static_occluder_and_detection(block_room):
+    """Partitioning of 4.3: cameras blocked by the static occluder drop out (and a 'seen' from one is
+    impossible); p_detect < 1 enters as in the world."""
+    rng = np.random.default_rng(22)
+    cams = _cams(block_room, "n4")
+    cams = replace(cams, p_detect=np.array([0.9, 0.7, 1.0, 0.8]))
+    vis = build_visibility(block_room, cams)
+    cand = rng.uniform(5, 95, (400, 2))
+    sees = vis.sees(cand)
+    pick = cand[(sees.sum(1) >= 2) & (sees.sum(1) < len(cams))][:2]  # some cameras blocked
+    assert len(pick) == 2
+    mu, covs = _priors_on_sight_lines(rng, cams, pick[0])
+    _check_patterns(rng, cams, vis, pick, mu, covs)
+    blocked = ~vis.sees(pick[:1])[0]
+    assert blocked.any()
+    eta = np.ones(len(cams), bool)
+    assert pattern_probability(pick[:1], eta, cams, mu, covs, D, visibility=vis)[0] == 0.0
+
+
+def test_pattern_probability_cameras_close_together(open_room):
+    """Two cameras 4 units apart looking at a point 45 units away: their rectangles overlap over most
+    of the sight line, which eq. 5's sum double-counts (the paper's step (d) assumes they do not).
+    The brute force agrees within the overlap mass, and the error is real (not a loose test)."""
+    rng = np.random.default_rng(23)
+    model = open_room.camera_model
+    mounts = [
+        Mount("a", (0.0, 48.0), 0.0, model),
+        Mount("b", (0.0, 52.0), 0.0, model),
+        Mount("c", (50.0, 0.0), np.pi / 2, model),
+    ]
+    cams = Cameras.from_mounts(mounts)
+    x = np.array([[45.0, 50.0]])
+    mu, covs = _priors_on_sight_lines(rng, cams, x[0], k=6, sigma=(3.0, 5.0))
+    worst = _check_patterns(rng, cams, None, x, mu, covs)
+    assert worst > 0.01
+
+
+def test_perfect_and_none_extremes(open_room):
+    rng = np.random.default_rng(24)
+    cams = _cams(open_room, "n4")
+    occ = rng.uniform(0, 100, (40, 2))
+    pts = rng.uniform(0, 100, (300, 2))
+    for _ in range(5):
+        eta = rng.random(4) < 0.6
+        p = pattern_probability(pts, eta, cams, occ, None, D, kind="perfect")
+        fov = in_field_of_view(cams, pts)
+        d = segment_distance(occ[None, None], cams.positions[None, :, None], pts[:, None, None])
+        clear = fov & ~np.any(d < D / 2, axis=2)
+        assert np.array_equal(p, np.all(clear == eta, axis=1).astype(float))
+        pn = pattern_probability(pts, eta, cams, kind="none")
+        assert np.array_equal(pn, np.all(fov[:, eta], axis=1).astype(float))
+
+
+def test_measurement_log_likelihood(open_room):
+    rng = np.random.default_rng(25)
+    cams = _cams(open_room, "n4")
+    pts = rng.uniform(10, 90, (50, 2))
+    z = project(cams, pts[:1])[0] + rng.normal(0, 2, 4)
+    z[2] = np.nan
+    want = np.nansum(
+        np.where(
+            np.isnan(z), np.nan, norm.logpdf(z, project(cams, pts), measurement_std(cams, pts))
+        ),
+        axis=1,
+    )
+    assert np.allclose(measurement_log_likelihood(pts, z, cams), want, rtol=1e-12)
+
+
+def test_bad_inputs(open_room):
+    cams = _cams(open_room, "n4")
+    pts = np.zeros((3, 2)) + 50
+    with pytest.raises(InputError):
+        pattern_probability(pts, np.array([True, False]), cams, kind="none")
+    with pytest.raises(InputError):
+        occlusion_probability(pts, cams, np.zeros((2, 2)), np.zeros((3, 2, 2)), D)
+    with pytest.raises(InputError):
+        occlusion_probability(pts, cams, np.full((1, 2), np.nan), np.zeros((1, 2, 2)), D)
+    with pytest.raises(InputError):
+        Likelihood(cams, D, erf="bogus")
+    with pytest.raises(InputError):
+        pattern_probability(pts, np.ones(4, bool), cams, kind="bogus")
