@@ -1,0 +1,157 @@
+"""One full simulation run: world -> occluder priors -> tracker -> `RunResult`.
+
+`run_once` is what the experiment engine calls for every run of a sweep, in worker processes: a pure
+function of its arguments (module-level, picklable arguments, no global state), with the randomness
+split by concern: the world from `seed` (occplan.world's own streams), the priors from
+`stream(seed, "priors")`, the tracker from `stream(seed, "tracker")`. So the same seed gives the
+same people and measurements for every camera set and prior mode (common random numbers), and
+changing the tracker's settings changes neither.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from occplan.camera import Cameras
+from occplan.errors import InputError
+from occplan.priors import OccluderPriors, PriorSpec, make_priors, parse_prior
+from occplan.room import Mount, Room
+from occplan.seeding import stream
+from occplan.tracker import TrackerSettings, TrackResult, track
+from occplan.visibility import VisibilityMap, build_visibility
+from occplan.world import WorldTrace, resolve_cameras, simulate_world
+
+__all__ = ["RunDetail", "RunResult", "run_detailed", "run_once"]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """The small, serialisable outcome of one run (plain JSON via to_dict / from_dict).
+
+    rmse_tr: RMS of the tracker's 2-D Euclidean error over all steps; rmse_occ / rmse_max: of the
+    occluder priors (section 5); recoveries: re-seedings of the cloud; visibility: per camera id, the
+    share of steps it saw the object or why not (fov, static, people, missed); seconds: the whole
+    run; ms_per_step: the tracker alone."""
+
+    rmse_tr: float
+    rmse_occ: float
+    rmse_max: float
+    recoveries: int
+    visibility: dict[str, dict[str, float]]
+    seconds: float
+    ms_per_step: float
+    sir_fallbacks: int = 0  # steps whose first-stage weights were all zero (plain SIR that step)
+    unseen_share: float = 0.0  # share of steps no camera saw the object
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["visibility"] = {k: dict(v) for k, v in self.visibility.items()}
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RunResult:
+        known = {f.name for f in fields(cls)}
+        kw = {k: v for k, v in d.items() if k in known}
+        kw["recoveries"] = int(kw.get("recoveries", 0))
+        kw["sir_fallbacks"] = int(kw.get("sir_fallbacks", 0))
+        kw["visibility"] = {str(k): dict(v) for k, v in dict(kw.get("visibility", {})).items()}
+        return cls(**kw)
+
+
+@dataclass(frozen=True, eq=False)
+class RunDetail:
+    """Everything a run produced, for plots and inspection (not meant for the results store)."""
+
+    result: RunResult
+    trace: WorldTrace
+    priors: OccluderPriors
+    track: TrackResult
+    cameras: Cameras
+
+
+def run_detailed(
+    room: Room,
+    cameras: Cameras | Sequence[Mount] | str | int | None,
+    n_occluders: int,
+    prior: str | PriorSpec,
+    steps: int,
+    seed: int,
+    settings: TrackerSettings | None = None,
+    *,
+    visibility: VisibilityMap | None = None,
+    progress=None,
+    object_path: Any = None,
+) -> RunDetail:
+    """`run_once` keeping the trace, the priors and the estimates."""
+    t0 = time.perf_counter()
+    settings = TrackerSettings() if settings is None else settings
+    if isinstance(settings, dict):
+        settings = TrackerSettings.from_dict(settings)
+    spec = parse_prior(prior) if isinstance(prior, str) else prior
+    if steps < 1:
+        raise InputError(f"--steps: must be at least 1, got {steps}")
+    cams = resolve_cameras(room, cameras)
+    vis = build_visibility(room, cams) if visibility is None else visibility
+    path = None if object_path is None else np.asarray(object_path, dtype=float)
+    trace = simulate_world(room, cams, n_occluders, steps, seed, visibility=vis, object_path=path)
+    pri = make_priors(trace, spec, room, stream(seed, "priors"))
+    res = track(
+        room,
+        cams,
+        trace,
+        pri,
+        settings,
+        stream(seed, "tracker"),
+        visibility=vis,
+        progress=progress,
+    )
+    result = RunResult(
+        rmse_tr=res.rmse_tr,
+        rmse_occ=float(pri.rmse_occ),
+        rmse_max=float(pri.rmse_max),
+        recoveries=int(res.recoveries),
+        visibility=trace.visibility_stats(),
+        seconds=time.perf_counter() - t0,
+        ms_per_step=res.ms_per_step,
+        sir_fallbacks=int(res.sir_fallbacks),
+        unseen_share=float(trace.unseen_share()),
+    )
+    return RunDetail(result=result, trace=trace, priors=pri, track=res, cameras=cams)
+
+
+def run_once(
+    room: Room,
+    cameras: Cameras | Sequence[Mount] | str | int | None,
+    n_occluders: int,
+    prior: str | PriorSpec,
+    steps: int,
+    seed: int,
+    settings: TrackerSettings | None = None,
+    **world_options: Any,
+) -> RunResult:
+    """One run: the world of `seed` (M = n_occluders people, `steps` steps) seen by `cameras`, the
+    priors of mode `prior`, the ASIR tracker with `settings`. World options: `object_path` (a
+    scripted path for the object, section 6)."""
+    unknown = set(world_options) - {"object_path", "visibility", "progress"}
+    if unknown:
+        raise InputError(f"run_once: unknown world option(s) {', '.join(sorted(unknown))}")
+    detail = run_detailed(room, cameras, n_occluders, prior, steps, seed, settings, **world_options)
+    return detail.result
+
+
+def rmse_ci95(values: Sequence[float]) -> tuple[float, tuple[float, float]]:
+    """Mean over runs and the two-sided 95% Student-t interval of the mean (one run: infinite)."""
+    from scipy import stats
+
+    x = np.asarray(values, dtype=float)
+    m = float(np.mean(x)) if len(x) else math.nan
+    if len(x) < 2:
+        return m, (-math.inf, math.inf)
+    half = float(stats.t.ppf(0.975, len(x) - 1) * np.std(x, ddof=1) / math.sqrt(len(x)))
+    return m, (m - half, m + half)
