@@ -207,7 +207,7 @@ def _render(cam_pos, headings, focal, widths, ray_dirs, wall_depth, people, radi
             alpha = np.arcsin(radius / np.sqrt(dist2))
             lo = beta - alpha
             hi = beta + alpha
-            lim = 0.5 * np.pi - 1e-6
+            lim = np.arctan((centre + 0.5) / f)  # the image's edge: the FOV
             if hi <= -lim or lo >= lim:
                 continue
             lo = max(lo, -lim)

@@ -54,6 +54,9 @@ from occplan.world import WorldTrace
 # ---------------------------------------------------------------------------------------------
 
 
+OBJECT_BLOB_MODES = ("depth", "carve", "unknown")
+
+
 @dataclass(frozen=True)
 class HullSettings:
     """How scan lines become priors. Defaults are chosen and explained in docs/visual-hull.md."""
@@ -61,19 +64,22 @@ class HullSettings:
     cell: float | None = None  # grid cell size; None: D / 6
     max_cells: int = 400_000  # coarser cells in large rooms, so a step stays cheap
     margin_sigmas: float = 1.0  # cones widened by this many σ_v (eq. 2) at each cell
-    object_blob: str = "subtract-hull"  # or "carve" (object columns are background)
+    object_blob: str = "depth"  # "depth", "carve" or "unknown": see the module docstring
     min_area_fraction: float = 0.5  # parts smaller than this x π D²/4 are dropped
     support: str = (
         "persistent"  # "none" (size only), "certain", "persistent" (certain or kept before)
     )
     size_var: float = 0.0  # added to both variances of the Gaussian fit (units²)
+    count: str = "area"  # priors per part: "one", or "area" (the crowd M shared by hull area)
 
     def __post_init__(self) -> None:
         if self.support not in ("none", "certain", "persistent"):
             raise ValueError(f"support must be none, certain or persistent, not {self.support!r}")
-        if self.object_blob not in ("subtract-hull", "carve"):
+        if self.count not in ("one", "area"):
+            raise ValueError(f"count must be one or area, not {self.count!r}")
+        if self.object_blob not in OBJECT_BLOB_MODES:
             raise ValueError(
-                f"object_blob must be subtract-hull or carve, not {self.object_blob!r}"
+                f"object_blob must be one of {', '.join(OBJECT_BLOB_MODES)}, not {self.object_blob!r}"
             )
 
 
@@ -100,6 +106,7 @@ class HullGrid:
     columns: np.ndarray  # (C, N) int16
     lo: np.ndarray  # (C, N) int16
     hi: np.ndarray  # (C, N) int16
+    distance: np.ndarray  # (C, N) distance from camera i to cell c
 
     @property
     def cell_area(self) -> float:
@@ -161,33 +168,60 @@ def hull_grid(
         arr(columns),
         arr(lo),
         arr(hi),
+        np.ascontiguousarray(np.hypot(lateral, depth)),
     )
 
 
 @njit(cache=True)
-def _occupancy(lo, hi, csum, ocsum, obj_cams, n_obj):
-    """Hull cells (C,) bool: for every camera, unseen (lo = -1) or a foreground column in [lo, hi].
-    With `n_obj` >= 2 cameras seeing the object (`obj_cams`), cells that every one of them sees
-    inside its (widened) object blob are the object's own hull and are left out."""
+def _occupancy(lo, hi, dist, pcs, ocs, obj_cams, mode):
+    """Hull cells (C,) bool. Per camera a cell is ruled out when the camera sees it (lo >= 0) and
+    its column window [lo, hi] holds no people column and, for object columns, the cell is nearer
+    the camera than the object's far side (mode 0 "depth": the farthest cell of the object's own
+    hull; 1 "carve": at any depth; 2 "unknown": never). Cells of the object's own hull (every camera that sees the
+    object sees the cell in its object window; at least two such cameras) are left out."""
     c_count, n = lo.shape
-    out = np.empty(c_count, dtype=np.bool_)
-    for c in range(c_count):
-        inside = True
-        for i in range(n):
-            a = lo[c, i]
-            if a >= 0 and csum[i, hi[c, i] + 1] - csum[i, a] == 0:
-                inside = False
-                break
-        if inside and n_obj >= 2:
-            own = True
+    n_obj = 0
+    for i in range(n):
+        if obj_cams[i]:
+            n_obj += 1
+    own = np.zeros(c_count, dtype=np.bool_)
+    reach = np.full(n, np.inf)  # how far each camera's object columns are known empty
+    if mode == 2:
+        reach[:] = 0.0
+    if n_obj >= 2:
+        far = np.full(n, -np.inf)
+        for c in range(c_count):
+            o = True
             for i in range(n):
                 if obj_cams[i]:
                     a = lo[c, i]
-                    if a < 0 or ocsum[i, hi[c, i] + 1] - ocsum[i, a] == 0:
-                        own = False
+                    if a < 0 or ocs[i, hi[c, i] + 1] - ocs[i, a] == 0:
+                        o = False
                         break
-            if own:
+            if o:
+                own[c] = True
+                for i in range(n):
+                    if obj_cams[i] and dist[c, i] > far[i]:
+                        far[i] = dist[c, i]
+        if mode == 0:
+            for i in range(n):
+                if obj_cams[i] and np.isfinite(far[i]):
+                    reach[i] = far[i]
+    out = np.empty(c_count, dtype=np.bool_)
+    for c in range(c_count):
+        inside = not own[c]
+        if inside:
+            for i in range(n):
+                a = lo[c, i]
+                if a < 0:
+                    continue
+                b = hi[c, i] + 1
+                if pcs[i, b] - pcs[i, a] > 0:
+                    continue
+                if ocs[i, b] - ocs[i, a] > 0 and dist[c, i] >= reach[i]:
+                    continue
                 inside = False
+                break
         out[c] = inside
     return out
 
@@ -206,15 +240,16 @@ def hull_occupancy(
     `people` (N, W_max) bool: foreground without the object's columns; `object_columns` (N, W_max):
     the object's own blob (None: no object). How the object's blob is handled: `settings.object_blob`."""
     people = np.asarray(people, dtype=bool)
-    n = people.shape[0]
     obj = np.zeros_like(people) if object_columns is None else np.asarray(object_columns, bool)
-    if grid.settings.object_blob == "carve":
-        fg, obj_cams = people, np.zeros(n, dtype=bool)
-    else:
-        fg, obj_cams = people | obj, obj.any(axis=1)
     occ = np.zeros(grid.shape[0] * grid.shape[1], dtype=bool)
     occ[grid.cells] = _occupancy(
-        grid.lo, grid.hi, _prefix(fg), _prefix(obj), obj_cams, int(obj_cams.sum())
+        grid.lo,
+        grid.hi,
+        grid.distance,
+        _prefix(people),
+        _prefix(obj),
+        obj.any(axis=1),
+        OBJECT_BLOB_MODES.index(grid.settings.object_blob),
     )
     return occ.reshape(grid.shape)
 
@@ -326,8 +361,6 @@ def hull_parts(
     settings = grid.settings
     occ = hull_occupancy(grid, people, object_columns)
     foreground = np.asarray(people, dtype=bool)
-    if object_columns is not None and settings.object_blob == "subtract-hull":
-        foreground = foreground | np.asarray(object_columns, dtype=bool)
     labels, k = ndimage.label(occ, structure=_FOUR)
     in_hull = labels.ravel()[grid.cells]
     count, mean, cov = _moments(in_hull, grid.centres, k)
@@ -364,8 +397,9 @@ class HullStats:
     steps: int = 0
     parts: int = 0  # parts of the raw hull
     priors: int = 0  # kept parts
+    gaussians: int = 0  # Gaussian priors handed to the tracker (parts repeated by their count)
     phantoms: int = 0  # kept parts holding no person's centre
-    object_parts: int = 0  # phantoms holding the tracked object
+    object_parts: int = 0  # phantoms next to the tracked object (centroid within D of it)
     missed: int = 0  # people whose centre is in no kept part
     people: int = 0  # person-steps
     merged: int = 0  # kept parts holding two or more people
@@ -377,6 +411,7 @@ class HullStats:
         return {
             "steps": self.steps,
             "priors_per_step": self.priors / s,
+            "gaussians_per_step": self.gaussians / s,
             "phantoms_per_step": self.phantoms / s,
             "phantom_share": self.phantoms / max(self.priors, 1),
             "object_parts_per_step": self.object_parts / s,
@@ -396,7 +431,7 @@ class HullPriors:
     stats: HullStats
 
 
-def _count_truth(grid: HullGrid, parts: HullParts, people: np.ndarray, obj: np.ndarray, st):
+def _count_truth(grid: HullGrid, parts: HullParts, people, obj, diameter: float, st) -> int:
     kept_label = np.concatenate(([False], parts.kept))
     flat = parts.labels.ravel()
     idx = grid.cell_of(people)
@@ -409,11 +444,9 @@ def _count_truth(grid: HullGrid, parts: HullParts, people: np.ndarray, obj: np.n
     phantom = parts.kept & (holds == 0)
     st.phantoms += int(phantom.sum())
     st.merged += int((parts.kept & (holds >= 2)).sum())
-    oi = grid.cell_of(obj)
-    if oi[0] >= 0:
-        ol = flat[oi[0]]
-        if ol > 0 and phantom[ol - 1]:
-            st.object_parts += 1
+    if np.isfinite(obj).all():
+        near = np.linalg.norm(parts.centroid - obj.reshape(1, 2), axis=1) < diameter
+        st.object_parts += int((phantom & near).sum())
     return int(phantom.sum())
 
 
@@ -422,12 +455,16 @@ def visual_hull_priors(
     scan_lines: ScanLines,
     diameter: float,
     *,
+    crowd: int | None = None,
     occluder_positions: np.ndarray | None = None,
     object_positions: np.ndarray | None = None,
 ) -> HullPriors:
     """Gaussian priors (centroid, second moments + `size_var`) of the kept hull parts at every step.
 
-    With the true positions given, `stats` counts phantoms, missed people and the object's parts."""
+    With `settings.count == "area"` and the expected crowd size `crowd` (M) given, part k stands for
+    n_k = max(1, round(M area_k / Σ area)) people (people spread evenly over the hull): its Gaussian
+    is repeated n_k times. With the true positions given, `stats` counts phantoms, missed people and
+    the object's parts."""
     t_count = scan_lines.n_steps
     means: list[np.ndarray] = []
     covs: list[np.ndarray] = []
@@ -441,8 +478,14 @@ def visual_hull_priors(
         t0 = time.perf_counter()
         parts = hull_parts(grid, scan_lines.people(t), diameter, scan_lines.object(t), prev)
         prev = parts.kept_mask() if settings.support == "persistent" else None
-        means.append(parts.centroid[parts.kept])
-        covs.append(parts.cov[parts.kept] + extra)
+        mk, ck = parts.centroid[parts.kept], parts.cov[parts.kept] + extra
+        if settings.count == "area" and crowd and len(mk):
+            a = parts.area[parts.kept]
+            reps = np.maximum(1, np.rint(crowd * a / a.sum())).astype(np.int64)
+            mk, ck = np.repeat(mk, reps, axis=0), np.repeat(ck, reps, axis=0)
+        means.append(mk)
+        covs.append(ck)
+        st.gaussians += len(mk)
         st.seconds += time.perf_counter() - t0
         st.parts += len(parts)
         st.priors += int(parts.kept.sum())
@@ -453,7 +496,7 @@ def visual_hull_priors(
                 if object_positions is not None
                 else np.full((1, 2), np.nan)
             )
-            phantoms[t] = _count_truth(grid, parts, occluder_positions[t], obj, st)
+            phantoms[t] = _count_truth(grid, parts, occluder_positions[t], obj, diameter, st)
     st.steps = t_count
     st.per_step = {"priors": n_priors, "phantoms": phantoms}
     k_max = max((len(m) for m in means), default=0)
@@ -663,6 +706,7 @@ def visual_hull_mode(
         grid,
         lines,
         trace.diameter,
+        crowd=trace.n_occluders,
         occluder_positions=trace.occluder_positions,
         object_positions=trace.object_positions,
     )

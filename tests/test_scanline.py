@@ -226,3 +226,16 @@ def test_narrow_fov_camera_has_its_own_width():
     np.testing.assert_array_equal(geom.widths, [320, 160])
     ppl, _ = render_scan_lines(geom, np.array([[10.0, 10.0]]), 1.0)
     assert ppl[0].any() and ppl[1].any() and not ppl[1, 160:].any()
+
+
+def test_someone_beside_a_camera_outside_its_fov_does_not_blank_its_scan_line():
+    """Eq. 2's noise explodes far off the optical axis; a cylinder outside the FOV is not drawn."""
+    room = load_room(f"{ROOMS}/paper-sim-open.toml")
+    cams = Cameras.from_mounts([room.mount("c8")])  # at (0, 50) looking along +x
+    geom = scan_geometry(room, cams)
+    people = np.array([[[40.0, 45.0], [60.0, 58.0]]] * 50)
+    beside = np.tile([[0.1, 53.5]], (50, 1))  # 3.5 units from the camera, 88 deg off axis
+    lines = simulate_scan_lines(geom, beside, people, 3.33, seed=1)
+    for t in range(50):
+        assert not lines.object(t).any()
+        assert len(lines.blobs(t, 0)) == 2

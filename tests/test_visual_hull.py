@@ -90,7 +90,7 @@ def test_one_person_seen_by_four_cameras_is_one_small_part_at_the_right_place(op
 
 def test_the_objects_own_blob_leaves_no_prior(open_room):
     obj = np.array([61.0, 44.0])
-    for mode in ("subtract-hull", "carve"):
+    for mode in ("depth", "unknown", "carve"):
         s = HullSettings(margin_sigmas=1.0, support="none", object_blob=mode)
         _, _, grid, ppl, ob = _scene(open_room, "n8", np.zeros((0, 2)), obj, s)
         assert ob.any() and not ppl.any()
@@ -108,7 +108,7 @@ def test_subtracting_the_objects_hull_keeps_a_person_hidden_behind_it(open_room)
     geom = scan_geometry(open_room, cams)
     ppl, ob = render_scan_lines(geom, person, D, obj)
     assert not ppl[0].any()  # c1 sees only the object
-    for mode, expect in (("subtract-hull", True), ("carve", False)):
+    for mode, expect in (("depth", True), ("unknown", True), ("carve", False)):
         s = HullSettings(margin_sigmas=0.0, support="none", object_blob=mode)
         grid = hull_grid(open_room, cams, D, s, geometry=geom)
         parts = hull_parts(grid, ppl, D, ob)
