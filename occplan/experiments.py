@@ -120,10 +120,7 @@ class RunConfig:
 
     def tracker_settings(self) -> Any:
         """The `occplan.tracker.TrackerSettings` of this run."""
-        try:  # TEMPORARY until occplan.tracker lands
-            from occplan.tracker import TrackerSettings
-        except ModuleNotFoundError:
-            return {"n_particles": self.particles, "resampler": self.resampler}
+        from occplan.tracker import TrackerSettings
 
         return TrackerSettings(
             n_particles=self.particles, resampler=self.resampler, **dict(self.tracker_options)

@@ -468,7 +468,10 @@ def fig9(ctx: Context) -> FigureOutput:
             ],
         ),
     ]
-    head = f"RMSE_occ(σ_v=8) {occ8:.2f} (paper 6.67), RMSE_max {rmax:.1f} (paper 25.0)"
+    head = (
+        f"per axis: RMSE_occ(σ_v=8) {occ8 / SQRT2:.2f} (paper 6.67), "
+        f"RMSE_max {rmax / SQRT2:.1f} (paper 25.0)"
+    )
     return _finish(ctx, "fig9", rows, fig, "\n".join(md), head)
 
 
@@ -573,7 +576,9 @@ def fig10(ctx: Context) -> FigureOutput:
         "",
         _per_run_table(ss, lambda s: s.prior),
     ]
-    head = f"none/perfect {ratio:.2f} (paper 2.35), crossing {_f(cross)} (paper 3.72)"
+    head = (
+        f"none/perfect {ratio:.2f} (paper 2.35), crossing {_f(cross / SQRT2)} per axis (paper 3.72)"
+    )
     return _finish(ctx, "fig10", rows, fig, "\n".join(md), head)
 
 
@@ -1015,7 +1020,10 @@ def fig15(ctx: Context) -> FigureOutput:
             [[n, *[_f(_one(summ, n_cameras=n, prior=p).rmse_tr) for p in sw.priors]] for n in ns],
         ),
     ]
-    head = f"RMSE_max {rmax:.1f} in (paper 61.8), RMSE_occ {occ_mid:.1f} in (paper 14.2)"
+    head = (
+        f"per axis: RMSE_max {rmax / SQRT2:.1f} in (paper 61.8), "
+        f"RMSE_occ {occ_mid / SQRT2:.1f} in (paper 14.2)"
+    )
     return _finish(ctx, "fig15", rows, fig, "\n".join(md), head)
 
 

@@ -28,6 +28,15 @@ from occplan.store import ResultStore
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 
 
+def cli(*args: str) -> int:
+    """Run the occplan command in this process; its exit code."""
+    try:
+        main(list(args))
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return 0
+
+
 def test_crossing_with_the_diagonal_interpolates_the_first_crossing():
     x = np.array([0.0, 2.0, 4.0, 8.0, 20.0])
     y = 3.0 + 0.25 * x  # meets y = x at x = 4 exactly
@@ -74,7 +83,7 @@ def _check_outputs(out: Path, name: str) -> list[dict[str, str]]:
 def test_reproduce_fig10_quick_from_the_cli(tmp_path, capsys):
     out = tmp_path / "figs"
     store = tmp_path / "r.sqlite"
-    main(["reproduce", "fig10", "--quick", "--out", str(out), "--store", str(store)])
+    assert cli("reproduce", "fig10", "--quick", "--out", str(out), "--store", str(store)) == 0
     rows = _check_outputs(out, "fig10")
     for r in rows:
         for k in ("rmse_occ", "rmse_tr", "ci95_lo", "ci95_hi"):
@@ -88,7 +97,7 @@ def test_reproduce_fig10_quick_from_the_cli(tmp_path, capsys):
     # everything is in the store now: a repeat computes nothing
     with ResultStore(store) as s:
         n = len(s)
-    main(["reproduce", "fig10", "--quick", "--out", str(out), "--store", str(store)])
+    assert cli("reproduce", "fig10", "--quick", "--out", str(out), "--store", str(store)) == 0
     with ResultStore(store) as s:
         assert len(s) == n
 

@@ -38,6 +38,15 @@ def put(store: ResultStore, key: str, **over) -> None:
     store.put(key, cfg, {"rmse_tr": 3.5, "rmse_occ": float("nan"), "seconds": 1.0}, "room")
 
 
+def cli(*args: str) -> int:
+    """Run the occplan command in this process; its exit code."""
+    try:
+        main(list(args))
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return 0
+
+
 def test_rows_are_plain_json_and_survive_reopening(tmp_path):
     path = tmp_path / "deep" / "dir" / "r.sqlite"
     with ResultStore(path) as s:
@@ -172,20 +181,19 @@ def test_store_commands(tmp_path, capsys):
         for i in range(3):
             put(s, f"a{i}", run=i)
         put(s, "old", model_version="0")
-    main(["store", "info", "--store", str(path)])
+    assert cli("store", "info", "--store", str(path)) == 0
     out = capsys.readouterr().out
-    assert "4" in out and "room" in out
+    assert "4 runs" in out and "outdated" in out
     out_csv = tmp_path / "runs.csv"
-    main(["store", "export", "--store", str(path), "-o", str(out_csv)])
+    assert cli("store", "export", "--store", str(path), "-o", str(out_csv)) == 0
     assert len(list(csv.DictReader(out_csv.open()))) == 4
-    main(["store", "prune", "--store", str(path), "--outdated"])
-    assert "1" in capsys.readouterr().out
+    capsys.readouterr()
+    assert cli("store", "prune", "--store", str(path), "--outdated") == 0
+    assert "removed 1 runs" in capsys.readouterr().out
     with ResultStore(path) as s:
         assert len(s) == 3
     bad = tmp_path / "bad.sqlite"
     bad.write_text("not a database at all, not even close" * 5)
-    with pytest.raises(SystemExit) as exc:
-        main(["store", "info", "--store", str(bad)])
-    assert exc.value.code == 2
+    assert cli("store", "info", "--store", str(bad)) == 2
     err = capsys.readouterr().err
     assert "not an SQLite file" in err and "Traceback" not in err
