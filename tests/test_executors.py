@@ -11,6 +11,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from test_experiments import FakeResult, comparable, fake_run, small_sweep
 
@@ -165,3 +166,27 @@ def test_an_interrupted_sweep_resumes_with_nothing_lost(room, reference, tmp_pat
         )
         assert resumed.computed == len(calls) == total - kept
         assert comparable(resumed) == comparable(reference)
+
+
+def test_real_runs_are_identical_on_every_executor(room):
+    """End to end with occplan.runs.run_once (tiny sizes): in-process, process pool, Dask."""
+    from occplan.experiments import Sweep
+
+    sw = Sweep(
+        room=room,
+        camera_sets=(("c1", "c3"), ("c2", "c4", "c6", "c8")),
+        priors=("none", "sigma-v=8", "perfect"),
+        crowd_sizes=(8,),
+        runs=2,
+        steps=25,
+        particles=60,
+        base_seed=3,
+    )
+    ref = run_sweep(room, sw, workers=1)
+    with LocalExecutor(2) as ex:
+        pool = run_sweep(room, sw, executor=ex)
+    with DaskExecutor(workers=2, processes=False) as ex:
+        dask = run_sweep(room, sw, executor=ex)
+    assert comparable(pool) == comparable(ref) == comparable(dask)
+    rmse = [r.result.rmse_tr for r in ref.records]
+    assert all(np.isfinite(rmse)) and len(set(rmse)) > 1

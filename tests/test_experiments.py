@@ -281,3 +281,46 @@ def test_sweep_command_rejects_bad_options_in_one_line(args, message, tmp_path, 
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_sweep_command_end_to_end(tmp_path, capsys):
+    import json
+
+    from occplan.cli import main
+
+    store, out = tmp_path / "r.sqlite", tmp_path / "out"
+    args = [
+        "sweep",
+        str(ROOMS / "paper-sim-open.toml"),
+        "--cameras",
+        "2;n4-mid",
+        "--prior",
+        "none,perfect",
+        "--occluders",
+        "0,10",
+        "--runs",
+        "2",
+        "--steps",
+        "20",
+        "--particles",
+        "50",
+        "--workers",
+        "1",
+        "--store",
+        str(store),
+        "--out",
+        str(out),
+    ]
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "16 runs computed" in text and "n4-mid 4 perfect 10 2" in text
+    rows = (out / "sweep.csv").read_text().splitlines()
+    assert len(rows) == 1 + 8 and rows[0].startswith("cameras,n_cameras,prior,occluders")
+    doc = json.loads((out / "sweep.json").read_text())
+    assert len(doc["configurations"]) == 8 and len(doc["runs"]) == 16
+    assert all(len(c["rmse_tr_runs"]) == 2 for c in doc["configurations"])
+    with pytest.raises(SystemExit):
+        main(args)
+    assert "0 runs computed, 16 from" in " ".join(capsys.readouterr().out.split())

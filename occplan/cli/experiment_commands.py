@@ -43,17 +43,27 @@ def _fmt(x: float, digits: int = 2) -> str:
     return f"{x:.{digits}f}"
 
 
-def _ci(ci: tuple[float, float]) -> str:
+def _ci(mean: float, ci: tuple[float, float]) -> str:
     lo, hi = ci
     if not (math.isfinite(lo) and math.isfinite(hi)):
         return "-"
-    return f"{lo:.2f} - {hi:.2f}"
+    return f"±{(hi - lo) / 2:.2f}"
 
 
 def summary_table(room: Any, summaries: list[Any], title: str) -> Table:
+    """One row per configuration: mean RMSE_tr over runs with the half-width of its 95% CI."""
+    from rich import box
+
     from occplan.experiments import camera_set_label
 
-    t = Table(title=title, title_justify="left")
+    t = Table(
+        title=title,
+        title_justify="left",
+        box=box.SIMPLE_HEAD,
+        padding=(0, 1),
+        collapse_padding=True,
+        show_edge=False,
+    )
     for col, just in (
         ("cameras", "left"),
         ("N", "right"),
@@ -64,10 +74,9 @@ def summary_table(room: Any, summaries: list[Any], title: str) -> Table:
         ("95% CI", "right"),
         ("RMSE_occ", "right"),
         ("RMSE_max", "right"),
-        ("recoveries", "right"),
         ("ms/step", "right"),
     ):
-        t.add_column(col, justify=just)
+        t.add_column(col, justify=just, no_wrap=True)
     for s in summaries:
         t.add_row(
             escape(camera_set_label(room, s.cameras)),
@@ -76,10 +85,9 @@ def summary_table(room: Any, summaries: list[Any], title: str) -> Table:
             str(s.n_occluders),
             str(s.runs),
             _fmt(s.rmse_tr),
-            _ci(s.rmse_tr_ci95),
+            _ci(s.rmse_tr, s.rmse_tr_ci95),
             _fmt(s.rmse_occ),
             _fmt(s.rmse_max),
-            _fmt(s.recoveries, 1),
             _fmt(s.ms_per_step),
         )
     return t
