@@ -302,13 +302,30 @@ def _plt() -> Any:
     return plt
 
 
-def _errorbars(s_list: Sequence[ConfigSummary]) -> np.ndarray:
-    lo = np.array([s.rmse_tr - s.rmse_tr_ci95[0] for s in s_list])
-    hi = np.array([s.rmse_tr_ci95[1] - s.rmse_tr for s in s_list])
-    bad = ~np.isfinite(lo) | ~np.isfinite(hi)
-    lo[bad] = 0.0
-    hi[bad] = 0.0
-    return np.vstack([lo, hi])
+def _curve(ax: Any, xs: Sequence[float], ss: Sequence[ConfigSummary], **style: Any) -> None:
+    """Mean RMSE_tr over runs as a line with markers, and its 95% CI as a light band (clipped to
+    the axes; a band with one run, or an unbounded one, is not drawn)."""
+    xs = np.asarray(xs, dtype=float)
+    y = np.array([s.rmse_tr for s in ss], dtype=float)
+    (line,) = ax.plot(xs, y, **style)
+    lo = np.array([s.rmse_tr_ci95[0] for s in ss], dtype=float)
+    hi = np.array([s.rmse_tr_ci95[1] for s in ss], dtype=float)
+    ok = np.isfinite(lo) & np.isfinite(hi)
+    if ok.any():
+        ax.fill_between(
+            xs[ok], np.maximum(lo[ok], 0.0), hi[ok], color=line.get_color(), alpha=0.12, lw=0
+        )
+
+
+def _ylim_to_means(ax: Any, means: Sequence[float], extra: float = 0.0) -> None:
+    top = max([float(np.nanmax(means)) if len(means) else 1.0, extra])
+    ax.set_ylim(0, top * 1.2 if top > 0 else 1.0)
+
+
+def _integer_x(ax: Any) -> None:
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
 
 
 PRIOR_STYLE = {
@@ -427,16 +444,12 @@ def fig9(ctx: Context) -> FigureOutput:
     for prior in sw.priors:
         ss = sorted(_by(summ, prior=prior), key=lambda s: s.n_cameras)
         occ = float(np.mean([s.rmse_occ for s in ss]))
-        ax.errorbar(
-            [s.n_cameras for s in ss],
-            [s.rmse_tr for s in ss],
-            yerr=_errorbars(ss),
-            capsize=3,
-            **_prior_label(prior, occ),
-        )
+        _curve(ax, [s.n_cameras for s in ss], ss, **_prior_label(prior, occ))
     ax.axhline(no_track, linestyle=":", color="k", label="no tracking (room centre)")
+    _ylim_to_means(ax, [s.rmse_tr for s in summ], no_track)
+    _integer_x(ax)
     ax.set_xlabel("Number of cameras N")
-    ax.set_ylabel("Average RMSE$_{tr}$")
+    ax.set_ylabel("Average RMSE$_{tr}$ (2-D)")
     ax.set_title("Fig. 9: M = 40, 1 static occluder")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -524,15 +537,15 @@ def fig10(ctx: Context) -> FigureOutput:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     ss = sorted((s for s in summ if prior_sigma_v(s.prior) is not None), key=occ_of)
-    ax.errorbar(x, y, yerr=_errorbars(ss), marker="o", capsize=3, label="tracker, N = 4")
+    _curve(ax, x, ss, marker="o", label="tracker, N = 4")
     lim = max(float(np.max(x)), float(np.max(y))) * 1.05
     ax.plot([0, lim], [0, lim], ":", color="k", label="RMSE$_{tr}$ = RMSE$_{occ}$")
     if math.isfinite(cross):
         ax.plot([cross], [cross], "x", color="r", markersize=9, label=f"crossing {cross:.2f}")
     ax.set_xlim(0, lim)
     ax.set_ylim(0, max(float(np.max(y)) * 1.3, 1.0))
-    ax.set_xlabel("RMSE$_{occ}$")
-    ax.set_ylabel("Average RMSE$_{tr}$")
+    ax.set_xlabel("RMSE$_{occ}$ (2-D)")
+    ax.set_ylabel("Average RMSE$_{tr}$ (2-D)")
     ax.set_title("Fig. 10: N = 4, M = 40, no static occluder")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -630,6 +643,7 @@ def fig11(ctx: Context) -> FigureOutput:
     ax.axhline(rmax, linestyle=":", color="k", label="RMSE$_{max}$: no prior needed")
     ax.set_xlabel("Number of cameras N")
     ax.set_ylabel("RMSE$_{occ}$ needed (2-D)")
+    _integer_x(ax)
     ax.set_title(f"Fig. 11: target RMSE$_{{tr}}$ = {target:g}, M = 40, no static occluder")
     ax.set_ylim(0, rmax * 1.1)
     ax.grid(alpha=0.3)
@@ -715,15 +729,10 @@ def fig12(ctx: Context) -> FigureOutput:
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     for prior in sw.priors:
         ss = sorted(_by(summ, prior=prior), key=lambda s: s.n_occluders)
-        ax.errorbar(
-            [s.n_occluders for s in ss],
-            [s.rmse_tr for s in ss],
-            yerr=_errorbars(ss),
-            capsize=3,
-            **_prior_label(prior, 0.0),
-        )
+        _curve(ax, [s.n_occluders for s in ss], ss, **_prior_label(prior, 0.0))
+    _ylim_to_means(ax, [s.rmse_tr for s in summ])
     ax.set_xlabel("Number of moving occluders M")
-    ax.set_ylabel("Average RMSE$_{tr}$")
+    ax.set_ylabel("Average RMSE$_{tr}$ (2-D)")
     ax.set_title("Fig. 12: N = 4, no static occluder")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -781,6 +790,14 @@ def _likelihood_ms(s: ConfigSummary) -> float:
     return math.nan
 
 
+def _timing_field(summ: list[ConfigSummary]) -> str:
+    """The first of LIKELIHOOD_TIME_FIELDS the results have (ms_per_step: the whole tracker step)."""
+    for k in LIKELIHOOD_TIME_FIELDS:
+        if k == "ms_per_step" or all(k in s.extra for s in summ):
+            return k
+    return "ms_per_step"
+
+
 def fig13(ctx: Context) -> FigureOutput:
     f = ctx.fidelity
     sw = replace(_fig9_sweep(ctx), runs=f.fig13_runs, steps=f.fig13_steps)
@@ -813,8 +830,10 @@ def fig13(ctx: Context) -> FigureOutput:
     ns = sorted({s.n_cameras for s in summ})
     ax.plot(ns, [2.0 ** (n - n0) for n in ns], "k--", label=f"2$^N$ / 2$^{{{n0}}}$")
     ax.set_yscale("log")
+    _integer_x(ax)
     ax.set_xlabel("Number of cameras N")
-    ax.set_ylabel(f"likelihood CPU time per step / (N = {n0}, no priors)")
+    what = "tracker" if _timing_field(summ) == "ms_per_step" else "likelihood"
+    ax.set_ylabel(f"{what} CPU time per step / (N = {n0}, no priors)")
     ax.set_title("Fig. 13: M = 40, 1 static occluder")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
@@ -832,10 +851,7 @@ def fig13(ctx: Context) -> FigureOutput:
     for prior in sw.priors:
         lin, growth = slope(prior)
         table.append([prior, _f(growth), f"{2.0 ** (nmax - n0):g}", _f(lin, 3)])
-    field_used = next(
-        (k for k in LIKELIHOOD_TIME_FIELDS if k == "ms_per_step" or k in summ[0].extra),
-        "ms_per_step",
-    )
+    field_used = _timing_field(summ)
     md = [
         "### Fig. 13: likelihood CPU time per step vs N (M = 40, one static occluder)",
         "",
@@ -962,15 +978,11 @@ def fig15(ctx: Context) -> FigureOutput:
     for prior in sw.priors:
         ss = sorted(_by(summ, prior=prior), key=lambda s: s.n_cameras)
         occ = float(np.mean([s.rmse_occ for s in ss]))
-        ax.errorbar(
-            [s.n_cameras for s in ss],
-            [s.rmse_tr for s in ss],
-            yerr=_errorbars(ss),
-            capsize=3,
-            **_prior_label(prior, occ),
-        )
+        _curve(ax, [s.n_cameras for s in ss], ss, **_prior_label(prior, occ))
+    _ylim_to_means(ax, [s.rmse_tr for s in summ])
+    _integer_x(ax)
     ax.set_xlabel("Number of cameras N")
-    ax.set_ylabel(f"Average RMSE$_{{tr}}$ ({room.units})")
+    ax.set_ylabel(f"Average RMSE$_{{tr}}$ ({room.units}, 2-D)")
     ax.set_title("Fig. 15: M = 20, 1 static occluder")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
