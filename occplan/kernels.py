@@ -403,7 +403,9 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                 continue
             rx = x - cams[i, CX]
             ry = y - cams[i, CY]
-            r = math.sqrt(rx * rx + ry * ry)
+            r = math.hypot(rx, ry)  # no underflow for x within 1e-154 of the camera
+            if r == 0.0:
+                continue  # x at the camera: q = 0, as in occlusion_probability_all
             if exact:
                 _q_row_exact(rx / r, ry / r, r, i, tables, half_d, base2, 0, True)
             else:
@@ -412,7 +414,11 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
             i = zlist[j]
             rx = x - cams[i, CX]
             ry = y - cams[i, CY]
-            r = math.sqrt(rx * rx + ry * ry)
+            r = math.hypot(rx, ry)
+            if r == 0.0:
+                for m in range(a):
+                    qz[j, m] = 0.0
+                continue
             if exact:
                 _q_row_exact(rx / r, ry / r, r, i, tables, half_d, qz, j, False)
             else:
@@ -526,9 +532,10 @@ def log_pattern_none(points, visible, seen, cams, out):
 # ---------------------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def log_measurement(points, seen, z, cams, out):
-    """Σ_{i∈O} log N(z_i; f h_i(x)/d_i(x), σ_v_i(x)²); -inf when x is behind a camera of O."""
+    """Σ_{i∈O} log N(z_i; f h_i(x)/d_i(x), σ_v_i(x)²); -inf when x is behind a camera of O, and
+    where d is so small against h that f h/d overflows (x abeam of the camera, out of any view)."""
     n_p = points.shape[0]
     n = cams.shape[0]
     for l in range(n_p):  # noqa: E741
@@ -557,7 +564,7 @@ def log_measurement(points, seen, z, cams, out):
             )
             dz = z[i] - f * ratio
             acc += -0.5 * (dz * dz / var + math.log(var) + LOG_2PI)
-        out[l] = acc
+        out[l] = acc if acc == acc else -np.inf  # inf / inf (d underflowed): density 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -579,7 +586,7 @@ def occlusion_probability_all(points, cams, tables, order, k_total, half_d, exac
         for i in range(n):
             rx = points[l, 0] - cams[i, CX]
             ry = points[l, 1] - cams[i, CY]
-            r = math.sqrt(rx * rx + ry * ry)
+            r = math.hypot(rx, ry)
             if r == 0.0:
                 continue
             if exact:
