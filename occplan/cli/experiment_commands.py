@@ -24,6 +24,16 @@ from occplan.errors import InputError
 STORE_HELP = "Results store (SQLite). Default: .occplan/results.sqlite in the working directory."
 
 
+def _out_dir(out: Path | None) -> None:
+    """Create the output folder now, so a bad --out fails before any simulation."""
+    if out is None:
+        return
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out: cannot create {out} ({exc.strerror or exc})") from None
+
+
 def _executor(executor: str, workers: int | None, scheduler: str | None, tls: tuple) -> Any:
     from occplan.executors import make_executor, tls_security
 
@@ -213,6 +223,7 @@ def sweep(
     from occplan.store import open_store
 
     room = load_room(room_file)
+    _out_dir(out)
     sets = parse_camera_sets(room, cameras or ["all"])
     crowd = parse_int_list(occluders, "--occluders") if occluders else [room.crowd.count]
     sw = Sweep(
@@ -306,6 +317,7 @@ def reproduce(
                     f"reproduce: unknown figure {part!r}; use {', '.join(FIGURES)} or all"
                 )
     names = list(dict.fromkeys(names))
+    _out_dir(out)
     ex = _executor(executor, workers, scheduler, (None, None, None))
     with open_store(store) as st:
         try:
