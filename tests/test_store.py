@@ -10,6 +10,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -192,6 +193,13 @@ def test_store_commands(tmp_path, capsys):
     assert "removed 1 runs" in capsys.readouterr().out
     with ResultStore(path) as s:
         assert len(s) == 3
+    assert cli("store", "prune", "--store", str(path), "--older-than", "2w") == 0  # all are new
+    assert "removed 0 runs; 3 runs" in " ".join(capsys.readouterr().out.split())
+    assert cli("store", "prune", "--store", str(path), "--older-than", "soon") == 2
+    assert "--older-than" in capsys.readouterr().err
+    room = Path(__file__).resolve().parent.parent / "rooms" / "paper-sim.toml"
+    assert cli("store", "prune", "--store", str(path), "--room", str(room)) == 0
+    assert "removed 0 runs" in capsys.readouterr().out  # the rows belong to another room hash
     bad = tmp_path / "bad.sqlite"
     bad.write_text("not a database at all, not even close" * 5)
     assert cli("store", "info", "--store", str(bad)) == 2
