@@ -47,7 +47,9 @@ class RunResult:
     seconds: float
     ms_per_step: float
     sir_fallbacks: int = 0  # steps whose first-stage weights were all zero (plain SIR that step)
+    global_reseeds: int = 0  # recoveries that needed a re-seed from the current step alone
     unseen_share: float = 0.0  # share of steps no camera saw the object
+    likelihood_ms_per_step: float = 0.0  # the likelihood evaluations alone, per step
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -60,6 +62,7 @@ class RunResult:
         kw = {k: v for k, v in d.items() if k in known}
         kw["recoveries"] = int(kw.get("recoveries", 0))
         kw["sir_fallbacks"] = int(kw.get("sir_fallbacks", 0))
+        kw["global_reseeds"] = int(kw.get("global_reseeds", 0))
         kw["visibility"] = {str(k): dict(v) for k, v in dict(kw.get("visibility", {})).items()}
         return cls(**kw)
 
@@ -120,7 +123,9 @@ def run_detailed(
         seconds=time.perf_counter() - t0,
         ms_per_step=res.ms_per_step,
         sir_fallbacks=int(res.sir_fallbacks),
+        global_reseeds=int(res.global_reseeds),
         unseen_share=float(trace.unseen_share()),
+        likelihood_ms_per_step=float(res.likelihood_ms_per_step),
     )
     return RunDetail(result=result, trace=trace, priors=pri, track=res, cameras=cams)
 

@@ -25,9 +25,13 @@ room; it only matters for particles that reached their target, which then pick C
 Start: the posterior of the first step under a uniform prior on the free floor, by importance
 sampling `init_factor` x L candidates (the proposal `_reseed` describes) and resampling L of them.
 Recovery: when every particle has zero likelihood (the second-stage weights are all -inf, e.g. the
-object is seen where no particle is consistent), the cloud is re-seeded the same way from the current
-step alone, and the event is counted. When only the first stage is all -inf, that step falls back to
-plain SIR (first-stage weights = the old weights), also counted.
+object is seen where no particle is consistent), the event is counted and the cloud is rebuilt:
+first locally, by roughening (Gordon et al. 1993): `roughen_copies` jittered copies of every
+particle (half with std 3 b, half 10 b, b = max(σ_ν, speed / 4)), weighted by the likelihood and
+resampled, keeping their parents' targets and speeds; when no copy is consistent either, globally,
+by re-seeding from the current step alone as at the start (counted in `global_reseeds`). When only
+the first stage is all -inf, that step falls back to plain SIR (first-stage weights = the old
+weights), counted in `sir_fallbacks`.
 """
 
 from __future__ import annotations
@@ -62,8 +66,9 @@ class TrackerSettings:
     resampler: str = "systematic"
     motion: MotionParams = field(default_factory=MotionParams)
     erf: str = "fast"  # "exact": math.erf in q_s^m (slower, for checks)
-    init_factor: int = 20  # candidates per particle at the start and at a recovery
+    init_factor: int = 20  # candidates per particle at the start and at a global re-seed
     reseed_angle_std: float = 0.03  # rad: spread of the bearing-line proposal of a re-seed
+    roughen_copies: int = 10  # jittered copies per particle in a local recovery (0: none)
 
     def __post_init__(self) -> None:
         if self.n_particles < 1:
@@ -73,6 +78,8 @@ class TrackerSettings:
             raise InputError(f"erf must be 'fast' or 'exact', got {self.erf!r}")
         if self.init_factor < 1:
             raise InputError(f"init_factor must be at least 1, got {self.init_factor}")
+        if self.roughen_copies < 0:
+            raise InputError(f"roughen_copies must not be negative, got {self.roughen_copies}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -95,6 +102,8 @@ class TrackResult:
     seconds: float
     ms_per_step: float
     sir_fallbacks: int = 0
+    global_reseeds: int = 0
+    likelihood_ms_per_step: float = 0.0  # the likelihood evaluations alone (paper's Fig. 13)
 
 
 def _kind(prior_kind: str) -> str:
@@ -138,13 +147,18 @@ class Tracker:
         self.started = False
         self.recoveries = 0
         self.sir_fallbacks = 0
+        self.global_reseeds = 0
+        self.likelihood_seconds = 0.0
         bx0, by0, bx1, by1 = self.space.bounds
         self._diag = math.hypot(bx1 - bx0, by1 - by0)
 
     # -- the likelihood -------------------------------------------------------------------------
 
     def log_likelihood(self, points: np.ndarray, z: np.ndarray, kind: str, priors) -> np.ndarray:
-        return self.like.log_likelihood(points, z, kind, priors)
+        t0 = time.perf_counter()
+        out = self.like.log_likelihood(points, z, kind, priors)
+        self.likelihood_seconds += time.perf_counter() - t0
+        return out
 
     @staticmethod
     def step_priors(kind: str, means: np.ndarray, covs: np.ndarray, diameter: float):
@@ -239,6 +253,34 @@ class Tracker:
         self.logw = np.full(L, -math.log(L))
         return True
 
+    def _roughen(self, z: np.ndarray, kind: str, priors) -> bool:
+        """Local recovery: jittered copies of the current cloud, weighted by the likelihood and
+        resampled (they keep their parents' targets and speeds). False when none is consistent."""
+        k = self.settings.roughen_copies
+        if k < 1:
+            return False
+        rng = self.rng
+        L = len(self.x)
+        base = max(self.sigma_nu, 0.25 * self.speed0, 1e-9)
+        idx = np.repeat(np.arange(L), k)
+        scale = np.where(np.arange(L * k) % 2 == 0, 3.0 * base, 10.0 * base)
+        cand = np.ascontiguousarray(self.x[idx] + scale[:, None] * rng.standard_normal((L * k, 2)))
+        inside = self.space.contains(cand)
+        if not inside.any():
+            return False
+        cand, idx = cand[inside], idx[inside]
+        ll = self.log_likelihood(cand, z, kind, priors)
+        if not np.isfinite(np.max(ll)):
+            return False
+        pick = self.resample(_normalise(ll), rng, L)
+        parent = idx[pick]
+        self.x = cand[pick].copy()
+        self.tau = self.tau[parent]
+        self.s = self.s[parent]
+        self.regime = self.regime[parent]
+        self.logw = np.full(L, -math.log(L))
+        return True
+
     # -- one step -------------------------------------------------------------------------------
 
     def step(self, z: np.ndarray, kind: str, priors) -> np.ndarray:
@@ -267,8 +309,10 @@ class Tracker:
         top = np.max(logw)
         if not np.isfinite(top):
             self.recoveries += 1
-            if not self._reseed(z, kind, priors):
-                self.logw = np.full(len(self.x), -math.log(len(self.x)))  # keep the prediction
+            if not self._roughen(z, kind, priors):
+                self.global_reseeds += 1
+                if not self._reseed(z, kind, priors):
+                    self.logw = np.full(len(self.x), -math.log(len(self.x)))  # keep the prediction
             return self.estimate()
         logw = logw - top
         self.logw = logw - math.log(np.sum(np.exp(logw)))
@@ -348,4 +392,6 @@ def track(
         seconds=seconds,
         ms_per_step=1000.0 * seconds / max(T, 1),
         sir_fallbacks=tracker.sir_fallbacks,
+        global_reseeds=tracker.global_reseeds,
+        likelihood_ms_per_step=1000.0 * tracker.likelihood_seconds / max(T, 1),
     )

@@ -6,6 +6,7 @@ import pickle
 
 import numpy as np
 import pytest
+import shapely
 
 from occplan.camera import in_field_of_view, measurement_std, project
 from occplan.cli import main
@@ -99,7 +100,7 @@ def test_importance_density_regimes(room):
     share = np.bincount(tr.regime, minlength=3) / n
     assert share == pytest.approx([mp.beta1, mp.lambda1, 1 - mp.beta1 - mp.lambda1], abs=0.01)
     ct = tr.regime == 1
-    assert room.outline.contains(__import__("shapely").MultiPoint(tr.tau[ct]))
+    assert room.outline.contains(shapely.MultiPoint(tr.tau[ct]))
 
 
 def test_kappa_is_the_mean_of_the_importance_density(room):
