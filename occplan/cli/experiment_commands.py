@@ -208,8 +208,9 @@ def sweep(
 ) -> None:
     """Run a Monte Carlo sweep: camera sets x priors x crowd sizes x runs, cached in the store.
 
-    Only runs missing from the store are computed; Ctrl-C keeps every finished run (run the same
-    command again to resume). Same numbers whichever executor and worker count.
+    Only runs missing from the store are computed; Ctrl-C keeps every finished run (the same command resumes).
+
+    Same numbers whichever executor and worker count.
     """
     from occplan.experiments import (
         Sweep,
@@ -284,7 +285,10 @@ def sweep(
 @app.command("reproduce")
 def reproduce(
     figures: list[str] = typer.Argument(
-        ..., help="fig9 fig10 fig11 fig12 fig13 fig15, or all.", show_default=False
+        ...,
+        metavar="FIG...",
+        help="fig9 fig10 fig11 fig12 fig13 fig15, or all.",
+        show_default=False,
     ),
     quick: bool = typer.Option(
         False, "--quick", help="Few short runs (about 3 minutes for all on 2 cores)."
