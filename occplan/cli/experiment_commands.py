@@ -286,7 +286,7 @@ def sweep(
 def reproduce(
     figures: list[str] = typer.Argument(
         ...,
-        metavar="FIG...",
+        metavar="FIG",
         help="fig9 fig10 fig11 fig12 fig13 fig15, or all.",
         show_default=False,
     ),
