@@ -11,6 +11,8 @@ Results depend only on the config, so every executor and worker count gives the 
 
 from __future__ import annotations
 
+import ast
+import functools
 import hashlib
 import math
 import re
@@ -19,6 +21,7 @@ from collections.abc import Callable, Iterable, Sequence
 from contextlib import closing, nullcontext
 from dataclasses import dataclass, field, fields, replace
 from itertools import product
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -28,10 +31,69 @@ from occplan.room import Room, select_mounts
 from occplan.seeding import run_seed
 from occplan.store import ResultStore, dumps
 
-#: Changes whenever the simulation code would give different results for the same config (world,
-#: priors, likelihood, tracker). Bumping it makes every stored run stale (`occplan store prune
-#: --outdated` removes them).
-MODEL_VERSION = "1"
+#: Modules whose code determines a run's numbers (fingerprinted into MODEL_VERSION).
+SIMULATION_MODULES = (
+    "room",
+    "camera",
+    "visibility",
+    "motion",
+    "world",
+    "priors",
+    "scanline",
+    "visual_hull",
+    "likelihood",
+    "kernels",
+    "resampling",
+    "tracker",
+    "runs",
+    "seeding",
+)
+#: Bump by hand when results change in a way the code fingerprint cannot see (e.g. a dependency).
+MODEL_REVISION = "2"
+
+
+def code_fingerprint(paths: Sequence[Path] | None = None) -> str:
+    """12 hex digits of SHA-256 over the syntax trees of the simulation modules (default: those of
+    SIMULATION_MODULES), without docstrings; comments and formatting do not enter the tree, any
+    change of code does."""
+    h = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    if paths is None:
+        paths = [here / f"{name}.py" for name in SIMULATION_MODULES]
+    for path in paths:
+        path = Path(path)
+        name = path.stem
+        if not path.exists():
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            body = getattr(node, "body", None)
+            if (
+                isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef)
+                and body
+                and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)
+            ):
+                node.body = body[1:] or [ast.Pass()]
+        h.update(name.encode())
+        h.update(ast.dump(tree, annotate_fields=False, include_attributes=False).encode())
+    return h.hexdigest()[:12]
+
+
+@functools.cache
+def model_version() -> str:
+    """`MODEL_VERSION`: part of every run's key. It changes whenever the simulation code would give
+    different results for the same config, so the store never serves a stale run (`occplan store
+    prune --outdated` removes the runs of other versions). Computed once per process (~0.4 s)."""
+    return f"{MODEL_REVISION}+{code_fingerprint()}"
+
+
+def __getattr__(name: str) -> Any:  # MODEL_VERSION is computed on first use (PEP 562)
+    if name == "MODEL_VERSION":
+        return model_version()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 RunFunction = Callable[..., Any]
 
@@ -83,7 +145,11 @@ class RunConfig:
     run: int
     tracker_options: tuple[tuple[str, Any], ...] = ()  # further TrackerSettings fields
     world_options: tuple[tuple[str, Any], ...] = ()  # keyword arguments of the run function
-    model_version: str = MODEL_VERSION
+    model_version: str = ""  # "" = the current MODEL_VERSION
+
+    def __post_init__(self) -> None:
+        if not self.model_version:
+            object.__setattr__(self, "model_version", model_version())
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON values (the canonical form hashed by `key()`)."""
@@ -107,7 +173,7 @@ class RunConfig:
             run=int(d["run"]),
             tracker_options=_frozen_items(d.get("tracker_options")),
             world_options=_frozen_items(d.get("world_options")),
-            model_version=str(d.get("model_version", MODEL_VERSION)),
+            model_version=str(d.get("model_version") or model_version()),
         )
 
     def key(self) -> str:

@@ -780,14 +780,8 @@ def fig12(ctx: Context) -> FigureOutput:
 LIKELIHOOD_TIME_FIELDS = ("likelihood_ms_per_step", "ms_likelihood_per_step", "ms_per_step")
 
 
-def _likelihood_ms(s: ConfigSummary) -> float:
-    for k in LIKELIHOOD_TIME_FIELDS:
-        if k == "ms_per_step":
-            return s.ms_per_step
-        v = s.extra.get(k)
-        if v is not None and math.isfinite(v):
-            return v
-    return math.nan
+def _step_ms(s: ConfigSummary, field: str) -> float:
+    return s.ms_per_step if field == "ms_per_step" else float(s.extra.get(field, math.nan))
 
 
 def _timing_field(summ: list[ConfigSummary]) -> str:
@@ -803,11 +797,12 @@ def fig13(ctx: Context) -> FigureOutput:
     sw = replace(_fig9_sweep(ctx), runs=f.fig13_runs, steps=f.fig13_steps)
     room = sw.room
     summ = ctx.run(sw, "fig13").summaries()
-    base = _likelihood_ms(_one(summ, n_cameras=min(f.n_cameras), prior="none"))
+    field_used = _timing_field(summ)
+    base = _step_ms(_one(summ, n_cameras=min(f.n_cameras), prior="none"), field_used)
     n0 = min(f.n_cameras)
     rows = []
     for s in sorted(summ, key=lambda s: (s.prior, s.n_cameras)):
-        ms = _likelihood_ms(s)
+        ms = _step_ms(s, field_used)
         rows.append(
             {
                 "n_cameras": s.n_cameras,
@@ -832,7 +827,7 @@ def fig13(ctx: Context) -> FigureOutput:
     ax.set_yscale("log")
     _integer_x(ax)
     ax.set_xlabel("Number of cameras N")
-    what = "tracker" if _timing_field(summ) == "ms_per_step" else "likelihood"
+    what = "tracker" if field_used == "ms_per_step" else "likelihood"
     ax.set_ylabel(f"{what} CPU time per step / (N = {n0}, no priors)")
     ax.set_title("Fig. 13: M = 40, 1 static occluder")
     ax.grid(alpha=0.3, which="both")
@@ -851,7 +846,6 @@ def fig13(ctx: Context) -> FigureOutput:
     for prior in sw.priors:
         lin, growth = slope(prior)
         table.append([prior, _f(growth), f"{2.0 ** (nmax - n0):g}", _f(lin, 3)])
-    field_used = _timing_field(summ)
     md = [
         "### Fig. 13: likelihood CPU time per step vs N (M = 40, one static occluder)",
         "",

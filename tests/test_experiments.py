@@ -324,3 +324,16 @@ def test_sweep_command_end_to_end(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(args)
     assert "0 runs computed, 16 from" in " ".join(capsys.readouterr().out.split())
+
+
+def test_model_version_follows_the_code_not_its_comments(tmp_path):
+    from occplan.experiments import code_fingerprint
+
+    src = tmp_path / "world.py"
+    src.write_text('"""Doc."""\n\ndef step(x):\n    """Move."""\n    return x + 1  # one\n')
+    base = code_fingerprint([src])
+    src.write_text('"""Other doc."""\n\n\ndef step(x):\n    # a comment\n    return x + 1\n')
+    assert code_fingerprint([src]) == base
+    src.write_text('"""Doc."""\n\ndef step(x):\n    return x + 2\n')
+    assert code_fingerprint([src]) != base
+    assert MODEL_VERSION.endswith(code_fingerprint())

@@ -16,6 +16,7 @@ import pytest
 
 from occplan.cli import main
 from occplan.errors import InputError
+from occplan.experiments import MODEL_VERSION
 from occplan.store import EXPORT_COLUMNS, ResultStore
 
 CONFIG = {
@@ -30,7 +31,7 @@ CONFIG = {
     "run": 0,
     "tracker_options": {},
     "world_options": {},
-    "model_version": "1",
+    "model_version": MODEL_VERSION,
 }
 
 
@@ -161,7 +162,7 @@ def test_info_export_prune(tmp_path):
             put(s, f"b{i}", run=i, model_version="0", room_hash="cd" * 32)
         info = s.info()
         assert info.runs == 7
-        assert dict(info.model_versions) == {"0": 3, "1": 4}
+        assert dict(info.model_versions) == {"0": 3, MODEL_VERSION: 4}
         assert {h: n for h, _, n in info.rooms} == {"ab" * 32: 4, "cd" * 32: 3}
         buf = io.StringIO()
         assert s.export_csv(buf) == 7
