@@ -178,6 +178,9 @@ class ResultStore:
             raise InputError(
                 f"{self.path}: not a usable results store ({exc}); it was left untouched"
             ) from None
+        except BaseException:  # refused (InputError): close now, leaving no -wal/-shm beside it
+            self._db.close()
+            raise
 
     def _open(self) -> None:
         db = self._db
