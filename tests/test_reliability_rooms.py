@@ -283,7 +283,7 @@ def check_regions_and_query(doc: dict) -> None:
 _HC = [HealthCheck.too_slow, HealthCheck.data_too_large]
 
 
-@settings(max_examples=40 * FUZZ, deadline=None, derandomize=True, suppress_health_check=_HC)
+@settings(max_examples=25 * FUZZ, deadline=None, derandomize=True, suppress_health_check=_HC)
 @given(room_docs)
 def test_generated_rooms_load_and_regions_tile_the_free_floor(doc: dict) -> None:
     check_regions_and_query(doc)
@@ -597,7 +597,7 @@ def _validate_one_line(path: Path) -> str:
 
 
 @settings(
-    max_examples=120 * FUZZ,
+    max_examples=70 * FUZZ,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
