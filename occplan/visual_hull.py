@@ -63,13 +63,13 @@ class HullSettings:
 
     cell: float | None = None  # grid cell size; None: D / 6
     max_cells: int = 400_000  # coarser cells in large rooms, so a step stays cheap
-    margin_sigmas: float = 1.0  # cones widened by this many σ_v (eq. 2) at each cell
+    margin_sigmas: float = 2.0  # cones widened by this many σ_v (eq. 2) at each cell
     object_blob: str = "depth"  # "depth", "carve" or "unknown": see the module docstring
     min_area_fraction: float = 0.5  # parts smaller than this x π D²/4 are dropped
     support: str = (
         "persistent"  # "none" (size only), "certain", "persistent" (certain or kept before)
     )
-    size_var: float = 0.0  # added to both variances of the Gaussian fit (units²)
+    size_sigma: float = 1.0  # the person's own size: (size_sigma D)² added to both variances
     count: str = "area"  # priors per part: "one", or "area" (the crowd M shared by hull area)
 
     def __post_init__(self) -> None:
@@ -459,7 +459,7 @@ def visual_hull_priors(
     occluder_positions: np.ndarray | None = None,
     object_positions: np.ndarray | None = None,
 ) -> HullPriors:
-    """Gaussian priors (centroid, second moments + `size_var`) of the kept hull parts at every step.
+    """Gaussian priors (centroid, second moments + (size_sigma D)² I) of the kept parts, every step.
 
     With `settings.count == "area"` and the expected crowd size `crowd` (M) given, part k stands for
     n_k = max(1, round(M area_k / Σ area)) people (people spread evenly over the hull): its Gaussian
@@ -473,7 +473,7 @@ def visual_hull_priors(
     n_priors = np.zeros(t_count, dtype=np.int32)
     prev = None
     settings = grid.settings
-    extra = settings.size_var * np.eye(2)
+    extra = (settings.size_sigma * diameter) ** 2 * np.eye(2)
     for t in range(t_count):
         t0 = time.perf_counter()
         parts = hull_parts(grid, scan_lines.people(t), diameter, scan_lines.object(t), prev)

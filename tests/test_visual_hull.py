@@ -117,6 +117,37 @@ def test_subtracting_the_objects_hull_keeps_a_person_hidden_behind_it(open_room)
         assert held == expect
 
 
+def test_depth_mode_clears_the_line_of_sight_but_not_what_lies_behind_the_object(open_room):
+    person = np.array([[72.0, 72.0]])  # behind the object from c1 (0, 0)
+    obj = np.array([50.0, 50.0])
+    s = HullSettings(margin_sigmas=0.0, support="none", object_blob="depth")
+    _, _, grid, ppl, ob = _scene(open_room, "n4", person, obj, s)
+    occ = hull_occupancy(grid, ppl, ob).ravel()
+    on_sight = np.array([[30.0, 30.0], [40.0, 40.0], [50.0, 50.0]])
+    assert not occ[grid.cell_of(on_sight)].any()
+    assert occ[grid.cell_of(person)].all()
+    parts = hull_parts(grid, ppl, D, ob)
+    assert parts.kept.sum() == 1
+    assert np.linalg.norm(parts.centroid[parts.kept][0] - person[0]) < 1.0
+
+
+def test_the_crowd_is_shared_over_the_parts_by_area(open_room):
+    cams = resolve_cameras(open_room, "n4")
+    trace = simulate_world(open_room, cams, 40, 20, seed=8)
+    geom = scan_geometry(open_room, cams)
+    lines = simulate_scan_lines(
+        geom, trace.object_positions, trace.occluder_positions, D, trace.seed
+    )
+    grid = hull_grid(open_room, cams, D, HullSettings(), geom)
+    one = visual_hull_priors(grid, lines, D)
+    shared = visual_hull_priors(grid, lines, D, crowd=40)
+    kept = one.valid.sum(axis=1)
+    g = shared.valid.sum(axis=1)
+    assert (g >= kept).all()
+    assert (np.abs(g - 40) <= kept).all()  # rounding and at least one per part
+    assert (g > kept).any()  # merged parts stand for several people
+
+
 def test_two_people_and_two_cameras_make_two_phantoms_and_certainty_sees_through_them(open_room):
     """The classic ambiguity: two cameras, two people -> four parts, none certain; a third camera
     removes the phantoms from the hull itself."""
