@@ -114,7 +114,7 @@ PAPER_FIDELITY = Fidelity(
     particles=1000,
     n_cameras=(2, 3, 4, 5, 6, 7, 8),
     sigma_levels=(0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0),
-    fig11_sigma_levels=(0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0),
+    fig11_sigma_levels=(2.0, 8.0, 32.0),  # 7 N x 5 priors x 5 runs; N = 4 shared with Fig. 10
     crowd_sizes=(0, 10, 20, 30, 40, 60, 80, 100),
     fig13_runs=5,
     fig13_steps=4000,
