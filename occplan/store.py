@@ -256,8 +256,20 @@ class ResultStore:
             for key, result in self._db.execute(
                 f"SELECT key, result FROM runs WHERE key IN ({marks})", part
             ):
-                out[key] = json.loads(result)
+                out[key] = self._json(result, key)
         return out
+
+    def _json(self, text: Any, key: str) -> Any:
+        """A stored JSON column; anything else (bytes, a pickle, garbage) is a clear error."""
+        try:
+            if not isinstance(text, str):
+                raise TypeError(f"a {type(text).__name__} value, not JSON text")
+            return json.loads(text)
+        except (TypeError, ValueError) as exc:
+            raise InputError(
+                f"{self.path}: run {str(key)[:16]} holds no valid JSON ({exc}); the store is "
+                "damaged or was not written by occplan"
+            ) from None
 
     def get(self, key: str) -> dict[str, Any] | None:
         return self.get_many([key]).get(key)
@@ -300,8 +312,8 @@ class ResultStore:
             "n_occluders, run"
         ):
             d = dict(zip(EXPORT_COLUMNS, row[: len(EXPORT_COLUMNS)], strict=True))
-            d["config"] = json.loads(row[-2])
-            d["result"] = json.loads(row[-1])
+            d["config"] = self._json(row[-2], d["key"])
+            d["result"] = self._json(row[-1], d["key"])
             yield d
 
     # -- maintenance ----------------------------------------------------------------------------
