@@ -72,8 +72,8 @@ class Fidelity:
 
 
 FIDELITIES: dict[str, Fidelity] = {
-    "quick": Fidelity("quick", 200, 300, 3, 300, 600, 3, 4, 0.25, 0.3, False),
-    "standard": Fidelity("standard", 300, 400, 3, 500, 1500, 3, 6, 0.15, 0.25, False),
+    "quick": Fidelity("quick", 200, 250, 3, 300, 500, 3, 4, 0.25, 0.3, False),
+    "standard": Fidelity("standard", 300, 400, 3, 400, 1000, 4, 8, 0.15, 0.25, False),
     "paper": Fidelity("paper", 500, 800, 3, 1000, 4000, 5, 10, 0.05, 0.15, True),
 }
 DEFAULT_FIDELITY = "standard"
@@ -998,6 +998,23 @@ def _best_camera_set(screened: Sequence[Configuration], m: int) -> tuple[str, ..
     return min(kinds, key=score)
 
 
+def _extremes_leave_open(
+    extremes: Sequence[Configuration], mounts: tuple[str, ...], race: _Race, m: int
+) -> bool:
+    """False when the extremes decide every prior mode of this camera set: perfect priors clearly
+    miss the target (lower bound above target x (1 + slack): no mode can meet it), or no priors
+    clearly meet it (upper bound at or below the target: dearer modes cannot be recommended)."""
+    for c in extremes:
+        if c.mounts != mounts or m not in c.screen:
+            continue
+        lo, hi = c.screen[m].bounds(race.confidence)
+        if c.prior.kind == "perfect" and lo > race.target * (1.0 + race.fid.screen_slack):
+            return False
+        if c.prior.kind == "none" and hi <= race.target:
+            return False
+    return True
+
+
 def _screen_by_camera_count(
     race: _Race,
     configs: list[Configuration],
@@ -1008,8 +1025,9 @@ def _screen_by_camera_count(
 
     1. Every camera set of size N with the two extremes, `none` and `perfect` (the cheapest runs).
     2. The other prior modes (sensor levels, visual hull) for the best camera set of size N (lowest
-       mean RMSE_tr over the extremes) and any cheaper one; RMSE_tr is monotone in the priors'
-       accuracy, so a camera set beaten at both extremes is not simulated with the modes between.
+       mean RMSE_tr over the extremes) and any cheaper one, unless the extremes already decide them
+       (`_extremes_leave_open`). RMSE_tr falls as the priors get more accurate, so a camera set
+       beaten at both extremes is not simulated with the modes in between.
 
     Once some configuration is clearly feasible at screening (upper bound at or below the target),
     configurations costing more cannot be recommended: of those only the camera set with the best
@@ -1037,16 +1055,23 @@ def _screen_by_camera_count(
             race.screen(extremes)
             best = _best_camera_set(extremes, m)
             best_cost = next(c.cameras.camera_cost for c in group if c.mounts == best)
-            rest = [
-                c
-                for c in allowed
-                if c.prior.kind not in extreme_kinds
-                and (c.mounts == best or c.cameras.camera_cost < best_cost)
-            ]
+            rest = []
             for c in allowed:
-                if c.prior.kind not in extreme_kinds and c not in rest:
+                if c.prior.kind in extreme_kinds:
+                    continue
+                if not (c.mounts == best or c.cameras.camera_cost < best_cost):
                     c.status = "not screened"
                     c.note = f"camera set {','.join(best)} is better with none and perfect priors"
+                    continue
+                undecided = _extremes_leave_open(extremes, c.mounts, race, m)
+                if undecided:
+                    rest.append(c)
+                else:
+                    c.status = "not screened"
+                    c.note = (
+                        "not needed: perfect priors clearly miss the target with these cameras, "
+                        "or no priors already clearly meet it"
+                    )
         else:
             rest = allowed
         if rest:

@@ -166,8 +166,9 @@ def test_racing_screens_refines_few_and_drops_only_clear_losers():
     screens = [r for r in ev.requests if r.steps == fid.screen_steps]
     screened = [c for c in p.configurations if c.screen]
     assert len(screens) == len(screened)  # each screened once
-    # left out only when dearer than one clearly meeting the target at screening, and every N
-    # keeps one camera set with every prior mode (for the trade-off figures)
+    # A configuration is left out of screening only when (a) it costs more than one clearly meeting
+    # the target at screening, (b) another camera set of its size is better at both extremes, or
+    # (c) its own extremes decide it: perfect clearly misses, or none clearly meets the target.
     cut = min(c.cost for c in screened if c.screen[40].bounds(p.confidence)[1] <= 4.55)
     by_key = {c.key: c for c in p.configurations}
 
@@ -176,17 +177,34 @@ def test_racing_screens_refines_few_and_drops_only_clear_losers():
         kinds = [k for k in ("none", "perfect") if all(by_key[(s, k)].screen for s in sets)]
         return np.mean([by_key[(mounts, k)].screen[40].mean for k in kinds])
 
+    def decided_by_extremes(mounts):
+        lo = by_key[(mounts, "perfect")].screen
+        hi = by_key[(mounts, "none")].screen
+        return (lo and lo[40].bounds(p.confidence)[0] > 4.55 * (1 + fid.screen_slack)) or (
+            hi and hi[40].bounds(p.confidence)[1] <= 4.55
+        )
+
+    reasons = set()
     for c in p.configurations:
         if c.screen:
             continue
         assert c.status == "not screened"
-        if c.cost <= cut:  # left out because another camera set of this N is better at both ends
-            assert c.prior.spec not in ("none", "perfect")
+        if c.cost > cut:
+            reasons.add("cost")
+            continue
+        assert c.prior.spec not in ("none", "perfect")
+        if c.note.startswith("camera set"):
+            reasons.add("other set")
             better = tuple(c.note.split()[2].split(","))
             assert extremes_mean(better, c.n_cameras) <= extremes_mean(c.mounts, c.n_cameras)
+        else:
+            reasons.add("extremes")
+            assert decided_by_extremes(c.mounts)
+    assert reasons == {"cost", "other set", "extremes"}
+    # every N has a camera set screened with both extremes
     for n in range(2, 6):
-        modes = {c.prior.spec for c in screened if c.n_cameras == n}
-        assert modes == {o.spec for o in p.priors}
+        kinds = {c.prior.spec for c in screened if c.n_cameras == n}
+        assert {"none", "perfect"} <= kinds
     refined = [c for c in p.configurations if c.refined]
     assert 0 < len(refined) < len(p.configurations) / 2
     for c in p.configurations:

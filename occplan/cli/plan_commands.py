@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import typer
+from rich import box
 from rich.markup import escape
 from rich.table import Table
 
@@ -72,20 +73,20 @@ def _summary(plan: Any) -> None:
                 highlight=False,
             )
 
-    t = Table(title="Configurations refined (full list in the report)", title_justify="left")
-    for col, just in (
-        ("N", "right"),
-        ("mounts", "left"),
-        ("priors", "left"),
-        (f"cost ({cur})", "right"),
-        ("RMSE_tr", "right"),
-        ("95% CI", "right"),
-        (f"{conf} upper", "right"),
-        ("runs", "right"),
-        ("predicted", "right"),
-        ("status", "left"),
-    ):
-        t.add_column(escape(col), justify=just)
+    t = Table(
+        title="Configurations refined (the report lists every one)",
+        title_justify="left",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+    )
+    t.add_column("N", justify="right")
+    t.add_column("mounts", overflow="fold")
+    t.add_column("priors", overflow="fold")
+    t.add_column(f"cost ({escape(cur)})", justify="right")
+    t.add_column("RMSE_tr (95% CI)", justify="right")
+    t.add_column(f"{conf} up", justify="right")
+    t.add_column("runs", justify="right")
+    t.add_column("status", overflow="fold")
     shown = [c for c in plan.configurations if c.refined]
     for c in sorted(shown, key=lambda c: (c.cost, c.worst_mean())):
         _, s, ub = c.worst(plan.confidence)
@@ -96,19 +97,19 @@ def _summary(plan: Any) -> None:
             escape(",".join(c.mounts)),
             escape(c.prior.spec),
             f"{c.cost:.4g}",
-            _fmt(s.mean),
-            f"{_fmt(lo)} - {_fmt(hi)}",
+            f"{_fmt(s.mean)} ({_fmt(lo)}-{_fmt(hi)})",
             _fmt(ub),
             str(s.runs),
-            _fmt(c.cameras.predicted_rmse),
             escape(c.status),
             style=style,
         )
     console.print(t)
-    screened = len(plan.configurations)
+    total = len(plan.configurations)
+    screened = sum(bool(c.screen) for c in plan.configurations)
     dropped = sum(c.status in ("infeasible", "dominated") for c in plan.configurations)
     console.print(
-        f"[dim]{screened} configurations screened, {dropped} dropped by confidence interval, "
+        f"[dim]{total} configurations, {screened} screened, {dropped} dropped by confidence "
+        f"interval, "
         f"{len(shown)} refined; {plan.runs_computed} runs simulated, {plan.runs_cached} from the "
         f"store; {plan.seconds:.1f} s[/]",
         highlight=False,
