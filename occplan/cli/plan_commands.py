@@ -166,6 +166,13 @@ def plan_command(
     from occplan.store import open_store
 
     room = load_room(room_file)
+    if report is not None:  # a bad --report fails now, not after hours of planning
+        from occplan.errors import InputError
+
+        try:
+            report.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"--report: cannot create {report} ({exc.strerror or exc})") from None
     levels = parse_occluders(occluders, room)
     fid = fidelity_of(fidelity)
     ex = _executor(executor, workers, scheduler, (None, None, None))
