@@ -90,9 +90,7 @@ def comparable(result) -> list:
     """Everything of a sweep's results except timings (which differ run to run)."""
     out = []
     for rec in result.records:
-        v = dict(rec.values)
-        v.pop("seconds", None)
-        v.pop("ms_per_step", None)
+        v = {k: x for k, x in rec.values.items() if k != "seconds" and "ms_per_step" not in k}
         out.append((rec.config.key(), v))
     return out
 
