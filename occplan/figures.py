@@ -187,6 +187,9 @@ def rmse_vs_cameras(plan: Plan) -> Figure:
             ax.plot(n, m, marker=marker, color=colour, mfc=colour if f else "white", ms=6)
         ax.plot([], [], marker=marker, color=colour, label=p.spec)
     ax.axhline(plan.target_rmse, color="black", ls="--", lw=1, label="target")
+    ns_all = sorted({n for d in best.values() for n in d})
+    if ns_all:
+        ax.set_xticks(ns_all)
     ax.set_xlabel("number of cameras N")
     ax.set_ylabel(f"RMSE_tr ({plan.room.units}), worst crowd size")
     ax.set_title("Tracking error vs number of cameras (filled: refined runs)")

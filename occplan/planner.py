@@ -817,12 +817,15 @@ def plan(
     evaluator: Evaluator | None = None,
     visual_hull: bool | None = None,
     n_grid: int = placement.DEFAULT_GRID_POINTS,
+    batch: int = 4,
     on_stage: Callable[[str], None] | None = None,
 ) -> Plan:
     """Recommend the cheapest deployment meeting `target_rmse` (see the module docstring).
 
     `occluders`: a crowd size, a list of them, or "A:B" (A, midpoint, B; the worst case governs).
     `evaluator`: maps (room, [EvalRequest]) to [Samples]; default `EngineEvaluator()` (no store).
+    `batch`: configurations refined at a time (more keeps a large cluster busy; fewer wastes fewer
+    runs on configurations a cheaper one makes moot).
     """
     t0 = time.perf_counter()
     say = on_stage or (lambda _msg: None)
@@ -852,6 +855,7 @@ def plan(
     priors = prior_options(room, visual_hull)
     configs = [Configuration(c, p) for c in cands for p in priors]
     race = _Race(room, evaluator, fid, confidence, target_rmse, levels, say)
+    batch = max(1, int(batch))
 
     _screen_by_camera_count(race, configs, n_values, say)
     prune_screened(configs, target_rmse, confidence, fid.screen_slack)
@@ -862,28 +866,7 @@ def plan(
     )
     for c in pool:
         c.status = "finalist"
-    batch = 4
-    best: Configuration | None = None
-    i = 0
-    while i < len(pool):
-        chunk = pool[i : i + batch]
-        i += batch
-        say(
-            f"refining {len(chunk)} configurations from cost {chunk[0].cost:g} "
-            f"({fid.min_runs}+ runs x {fid.steps} steps, M = {', '.join(map(str, levels))})"
-        )
-        race.refine(chunk, fid.min_runs)
-        race.add_runs_until_decided(chunk)
-        best = _cheapest_meeting(configs, target_rmse, confidence)
-        if best is not None:
-            # refine whatever could still be cheaper (equal cost) before stopping
-            rest = [c for c in pool[i:] if c.cost <= best.cost and not c.refined]
-            if rest:
-                race.refine(rest, fid.min_runs)
-                race.add_runs_until_decided(rest)
-            best = _tighten(race, configs, best)
-            if best is not None:
-                break
+    best = _race_by_cost(race, configs, pool, batch, say)
     for c in pool:
         if c.status == "finalist":
             c.status, c.note = "not refined", "costs more than the recommendation"
@@ -1102,6 +1085,56 @@ def _cheapest_meeting(
 ) -> Configuration | None:
     ok = [c for c in configs if c.meets(target, confidence)]
     return min(ok, key=lambda c: (c.cost, c.worst_mean(), c.mounts)) if ok else None
+
+
+def _race_by_cost(
+    race: _Race,
+    configs: Sequence[Configuration],
+    pool: Sequence[Configuration],
+    batch: int,
+    say: Callable[[str], None],
+) -> Configuration | None:
+    """Refine the pool in order of cost, at most `batch` configurations at a time: each round takes
+    the cheapest configurations still open (not refined yet, or refined with an interval that
+    straddles the target and runs to spare) that could beat the best one found so far, refines new
+    ones with `min_runs` runs and gives undecided ones two more. When nothing cheaper is open, the
+    best one is tightened (`_tighten`); if it then misses the target the race goes on."""
+    f = race.fid
+    best: Configuration | None = None
+    while True:
+        open_ = [
+            c
+            for c in pool
+            if (best is None or (c.cost, c.worst_mean()) <= (best.cost, best.worst_mean()))
+            and c is not best
+            and not (c.refined and race.decided(c))
+        ]
+        if not open_:
+            if best is None:
+                return None
+            tight = _tighten(race, configs, best)
+            if tight is best:
+                return best
+            best = tight
+            continue
+        chunk = open_[:batch]
+        before = sum(s.runs for c in chunk for s in c.refined.values())
+        new = [c for c in chunk if not c.refined]
+        more = [c for c in chunk if c.refined]
+        if new:
+            say(
+                f"refining {len(new)} configurations from cost {new[0].cost:g} "
+                f"({f.min_runs} runs x {f.steps} steps, L = {f.particles}, "
+                f"M = {', '.join(map(str, race.levels))})"
+            )
+            race.refine(new, f.min_runs)
+        if more:
+            runs = min(f.max_runs, max(s.runs for c in more for s in c.refined.values()) + 2)
+            say(f"{len(more)} configurations undecided: {runs} runs each")
+            race.refine(more, runs)
+        if sum(s.runs for c in chunk for s in c.refined.values()) == before:
+            raise RuntimeError("planner: the evaluator returned no new runs")
+        best = _cheapest_meeting(configs, race.target, race.confidence)
 
 
 def _tighten(
