@@ -27,10 +27,14 @@ def main(argv: list[str] | None = None) -> None:
 
     Typer runs in standalone mode, so usage errors (unknown option, bad value) print click's usage
     message with exit code 2 and `typer.Exit(code)` exits with its code. Errors derived from
-    `OccplanError` print as one red line with their own exit code.
+    `OccplanError` print as one red line with their own exit code. Success returns normally (so
+    scripts and tests can call `main([...])`).
     """
     try:
         app(args=argv, prog_name="occplan")
+    except SystemExit as exc:  # standalone mode exits even on success; return normally then
+        if exc.code not in (0, None):
+            raise
     except OccplanError as exc:
         err_console.print(
             f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True
