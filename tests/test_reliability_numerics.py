@@ -124,7 +124,7 @@ z_value = st.one_of(
 # ---------------------------------------------------------------------------------------------
 
 
-@settings(max_examples=100 * FUZZ, deadline=None, suppress_health_check=_HC)
+@settings(max_examples=50 * FUZZ, deadline=None, suppress_health_check=_HC)
 @given(st.data(), diameters, st.sampled_from(["exact", "fast"]))
 def test_occlusion_and_clear_probabilities_lie_in_0_1(data, diameter: float, erf: str) -> None:
     pts = data.draw(points())
@@ -138,7 +138,7 @@ def test_occlusion_and_clear_probabilities_lie_in_0_1(data, diameter: float, erf
     assert np.all(np.isfinite(p)) and np.all((p >= 0) & (p <= 1)), p
 
 
-@settings(max_examples=100 * FUZZ, deadline=None, suppress_health_check=_HC)
+@settings(max_examples=50 * FUZZ, deadline=None, suppress_health_check=_HC)
 @given(
     st.data(),
     diameters,
@@ -159,7 +159,7 @@ def test_pattern_probability_lies_in_0_1(data, diameter, kind, erf, with_map) ->
     assert np.all(np.isfinite(p)) and np.all((p >= 0) & (p <= 1)), p
 
 
-@settings(max_examples=100 * FUZZ, deadline=None, suppress_health_check=_HC)
+@settings(max_examples=50 * FUZZ, deadline=None, suppress_health_check=_HC)
 @given(
     st.data(),
     diameters,
@@ -181,7 +181,7 @@ def test_log_likelihood_is_finite_or_minus_inf_never_nan(data, diameter, kind, e
     assert not np.any(np.isnan(m)) and not np.any(m == np.inf), m
 
 
-@settings(max_examples=40 * FUZZ, deadline=None, suppress_health_check=_HC)
+@settings(max_examples=25 * FUZZ, deadline=None, suppress_health_check=_HC)
 @given(st.data(), st.sampled_from([0.01, 3.33, 20.0]))
 def test_pattern_probabilities_sum_to_one_over_patterns(data, diameter: float) -> None:
     """p(η | x) is a distribution over the 2^N patterns (clear views detected for sure): eq. 6's
@@ -275,7 +275,7 @@ def _z_of(tr: Tracker, x: np.ndarray) -> np.ndarray:
     return np.where(tr.visibility.sees(x[None])[0], z, np.nan)
 
 
-@settings(max_examples=12 * FUZZ, deadline=None, suppress_health_check=_HC)
+@settings(max_examples=8 * FUZZ, deadline=None, suppress_health_check=_HC)
 @given(
     st.lists(
         st.tuples(

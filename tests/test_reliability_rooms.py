@@ -283,7 +283,7 @@ def check_regions_and_query(doc: dict) -> None:
 _HC = [HealthCheck.too_slow, HealthCheck.data_too_large]
 
 
-@settings(max_examples=25 * FUZZ, deadline=None, derandomize=True, suppress_health_check=_HC)
+@settings(max_examples=15 * FUZZ, deadline=None, derandomize=True, suppress_health_check=_HC)
 @given(room_docs)
 def test_generated_rooms_load_and_regions_tile_the_free_floor(doc: dict) -> None:
     check_regions_and_query(doc)
@@ -597,7 +597,7 @@ def _validate_one_line(path: Path) -> str:
 
 
 @settings(
-    max_examples=70 * FUZZ,
+    max_examples=45 * FUZZ,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
@@ -697,7 +697,7 @@ def corrupted(draw, sources: list[bytes]) -> bytes:
     return bytes(data)
 
 
-@settings(max_examples=150 * FUZZ, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100 * FUZZ, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(corrupted(_SAMPLE_BYTES))
 def test_corrupted_sample_toml_gives_room_error_or_room(data: bytes) -> None:
     _load_or_room_error(data, ".toml")

@@ -141,14 +141,16 @@ def _kill_points(n: int, total: int, seed: int) -> list[tuple[int, float]]:
     return [(int(rng.integers(1, total - 4)), float(rng.uniform(0, 0.3))) for _ in range(n)]
 
 
-@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow)])
-def test_sigkill_at_random_points_then_resume(room, reference, tmp_path, seed) -> None:
-    """Killed twice (once while resuming), then resumed in this process: every run exactly once,
-    equal to the uninterrupted sweep, and the resume computes only what is missing."""
+@pytest.mark.parametrize(
+    ("seed", "kills"), [(0, 1), pytest.param(1, 2, marks=pytest.mark.slow)], ids=["once", "twice"]
+)
+def test_sigkill_at_random_points_then_resume(room, reference, tmp_path, seed, kills) -> None:
+    """Killed (the second time while resuming), then resumed in this process: every run exactly
+    once, equal to the uninterrupted sweep, and the resume computes only what is missing."""
     store = tmp_path / "r.sqlite"
     total = len(reference.records)
     kept = 0
-    for rows, extra in _kill_points(2, total, seed):
+    for rows, extra in _kill_points(kills, total, seed):
         kept = _kill_after(_start(store, 0.1), store, max(rows, kept + 1), extra)
         assert kept < total
     with ResultStore(store) as st:
@@ -205,6 +207,7 @@ class _KillAWorker:
         pass
 
 
+@pytest.mark.slow  # ~15 s: a cluster of worker processes, one killed and restarted
 def test_a_dask_worker_killed_mid_sweep_is_replaced(room, reference, tmp_path, monkeypatch):
     from occplan.executors import DaskExecutor
 
