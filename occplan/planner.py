@@ -762,9 +762,9 @@ def required_prior(
                     rmse_max = s.rmse_max
                 if math.isfinite(x):
                     pts.append((float(x), s.mean))
-            if not pts:
-                continue
             pts.sort()
+            if not pts or (pts[0][0] > 0.0 and pts[0][1] > target):
+                continue  # without a perfect-priors point a miss says nothing about reachability
             needed = _largest_meeting(pts, target)
             r = RequiredPrior(
                 n_cameras=n,
@@ -931,7 +931,9 @@ def plan(
         sensitivity = sens
 
     if best is None and chosen is not None:
-        needed = _what_is_needed(room, chosen, sensitivity, target_rmse, confidence, kmax, priors)
+        needed = _what_is_needed(
+            room, chosen, sensitivity, target_rmse, confidence, kmax, priors, levels
+        )
 
     required = required_prior(configs, target_rmse, n_values)
     prediction = _prediction_quality(configs)
@@ -1191,7 +1193,10 @@ def _what_is_needed(
     confidence: float,
     kmax: int,
     priors: Sequence[PriorOption],
+    levels: Sequence[int],
 ) -> list[str]:
+    """What would make the target reachable: a looser target, a smaller crowd (from the sensitivity
+    runs below the design crowd), more cameras, better priors."""
     out = []
     ub = best.upper(confidence)
     out.append(
@@ -1199,10 +1204,11 @@ def _what_is_needed(
     )
     base = next((c for c in sensitivity if c.key == best.key), None)
     if base is not None:
+        smallest = min(levels)
         ok = [
             m
             for m, s in sorted(base.refined.items())
-            if s.bounds(confidence)[1] <= target and m < min(best.refined or {0: 0})
+            if m < smallest and s.bounds(confidence)[1] <= target
         ]
         if ok:
             out.append(f"a crowd of at most about {max(ok)} people (meets the target there)")

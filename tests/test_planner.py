@@ -363,3 +363,51 @@ def test_a_repeated_plan_reuses_the_results_store(tmp_path):
     (p1, computed1, cached1), (p2, computed2, cached2) = results
     assert computed1 > 0 and computed2 == 0 and cached2 == computed1 + cached1
     assert p1.recommendation.key == p2.recommendation.key
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        "rooms/l-shaped.toml",
+        *(
+            pytest.param(p, marks=pytest.mark.slow)
+            for p in (
+                "rooms/paper-sim-open.toml",
+                "rooms/paper-lab.toml",
+                "rooms/airport-lounge.toml",
+                "rooms/retail-store.toml",
+            )
+        ),
+    ],
+)
+def test_plans_every_sample_room(path):
+    r = load_room(path)
+    ev = FakeEvaluator()
+    # a target between the best and worst the fake gives with three cameras
+    p = planner.plan(r, 8.0, None, evaluator=ev, max_cameras=3, n_grid=40)
+    d = p.to_dict()
+    chosen = d["recommendation"] or d["best_achievable"]
+    assert chosen is not None and set(chosen["mounts"]) <= set(r.mount_ids)
+    assert d["occluders"] == [r.crowd.count]
+    assert all(c["mounts"] for c in d["configurations"])
+    assert [s["cameras"] for s in d["placement"]] == [2, 3]
+
+
+def test_plans_with_the_real_simulation(tmp_path):
+    """End to end through the experiment engine and occplan.runs.run_once, at a tiny fidelity."""
+    from occplan.executors import LocalExecutor
+    from occplan.store import open_store
+
+    d = load_room("rooms/paper-sim-open.toml").to_dict()
+    d["costs"]["prior_modes"] = [{"mode": "none"}, {"mode": "perfect", "cost": 5}]
+    r = room_from_dict(d)
+    tiny = planner.Fidelity("tiny", 60, 40, 3, 80, 60, 3, 3, 0.5, 0.3, False)
+    with open_store(tmp_path / "s.sqlite") as st, LocalExecutor(1) as ex:
+        ev = planner.EngineEvaluator(store=st, executor=ex)
+        p = planner.plan(r, 50.0, 10, evaluator=ev, max_cameras=2, fidelity=tiny, n_grid=40)
+    assert p.feasible  # 50 units is within reach of anything
+    rec = p.recommendation
+    assert rec.n_cameras == 2 and rec.prior.spec == "none"  # the cheapest
+    s = rec.refined[10]
+    assert s.runs == 3 and all(math.isfinite(x) and x > 0 for x in s.rmse_tr)
+    assert math.isfinite(s.rmse_max) and s.rmse_max > 0
