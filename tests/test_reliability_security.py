@@ -480,3 +480,26 @@ def test_the_docs_say_how_to_set_up_tls() -> None:
     doc = (ROOT / "docs" / "experiments.md").read_text(encoding="utf-8")
     for words in ("tls://", "--tls-ca-file", "--tls-cert", "--tls-key", "distributed.comm.tls"):
         assert words in doc, words
+
+
+def test_the_reliability_doc_names_real_tests() -> None:
+    """Every `file::test` (or `::test`, same file as the row's first) in docs/reliability.md is a
+    test function of that file, so the list of guarantees cannot drift from the tests."""
+    import re
+
+    doc = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
+    names: dict[str, set[str]] = {}
+    checked = 0
+    current = None  # a row's `::test` belongs to the first file the row names (or the row above's)
+    for line in doc.splitlines():
+        refs = re.findall(r"`((?:test_[a-z_]+\.py)?)::(test_[a-z0-9_]+)", line)
+        current = next((f for f, _ in refs if f), current)
+        for file, test in refs:
+            file = file or current
+            assert file, test
+            if file not in names:
+                tree = ast.parse((ROOT / "tests" / file).read_text(encoding="utf-8"))
+                names[file] = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+            assert test in names[file], f"{file}::{test}"
+            checked += 1
+    assert checked >= 40
