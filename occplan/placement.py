@@ -15,8 +15,9 @@ The expected information of a camera set S at g is P0 + Σ_{i∈S} p_i(g) J_i(g)
 information P0 = (2 / RMSE_max²) I, where RMSE_max is the RMS distance of the free floor from its
 centroid: a point no camera sees is "known" as well as guessing the room centre, i.e. its predicted
 error is RMSE_max. Sensor selection (Joshi and Boyd 2009) maximises mean_g log det of it over a grid
-of floor points; its convex relaxation over 0 <= z <= 1, Σ z = N, is solved with cvxpy, rounded to
-the N largest z, improved by 1-swaps, and certified by a Frank-Wolfe duality bound.
+of floor points; its convex relaxation over 0 <= z <= 1, Σ z = N, is solved with cvxpy (the 2 x 2
+log det in second-order-cone form), rounded to the N largest z, improved by 1-swaps, and certified
+by a Frank-Wolfe duality bound.
 
 The predicted error map sqrt(trace((P0 + Σ p_i J_i)^-1)) is a Cramér-Rao-type bound with the
 information-reduction factors p_i (a snapshot bound: it ignores what the motion model carries over
@@ -173,8 +174,8 @@ class InformationModel:
         return float(np.sqrt(np.mean(self.error_map(selection) ** 2)))
 
     @cached_property
-    def _relaxation(self) -> tuple[cp.Problem, cp.Variable, cp.Parameter]:
-        return _relaxation_problem(self)
+    def _relaxations(self) -> dict[int, tuple[cp.Problem, cp.Variable, cp.Parameter]]:
+        return {}  # built on demand by relaxed_selection, one per scale
 
     def coverage(self, selection: Sequence[int] | np.ndarray) -> np.ndarray:
         """Number of selected cameras with a static line of sight to each grid point, (G,)."""
@@ -232,45 +233,77 @@ class Selection:
         return self.bound - self.value
 
 
+def _scales(model: InformationModel) -> tuple[float, ...]:
+    """Common factors to scale the information by, in the order tried: the geometric mean of the
+    prior and the median camera information, the median camera information, the prior. Interior
+    point solvers are sensitive to scale (rooms in metres have information 10^4 x the prior), and
+    log det(sA) = 2 log s + log det A does not move the optimum."""
+    tr = model.weighted[:, :, 0, 0] + model.weighted[:, :, 1, 1]
+    med = float(np.median(tr[tr > 0])) if np.any(tr > 0) else 1.0
+    p0 = float(model.prior[0, 0])
+    return (1.0 / math.sqrt(p0 * med), 1.0 / med, 1.0 / p0)
+
+
 def relaxed_selection(
     model: InformationModel, n_cameras: int, solver: str | None = None
 ) -> tuple[np.ndarray, str, float]:
     """Solve max mean_g log det(P0 + Σ z_i p_i J_i(g)), Σ z = N, 0 <= z <= 1 with cvxpy.
 
-    Returns (z, solver name, seconds). The problem is built once per model with N as a parameter, so
-    solving for several N compiles once. The matrices are scaled by one common factor for conditioning
-    (log det(sA) = 2 log s + log det A does not move the optimum)."""
-    problem, z, n_param = model._relaxation
-    n_param.value = float(n_cameras)
+    Returns (z, solver name, seconds). Each problem is built once per model and scale with N as a
+    parameter (`_relaxation_problem`), so solving for several N compiles once. CLARABEL is tried at
+    each scale of `_scales`, then SCS (slower); the first optimal solution is returned."""
     names = [solver] if solver else [s for s in ("CLARABEL", "SCS") if s in cp.installed_solvers()]
     t0 = time.perf_counter()
     last: Exception | str = "no solver installed"
     for name in names:
-        try:
-            with warnings.catch_warnings():  # "may be inaccurate": the certified bound covers it
-                warnings.simplefilter("ignore", UserWarning)
-                problem.solve(solver=name)
-        except cp.SolverError as exc:
-            last = exc
-            continue
-        last = problem.status
-        if z.value is not None and problem.status in ("optimal", "optimal_inaccurate"):
-            return _project(np.asarray(z.value), n_cameras), name, time.perf_counter() - t0
+        for i, scale in enumerate(_scales(model)):
+            if i not in model._relaxations:
+                model._relaxations[i] = _relaxation_problem(model, scale)
+            problem, z, n_param = model._relaxations[i]
+            n_param.value = float(n_cameras)
+            try:
+                with warnings.catch_warnings():  # "may be inaccurate": the bound covers it
+                    warnings.simplefilter("ignore", UserWarning)
+                    problem.solve(solver=name)
+            except cp.SolverError as exc:
+                last = exc
+                continue
+            last = problem.status
+            if z.value is not None and problem.status in ("optimal", "optimal_inaccurate"):
+                return _project(np.asarray(z.value), n_cameras), name, time.perf_counter() - t0
     raise InputError(f"placement: the convex relaxation did not solve ({last})")
 
 
-def _relaxation_problem(model: InformationModel) -> tuple[cp.Problem, cp.Variable, cp.Parameter]:
+def _relaxation_problem(
+    model: InformationModel, scale: float
+) -> tuple[cp.Problem, cp.Variable, cp.Parameter]:
+    """The relaxation as a cvxpy problem, with the log det of each point's 2 x 2 information matrix
+    A = [[a, b], [b, c]] (affine in z) written in its second-order-cone form, vectorised over points:
+
+        log det A = max 2 log s  subject to  ||(a - c, 2b, 2s)|| <= a + c,
+
+    since the cone constraint says s² <= ac - b² with a + c >= 0, i.e. A is PSD with det A >= s².
+    This is exactly `cvxpy.log_det` of the 2 x 2 matrix (tests/test_placement.py solves both and
+    compares) but compiles in milliseconds instead of seconds (one cone block, not G PSD atoms).
+    The information is multiplied by `scale` for conditioning."""
     g, k = model.weighted.shape[:2]
-    scale = 1.0 / model.prior[0, 0]
-    stacked = (model.weighted * scale).transpose(0, 2, 3, 1).reshape(g * 4, k)  # rows (g, a, b)
-    p0 = np.tile((model.prior * scale).reshape(4), g)
+    w = model.weighted * scale
+    p0 = model.prior * scale
     z = cp.Variable(k)
+    root = cp.Variable(g)  # s_g = sqrt of det A_g at the optimum
     n_param = cp.Parameter(nonneg=True)
-    entries = stacked @ z + p0
-    terms = [
-        cp.log_det(cp.reshape(entries[4 * i : 4 * i + 4], (2, 2), order="C")) for i in range(g)
-    ]
-    problem = cp.Problem(cp.Maximize(cp.sum(terms) / g), [cp.sum(z) == n_param, z >= 0, z <= 1])
+    a = w[:, :, 0, 0] @ z + p0[0, 0]
+    b = w[:, :, 0, 1] @ z + p0[0, 1]
+    c = w[:, :, 1, 1] @ z + p0[1, 1]
+    problem = cp.Problem(
+        cp.Maximize(2 * cp.sum(cp.log(root)) / g),
+        [
+            cp.SOC(a + c, cp.vstack([a - c, 2 * b, 2 * root]), axis=0),
+            cp.sum(z) == n_param,
+            z >= 0,
+            z <= 1,
+        ],
+    )
     return problem, z, n_param
 
 

@@ -190,3 +190,29 @@ def test_predict_names_unknown_mounts():
 
     with pytest.raises(InputError, match="nope"):
         pl.predict(model(ROOMS[0]), ["c1", "nope"])
+
+
+def log_det_relaxation(m: pl.InformationModel, n: int) -> tuple[np.ndarray, float]:
+    """Oracle: the relaxation written with one cvxpy.log_det per grid point (slow to compile)."""
+    import cvxpy as cp
+
+    scale = 1.0 / m.prior[0, 0]
+    w, p0 = m.weighted * scale, m.prior * scale
+    z = cp.Variable(len(m.mounts))
+    terms = [
+        cp.log_det(p0 + sum(z[i] * w[g, i] for i in range(len(m.mounts))))
+        for g in range(len(m.points))
+    ]
+    prob = cp.Problem(cp.Maximize(cp.sum(terms) / len(terms)), [cp.sum(z) == n, z >= 0, z <= 1])
+    prob.solve(solver="CLARABEL")
+    return np.asarray(z.value), float(prob.value) - 2 * np.log(scale)
+
+
+def test_cone_form_solves_the_same_relaxation_as_log_det():
+    m = pl.information_model(load_room(ROOMS[0]), 40, n_grid=40)
+    for n in (2, 5):
+        z_ref, value_ref = log_det_relaxation(m, n)
+        z, _, _ = pl.relaxed_selection(m, n)
+        assert m.relaxed_objective(z) == pytest.approx(value_ref, abs=1e-5)
+        assert m.relaxed_objective(z) >= m.relaxed_objective(pl._project(z_ref, n)) - 1e-5
+        np.testing.assert_allclose(z, z_ref, atol=2e-3)
