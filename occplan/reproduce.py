@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from occplan.errors import InputError
 from occplan.experiments import (
     ConfigSummary,
     RichProgress,
@@ -140,6 +141,25 @@ QUICK_FIDELITY = Fidelity(
 )
 
 
+STANDARD_FIDELITY = Fidelity(
+    name="standard",
+    runs=3,
+    steps=1000,
+    particles=1000,
+    n_cameras=(2, 3, 4, 5, 6, 7, 8),
+    sigma_levels=(1.0, 2.0, 4.0, 8.0, 16.0, 32.0),
+    fig11_sigma_levels=(2.0, 8.0, 32.0),
+    crowd_sizes=(0, 10, 20, 40, 60, 80),
+    fig13_runs=2,
+    fig13_steps=1000,
+    fig15_runs=10,
+    fig15_n_cameras=(2, 3, 4, 6, 8, 12, 16),
+    fig15_particles=1000,
+)
+
+FIDELITIES = {f.name: f for f in (QUICK_FIDELITY, STANDARD_FIDELITY, PAPER_FIDELITY)}
+
+
 @dataclass(frozen=True)
 class FigureOutput:
     name: str
@@ -180,7 +200,10 @@ class Context:
 
     @property
     def command(self) -> str:
-        return "occplan reproduce {fig}" + (" --quick" if self.fidelity.name == "quick" else "")
+        name = self.fidelity.name
+        return "occplan reproduce {fig}" + {"quick": " --quick", "paper": ""}.get(
+            name, f" --fidelity {name}"
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1048,6 +1071,7 @@ def reproduce_figures(
     out: str | Path,
     *,
     quick: bool = False,
+    fidelity: str | Fidelity | None = None,
     store: ResultStore | None = None,
     executor: Any = None,
     workers: int | None = None,
@@ -1056,14 +1080,25 @@ def reproduce_figures(
     rooms_dir: str | Path | None = None,
     base_seed: int = 0,
 ) -> list[FigureOutput]:
-    """Reproduce the named figures into `out` (one executor for all of them)."""
+    """Reproduce the named figures into `out` (one executor for all of them).
+
+    `fidelity` is "quick", "standard" or "paper" (the default; `quick=True` means "quick")."""
     from occplan.executors import LocalExecutor
+
+    if fidelity is None:
+        fid = QUICK_FIDELITY if quick else PAPER_FIDELITY
+    elif isinstance(fidelity, Fidelity):
+        fid = fidelity
+    elif fidelity in FIDELITIES:
+        fid = FIDELITIES[fidelity]
+    else:
+        raise InputError(f"--fidelity: unknown {fidelity!r}; use {', '.join(FIDELITIES)}")
 
     own = executor is None
     ex = LocalExecutor(workers) if own else executor
     ctx = Context(
         out=Path(out),
-        fidelity=QUICK_FIDELITY if quick else PAPER_FIDELITY,
+        fidelity=fid,
         store=store,
         executor=ex,
         progress=progress,

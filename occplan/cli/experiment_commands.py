@@ -293,6 +293,11 @@ def reproduce(
     quick: bool = typer.Option(
         False, "--quick", help="Few short runs (about 3 minutes for all on 2 cores)."
     ),
+    fidelity: str = typer.Option(
+        None,
+        "--fidelity",
+        help="quick, standard (3 runs x 1000 steps, L = 1000) or paper (the default: 5 x 4000).",
+    ),
     out: Path = typer.Option(Path("reproduction"), "--out", "-o", help="Output folder."),
     executor: str = typer.Option("local", "--executor", help="local or dask."),
     workers: int = typer.Option(
@@ -327,7 +332,14 @@ def reproduce(
         try:
             with ex:
                 done = reproduce_figures(
-                    names, out, quick=quick, store=st, executor=ex, progress=True, console=console
+                    names,
+                    out,
+                    quick=quick,
+                    fidelity=fidelity,
+                    store=st,
+                    executor=ex,
+                    progress=True,
+                    console=console,
                 )
         except SweepInterrupted as exc:
             err_console.print(f"[yellow]{escape(str(exc))}[/]", highlight=False, soft_wrap=True)
