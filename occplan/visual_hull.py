@@ -64,6 +64,7 @@ class HullSettings:
     cell: float | None = None  # grid cell size; None: D / 6
     max_cells: int = 400_000  # coarser cells in large rooms, so a step stays cheap
     margin_sigmas: float = 2.0  # cones widened by this many σ_v (eq. 2) at each cell
+    object_margin_sigmas: float = 2.0  # the same for the object's own hull
     object_blob: str = "depth"  # "depth", "carve" or "unknown": see the module docstring
     min_area_fraction: float = 0.5  # parts smaller than this x π D²/4 are dropped
     support: str = (
@@ -71,6 +72,7 @@ class HullSettings:
     )
     size_sigma: float = 1.0  # the person's own size: (size_sigma D)² added to both variances
     count: str = "area"  # priors per part: "one", or "area" (the crowd M shared by hull area)
+    catch_all: int = 1  # diffuse priors (uniform over the floor, fitted) for people the hull missed
 
     def __post_init__(self) -> None:
         if self.support not in ("none", "certain", "persistent"):
@@ -107,6 +109,10 @@ class HullGrid:
     lo: np.ndarray  # (C, N) int16
     hi: np.ndarray  # (C, N) int16
     distance: np.ndarray  # (C, N) distance from camera i to cell c
+    object_lo: np.ndarray  # (C, N) int16: windows for the object's own hull
+    object_hi: np.ndarray  # (C, N) int16
+    floor_mean: np.ndarray  # (2,) mean of a point uniform over the free floor
+    floor_cov: np.ndarray  # (2, 2) its covariance
 
     @property
     def cell_area(self) -> float:
@@ -148,11 +154,16 @@ def hull_grid(
     lateral, depth = camera_frame(cameras, centres)
     with np.errstate(divide="ignore", invalid="ignore"):
         ucol = (geometry.widths - 1) / 2.0 - cameras.focal_px * lateral / depth
-        margin = settings.margin_sigmas * np.nan_to_num(measurement_std(cameras, centres))
     seen = columns >= 0
     w1 = geometry.widths - 1
-    lo = np.where(seen, np.clip(np.rint(np.nan_to_num(ucol - margin)), 0, w1), -1)
-    hi = np.where(seen, np.clip(np.rint(np.nan_to_num(ucol + margin)), 0, w1), -1)
+    sv = np.nan_to_num(measurement_std(cameras, centres))
+
+    def window(k: float, sign: float) -> np.ndarray:
+        return np.where(seen, np.clip(np.rint(np.nan_to_num(ucol + sign * k * sv)), 0, w1), -1)
+
+    lo, hi = window(settings.margin_sigmas, -1.0), window(settings.margin_sigmas, 1.0)
+    olo = window(settings.object_margin_sigmas, -1.0)
+    ohi = window(settings.object_margin_sigmas, 1.0)
 
     def arr(a: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(a, dtype=np.int16)
@@ -169,11 +180,15 @@ def hull_grid(
         arr(lo),
         arr(hi),
         np.ascontiguousarray(np.hypot(lateral, depth)),
+        arr(olo),
+        arr(ohi),
+        centres.mean(axis=0),
+        np.cov(centres.T, bias=True) + cell**2 / 12.0 * np.eye(2),
     )
 
 
 @njit(cache=True)
-def _occupancy(lo, hi, dist, pcs, ocs, obj_cams, mode):
+def _occupancy(lo, hi, olo, ohi, dist, pcs, ocs, obj_cams, mode):
     """Hull cells (C,) bool. Per camera a cell is ruled out when the camera sees it (lo >= 0) and
     its column window [lo, hi] holds no people column and, for object columns, the cell is nearer
     the camera than the object's far side (mode 0 "depth": the farthest cell of the object's own
@@ -194,8 +209,8 @@ def _occupancy(lo, hi, dist, pcs, ocs, obj_cams, mode):
             o = True
             for i in range(n):
                 if obj_cams[i]:
-                    a = lo[c, i]
-                    if a < 0 or ocs[i, hi[c, i] + 1] - ocs[i, a] == 0:
+                    a = olo[c, i]
+                    if a < 0 or ocs[i, ohi[c, i] + 1] - ocs[i, a] == 0:
                         o = False
                         break
             if o:
@@ -245,6 +260,8 @@ def hull_occupancy(
     occ[grid.cells] = _occupancy(
         grid.lo,
         grid.hi,
+        grid.object_lo,
+        grid.object_hi,
         grid.distance,
         _prefix(people),
         _prefix(obj),
@@ -379,9 +396,12 @@ def hull_parts(
         kept = big.copy()
     else:
         kept = big & certain
-        if settings.support == "persistent" and previous_kept is not None:
-            persisted = np.bincount(labels[previous_kept & occ], minlength=k + 1)[1:] > 0
-            kept |= big & persisted
+        if settings.support == "persistent":
+            if previous_kept is None:  # no history yet: nothing to reject a part on
+                kept = big.copy()
+            else:
+                persisted = np.bincount(labels[previous_kept & occ], minlength=k + 1)[1:] > 0
+                kept |= big & persisted
     return HullParts(labels, area, mean, cov, big, certain, kept)
 
 
@@ -429,6 +449,7 @@ class HullPriors:
     covs: np.ndarray  # (T, K, 2, 2)
     valid: np.ndarray  # (T, K) bool
     stats: HullStats
+    from_hull: np.ndarray  # (T, K) bool: valid and fitted to a hull part (not a catch-all prior)
 
 
 def _count_truth(grid: HullGrid, parts: HullParts, people, obj, diameter: float, st) -> int:
@@ -483,6 +504,9 @@ def visual_hull_priors(
             a = parts.area[parts.kept]
             reps = np.maximum(1, np.rint(crowd * a / a.sum())).astype(np.int64)
             mk, ck = np.repeat(mk, reps, axis=0), np.repeat(ck, reps, axis=0)
+        if settings.catch_all:
+            mk = np.vstack([mk, np.repeat(grid.floor_mean[None], settings.catch_all, axis=0)])
+            ck = np.concatenate([ck, np.repeat(grid.floor_cov[None], settings.catch_all, axis=0)])
         means.append(mk)
         covs.append(ck)
         st.gaussians += len(mk)
@@ -503,11 +527,13 @@ def visual_hull_priors(
     out_m = np.zeros((t_count, k_max, 2))
     out_c = np.tile(np.eye(2), (t_count, k_max, 1, 1))
     valid = np.zeros((t_count, k_max), dtype=bool)
+    from_hull = np.zeros((t_count, k_max), dtype=bool)
     for t, (m, c) in enumerate(zip(means, covs, strict=True)):
         out_m[t, : len(m)] = m
         out_c[t, : len(c)] = c
         valid[t, : len(m)] = True
-    return HullPriors(out_m, out_c, valid, st)
+        from_hull[t, : len(m) - settings.catch_all] = True
+    return HullPriors(out_m, out_c, valid, st, from_hull)
 
 
 def nearest_prior_rmse(
@@ -718,7 +744,7 @@ def visual_hull_mode(
         covs=hp.covs,
         valid=hp.valid,
         rmse_occ=nearest_prior_rmse(
-            hp.means, hp.valid, trace.occluder_positions, room.free_centroid
+            hp.means, hp.from_hull, trace.occluder_positions, room.free_centroid
         ),
         rmse_max=rmse_max(trace, room),
         spec="visual-hull",

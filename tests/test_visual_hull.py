@@ -141,8 +141,8 @@ def test_the_crowd_is_shared_over_the_parts_by_area(open_room):
     grid = hull_grid(open_room, cams, D, HullSettings(), geom)
     one = visual_hull_priors(grid, lines, D)
     shared = visual_hull_priors(grid, lines, D, crowd=40)
-    kept = one.valid.sum(axis=1)
-    g = shared.valid.sum(axis=1)
+    kept = one.valid.sum(axis=1) - 1  # less the catch-all prior
+    g = shared.valid.sum(axis=1) - 1
     assert (g >= kept).all()
     assert (np.abs(g - 40) <= kept).all()  # rounding and at least one per part
     assert (g > kept).any()  # merged parts stand for several people
@@ -199,7 +199,7 @@ def test_phantom_and_miss_counts_agree_with_an_independent_count(open_room):
                 missed += 1
         phantoms += sum(1 for k in np.flatnonzero(parts.kept) if k + 1 not in holders)
     assert hp.stats.phantoms == phantoms and hp.stats.missed == missed
-    assert hp.stats.priors == hp.valid.sum()
+    assert hp.stats.priors + 30 * grid.settings.catch_all == hp.valid.sum()
 
 
 def test_noise_margins_keep_people_inside_the_hull(open_room):
@@ -238,6 +238,9 @@ def test_visual_hull_prior_mode_through_make_priors(room):
     assert (np.linalg.eigvalsh(c) > 0).all()
     assert room.free_floor.contains(shapely.points(m)).mean() > 0.9
     assert 0 < a.rmse_occ < a.rmse_max
+    # one diffuse catch-all prior per step, for people the hull missed: p(η_i = 0 | x) > 0 anywhere
+    wide = np.linalg.eigvalsh(c).min(axis=1) > 100.0
+    assert wide.sum() == 1 and np.linalg.norm(m[wide][0] - room.free_centroid) < 1.0
     assert {"phantoms_per_step", "missed_share", "ms_per_step"} <= set(a.stats)
 
 
