@@ -720,6 +720,23 @@ def prune_screened(
                 break
 
 
+def prune_refined(configs: Sequence[Configuration], confidence: float) -> None:
+    """Mark a refined configuration dominated when another refined one costing no more is clearly
+    better on the same seeds at every crowd size (paired upper bound of the difference below 0): if
+    it met the target, so would the other, at no more cost, so it needs no more runs."""
+    refined = [c for c in configs if c.refined and c.status != "dominated"]
+    for b in refined:
+        for a in refined:
+            if a is b or a.cost > b.cost or a.status == "dominated":
+                continue
+            if all(
+                m in a.refined and paired_better(a.refined[m], s, confidence)
+                for m, s in b.refined.items()
+            ):
+                b.status, b.note = "dominated", f"refined: {a.label} costs no more and is better"
+                break
+
+
 def pareto_front(configs: Sequence[Configuration]) -> list[Configuration]:
     """Configurations no other beats on both cost and (worst-case mean) RMSE_tr, by cost."""
     pts = [c for c in configs if c.results()]
@@ -1104,11 +1121,13 @@ def _race_by_cost(
     f = race.fid
     best: Configuration | None = None
     while True:
+        prune_refined(pool, race.confidence)
         open_ = [
             c
             for c in pool
             if (best is None or (c.cost, c.worst_mean()) <= (best.cost, best.worst_mean()))
             and c is not best
+            and c.status != "dominated"
             and not (c.refined and race.decided(c))
         ]
         if not open_:

@@ -247,6 +247,31 @@ def test_paired_comparison_uses_common_random_numbers():
     assert not planner.paired_better(planner.Samples((1.0,)), b, 0.95)  # one run decides nothing
 
 
+def test_refined_configurations_beaten_on_the_same_seeds_stop_getting_runs():
+    cands = planner.camera_candidates(
+        room(), planner.placement.information_model(room(), 40, n_grid=40), [4]
+    )
+    cam = cands[0]
+    none, vh, perfect = (
+        planner.PriorOption("none", "none", 0, 0),
+        planner.PriorOption("visual-hull", "visual-hull", 0, 0.05),
+        planner.PriorOption("perfect", "perfect", 20, 0),
+    )
+    common = np.random.default_rng(1).normal(size=4)
+    a = planner.Configuration(
+        cam, none, refined={40: planner.Samples(tuple(3.0 * (1 + 0.3 * common)))}
+    )
+    b = planner.Configuration(
+        cam, vh, refined={40: planner.Samples(tuple(3.5 * (1 + 0.3 * common)))}
+    )
+    c = planner.Configuration(
+        cam, perfect, refined={40: planner.Samples(tuple(2.0 * (1 + 0.3 * common)))}
+    )
+    planner.prune_refined([a, b, c], 0.95)
+    assert b.status == "dominated" and "costs no more" in b.note  # dearer and worse
+    assert a.status != "dominated" and c.status != "dominated"  # c is dearer but better
+
+
 def test_pareto_front_is_non_dominated():
     p, _ = run_plan(4.55)
     front = p.pareto
