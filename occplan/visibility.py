@@ -51,12 +51,17 @@ from numba import njit
 from shapely.geometry import Polygon
 
 from occplan.camera import Cameras
+from occplan.errors import InputError, OccplanError
 from occplan.room import Room
 
 APEX_NUDGE = 1e-10  # x room size: how far a mount just outside the floor (rounding) moves in
 RANGE_QUAD_SEGS = 64  # polygon approximation of a range disk (the point query uses the exact disk)
 INCIDENT = 1e-12  # x room size: a camera this close to a boundary edge is on it
 SLIVER = 1e-12  # x free-floor area: pieces of the arrangement smaller than this are numerical noise
+GRID = (
+    1e-11  # x room size: the snap-rounding grid of every overlay (robust; see docs/visibility.md)
+)
+MAX_REGION_CAMERAS = 64  # regions of more cameras are refused unless asked for (they take minutes)
 
 
 @dataclass(frozen=True)
@@ -142,24 +147,35 @@ def sees_kernel(points, origin, axis, tan_half_fov, range2, offsets, slopes, edg
 
 
 class VisibilityMap:
-    """Geometry computed once per (room, camera set), queried for every particle at every step."""
+    """Geometry computed once per (room, camera set), queried for every particle at every step.
 
-    def __init__(self, room: Room, cameras: Cameras) -> None:
+    The visible polygons and the polar form are built at once; the regions on first use, and only
+    for up to `max_region_cameras` cameras (None: any number; more raise `InputError`)."""
+
+    def __init__(
+        self,
+        room: Room,
+        cameras: Cameras,
+        *,
+        max_region_cameras: int | None = MAX_REGION_CAMERAS,
+    ) -> None:
         self.room = room
         self.cameras = cameras
+        self.max_region_cameras = max_region_cameras
         self._free = shapely.normalize(room.free_floor)
         minx, miny, maxx, maxy = self._free.bounds
         self._size = max(math.hypot(maxx - minx, maxy - miny), 1e-300)
-        self._edges = _boundary_edges(self._free)
-        apexes, polys = [], []
+        self._grid = 10.0 ** round(math.log10(GRID * self._size))  # decimal input stays exact
+        self._edges, self._rings = _boundary_edges(self._free)
+        apexes, local = [], []
         for i in range(len(cameras)):
             apex = _apex(self._free, cameras, i, APEX_NUDGE * self._size)
             apexes.append(apex)
-            polys.append(self._visible_polygon(i, apex))
+            local.append(self._visible_polygon(i, apex))
         self._apexes = np.array(apexes, dtype=float).reshape(-1, 2)
-        self._unbounded = tuple(polys)  # without the range disk: the polar form's source
+        self._local = tuple(local)  # apex at the origin, no range disk: the polar form's source
         self.visible_polygons: tuple[shapely.Geometry, ...] = tuple(
-            self._clip_to_range(i, p) for i, p in enumerate(polys)
+            _translate(self._clip_to_range(i, p), self._apexes[i]) for i, p in enumerate(local)
         )
         self.polar: PolarVisibility = self._polar()
 
@@ -173,8 +189,18 @@ class VisibilityMap:
 
     @cached_property
     def regions(self) -> tuple[Region, ...]:
-        """The arrangement of the visible polygons over the free floor, sorted by camera set."""
-        regions = _arrangement(self._free, self.visible_polygons)
+        """The arrangement of the visible polygons over the free floor, sorted by camera set.
+
+        Raises InputError for more than `max_region_cameras` cameras (the arrangement grows about
+        quadratically with them: minutes, then hours)."""
+        n, limit = len(self.cameras), self.max_region_cameras
+        if limit is not None and n > limit:
+            raise InputError(
+                f"regions of {n} cameras: refused above {limit} cameras (the arrangement grows "
+                "about quadratically with the cameras and would take minutes); choose fewer "
+                "cameras (--cameras), or build_visibility(..., max_region_cameras=None)"
+            )
+        regions = _arrangement(self._free, self.visible_polygons, self._grid)
         for r in regions:
             shapely.prepare(r.polygon)
         return regions
@@ -214,10 +240,10 @@ class VisibilityMap:
             todo.append((self._regions_by_set.get(key, []), members))
         for ids, members in todo:
             rest = members
-            for rid in ids:
-                hit = shapely.intersects_xy(self.regions[rid].polygon, *pts[rest].T)
-                out[rest[hit]] = rid
-                rest = rest[~hit]
+            for k in ids:
+                inside = shapely.intersects_xy(self.regions[k].polygon, *pts[rest].T)
+                out[rest[inside]] = k
+                rest = rest[~inside]
             if len(rest):  # within rounding of a region edge: any region holding the point
                 out[rest] = self._locate_slow(pts[rest])
         return out
@@ -267,35 +293,45 @@ class VisibilityMap:
         return out
 
     def _visible_polygon(self, i: int, apex: np.ndarray) -> shapely.Geometry:
-        cam = self.cameras
+        """Camera i's visible polygon without the range disk, in coordinates local to its apex
+        (which is the origin there)."""
+        cam, grid = self.cameras, self._grid
+        free = _translate(self._free, -apex)
+        edges = self._edges - np.tile(apex, 2)
+        origin = np.zeros(2)
         far = 4.0 * self._size + float(np.hypot(*(apex - self._free.centroid.coords[0])))
         psi, hf = float(cam.headings[i]), float(cam.half_fov[i])
         ang = np.linspace(psi - hf, psi + hf, 2 + int(math.ceil(2 * hf / (math.pi / 8))))
-        wedge = Polygon(np.vstack([apex, apex + far * np.column_stack([np.cos(ang), np.sin(ang)])]))
-        base = shapely.intersection(wedge, self._free)
-        incident = _incident(self._edges, apex, INCIDENT * self._size)
+        wedge = Polygon(np.vstack([origin, far * np.column_stack([np.cos(ang), np.sin(ang)])]))
+        base = _polygonal(shapely.intersection(wedge, free, grid_size=grid))
+        incident = _incident(edges, origin, INCIDENT * self._size)
         if incident.any():  # on a wall, in a corner: only the floor's own directions at the apex
-            base = shapely.intersection(base, _free_cone(self._edges[incident], apex, far))
-        shadows = _shadows(self._edges[~incident], apex, far)
-        vis = shapely.difference(base, shadows) if shadows is not None else base
-        return _part_at(vis, apex, 1e-6 * self._size)
+            cone = _free_cone(edges[incident], origin, far)
+            base = _polygonal(shapely.intersection(base, cone, grid_size=grid))
+        cast = ~incident & _may_shadow(edges, psi, hf, float(cam.max_range[i]))
+        shadows = _shadows(edges, self._rings, cast, far, grid)
+        if shadows is not None:
+            base = _polygonal(shapely.difference(base, shadows, grid_size=grid))
+        return _part_at(base, origin, 1e-6 * self._size)
 
     def _clip_to_range(self, i: int, poly: shapely.Geometry) -> shapely.Geometry:
+        """The local visible polygon `poly` of camera i inside its range disk."""
         r = float(self.cameras.max_range[i])
         if not np.isfinite(r):
             return poly
-        disk = shapely.Point(self._apexes[i]).buffer(r, quad_segs=RANGE_QUAD_SEGS)
-        return _part_at(shapely.intersection(poly, disk), self._apexes[i], 1e-6 * self._size)
+        disk = shapely.Point(0.0, 0.0).buffer(r, quad_segs=RANGE_QUAD_SEGS)
+        clipped = _polygonal(shapely.intersection(poly, disk, grid_size=self._grid))
+        return _part_at(clipped, np.zeros(2), 1e-6 * self._size)
 
     def _polar(self) -> PolarVisibility:
         cam = self.cameras
         axis = np.column_stack([np.cos(cam.headings), np.sin(cam.headings)])
         offsets = [0]
         slopes, edges = [], []
-        for i, poly in enumerate(self._unbounded):
-            s, e = _polar_sectors(poly, self._apexes[i], axis[i], 1e-9 * self._size)
+        for i, poly in enumerate(self._local):
+            s, e = _polar_sectors(poly, np.zeros(2), axis[i], 1e-9 * self._size)
             slopes.append(s)
-            edges.append(e)
+            edges.append(e + np.tile(self._apexes[i], 2))
             offsets.append(offsets[-1] + len(s))
         return PolarVisibility(
             origin=np.ascontiguousarray(self._apexes),
@@ -308,9 +344,12 @@ class VisibilityMap:
         )
 
 
-def build_visibility(room: Room, cameras: Cameras) -> VisibilityMap:
-    """The visibility geometry of `cameras` in `room` (paper 4.3)."""
-    return VisibilityMap(room, cameras)
+def build_visibility(
+    room: Room, cameras: Cameras, *, max_region_cameras: int | None = MAX_REGION_CAMERAS
+) -> VisibilityMap:
+    """The visibility geometry of `cameras` in `room` (paper 4.3); regions computed on first use,
+    for at most `max_region_cameras` cameras (None: no limit)."""
+    return VisibilityMap(room, cameras, max_region_cameras=max_region_cameras)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -318,15 +357,35 @@ def build_visibility(room: Room, cameras: Cameras) -> VisibilityMap:
 # ---------------------------------------------------------------------------------------------
 
 
-def _boundary_edges(free: shapely.Geometry) -> np.ndarray:
-    """(E, 4) every boundary edge of the free floor, oriented with the free floor on its left."""
+def _translate(geom, offset: np.ndarray):
+    """`geom` (a geometry or an array of them) moved by `offset`."""
+    return shapely.transform(geom, lambda xy: xy + offset)
+
+
+def _polygonal(geom: shapely.Geometry) -> shapely.Geometry:
+    """The polygons of an overlay result (lines and points where inputs touch have no area)."""
+    if shapely.get_type_id(geom) in (3, 6):  # Polygon, MultiPolygon
+        return geom
+    parts = shapely.get_parts(shapely.get_parts(geom))
+    parts = parts[shapely.get_type_id(parts) == 3]
+    if not len(parts):
+        return Polygon()
+    return parts[0] if len(parts) == 1 else shapely.MultiPolygon(list(parts))
+
+
+def _boundary_edges(free: shapely.Geometry) -> tuple[np.ndarray, np.ndarray]:
+    """(E, 4) every boundary edge of the free floor, oriented with the free floor on its left,
+    ring by ring in order along each ring, and (E,) the index of each edge's ring."""
     free = shapely.orient_polygons(free, exterior_cw=False)
-    out = []
+    out, ring_ids = [], []
     for poly in shapely.get_parts(free):
         for ring in [poly.exterior, *poly.interiors]:
             c = np.asarray(ring.coords)
             out.append(np.hstack([c[:-1], c[1:]]))
-    return np.vstack(out) if out else np.zeros((0, 4))
+            ring_ids.append(np.full(len(c) - 1, len(ring_ids)))
+    if not out:
+        return np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
+    return np.vstack(out), np.concatenate(ring_ids)
 
 
 def _apex(free: shapely.Geometry, cam: Cameras, i: int, nudge: float) -> np.ndarray:
@@ -348,10 +407,37 @@ def _apex(free: shapely.Geometry, cam: Cameras, i: int, nudge: float) -> np.ndar
 
 def _incident(edges: np.ndarray, apex: np.ndarray, tol: float) -> np.ndarray:
     """(E,) bool: boundary edges passing within `tol` of the apex (the camera is on them)."""
+    return _segment_distance(edges - np.tile(apex, 2)) <= tol
+
+
+def _segment_distance(edges: np.ndarray) -> np.ndarray:
+    """(E,) distance from the origin to each segment (ax, ay, bx, by)."""
+    a, ab = edges[:, :2], edges[:, 2:] - edges[:, :2]
+    t = np.clip(-(a * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0.0, 1.0)
+    return np.hypot(*(a + t[:, None] * ab).T)
+
+
+def _may_shadow(edges: np.ndarray, psi: float, half_fov: float, max_range: float) -> np.ndarray:
+    """(E,) bool: the edges (local to the apex) whose shadow can reach the FOV wedge and range.
+
+    A shadow lies in every half-plane through the apex that holds its edge, and beyond the edge's
+    nearest point: an edge wholly behind the camera, right of the wedge's right ray, left of its
+    left ray or out of range casts nothing the camera could see."""
     a, b = edges[:, :2], edges[:, 2:]
-    ab = b - a
-    t = np.clip(((apex - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0.0, 1.0)
-    return np.hypot(*(a + t[:, None] * ab - apex).T) <= tol
+
+    def left_of(angle: float, p: np.ndarray) -> np.ndarray:  # cross(ray, p): > 0 left of the ray
+        return math.cos(angle) * p[:, 1] - math.sin(angle) * p[:, 0]
+
+    def ahead(p: np.ndarray) -> np.ndarray:
+        return math.cos(psi) * p[:, 0] + math.sin(psi) * p[:, 1]
+
+    right, left = psi - half_fov, psi + half_fov
+    out = (left_of(right, a) < 0) & (left_of(right, b) < 0)
+    out |= (left_of(left, a) > 0) & (left_of(left, b) > 0)
+    out |= (ahead(a) <= 0) & (ahead(b) <= 0)
+    if np.isfinite(max_range):
+        out |= _segment_distance(edges) > max_range
+    return ~out
 
 
 def _free_cone(incident: np.ndarray, apex: np.ndarray, far: float) -> shapely.Geometry:
@@ -390,33 +476,48 @@ def _free_cone(incident: np.ndarray, apex: np.ndarray, far: float) -> shapely.Ge
     return shapely.union_all(sectors) if sectors else Polygon()
 
 
-def _shadows(edges: np.ndarray, apex: np.ndarray, far: float) -> shapely.Geometry | None:
-    """Union of the shadows the front-facing edges cast from `apex`, out to distance `far`."""
-    a, b = edges[:, :2] - apex, edges[:, 2:] - apex
+def _shadows(
+    edges: np.ndarray, rings: np.ndarray, cast: np.ndarray, far: float, grid: float
+) -> shapely.Geometry | None:
+    """Union of the shadows that the front-facing `cast` edges (local to the apex, the origin)
+    throw out to distance `far`.
+
+    Consecutive front-facing edges of one ring form a chain running counter-clockwise around the
+    apex; a chain turning less than 3/2 pi casts one shadow polygon: the chain, the rays through
+    its ends and an arc at `far`. All are built in one `shapely.polygons` call, unioned once."""
+    a, b = edges[:, :2], edges[:, 2:]
     cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    la, lb = np.hypot(*a.T), np.hypot(*b.T)
-    front = cross > 1e-14 * np.maximum(la * lb, 1e-300)  # apex strictly on the free side
-    polys = []
-    for (ax, ay), (bx, by) in zip(a[front], b[front], strict=True):
-        aa, ab = math.atan2(ay, ax), math.atan2(by, bx)
-        span = (ab - aa) % (2 * math.pi)  # in (0, pi): the edge runs CCW around the apex
-        n = 1 + int(math.ceil(span / (math.pi / 4)))
-        arc = ab - np.linspace(0.0, span, n + 1)[1:-1]
-        ring = np.vstack(
-            [
-                [
-                    [ax, ay],
-                    [bx, by],
-                    [bx * far / math.hypot(bx, by), by * far / math.hypot(bx, by)],
-                ],
-                far * np.column_stack([np.cos(arc), np.sin(arc)]),
-                [[ax * far / math.hypot(ax, ay), ay * far / math.hypot(ax, ay)]],
-            ]
-        )
-        polys.append(Polygon(ring + apex))
-    if not polys:
+    scale = np.maximum(np.hypot(*a.T) * np.hypot(*b.T), 1e-300)
+    idx = np.flatnonzero(cast & (cross > 1e-14 * scale))  # apex strictly on the free side
+    if not len(idx):
         return None
-    return shapely.union_all(polys)
+    span = np.arctan2(cross[idx], (a[idx] * b[idx]).sum(1))  # (0, pi): turn around the apex
+    start = np.ones(len(idx), dtype=bool)
+    start[1:] = (np.diff(idx) != 1) | (rings[idx[1:]] != rings[idx[:-1]])
+    turned = np.cumsum(span) - span  # before each edge, from the start of its chain
+    turned -= turned[np.flatnonzero(start)][np.cumsum(start) - 1]
+    quarter = np.floor(turned / (math.pi / 2))
+    start[1:] |= quarter[1:] != quarter[:-1]
+    first = np.flatnonzero(start)
+    last = np.append(first[1:], len(idx)) - 1
+    total = np.add.reduceat(span, first)
+    pa, pb = a[idx], b[idx]
+    coords, ring_of = [], []
+    for k, (f, e, turn) in enumerate(zip(first, last, total, strict=True)):
+        ua, ub = pa[f] / math.hypot(*pa[f]), pb[e] / math.hypot(*pb[e])
+        end = math.atan2(ub[1], ub[0])
+        n = 1 + math.ceil(turn / (math.pi / 4))
+        arc = end - np.linspace(0.0, turn, n + 1)[1:-1]
+        ring = np.vstack(
+            [pa[f : e + 1], pb[e], far * ub, far * np.column_stack([np.cos(arc), np.sin(arc)])]
+            + [far * ua, pa[f]]
+        )
+        coords.append(ring)
+        ring_of.append(np.full(len(ring), k))
+    polys = shapely.polygons(
+        shapely.linearrings(np.vstack(coords), indices=np.concatenate(ring_of))
+    )
+    return shapely.union_all(polys, grid_size=grid)
 
 
 def _part_at(geom: shapely.Geometry, apex: np.ndarray, tol: float) -> shapely.Geometry:
@@ -476,31 +577,65 @@ def _lobe_sectors(poly: shapely.Geometry, apex: np.ndarray, axis: np.ndarray, ne
 
 
 def _arrangement(
-    free: shapely.Geometry, visible: tuple[shapely.Geometry, ...]
+    free: shapely.Geometry, visible: tuple[shapely.Geometry, ...], grid: float
 ) -> tuple[Region, ...]:
-    """Overlay the visible polygons on the free floor; connected pieces labelled by camera set."""
-    tiny = SLIVER * free.area
-    geoms = np.array([free], dtype=object)
-    sets: list[tuple[int, ...]] = [()]
-    for i, v in enumerate(visible):
-        if v.is_empty:
-            continue
-        inside = shapely.intersection(geoms, v)
-        outside = shapely.difference(geoms, v)
-        new_g, new_s = [], []
-        for g_in, g_out, s in zip(inside, outside, sets, strict=True):
-            if g_in.area > tiny:
-                new_g.append(g_in)
-                new_s.append((*s, i))
-            if g_out.area > tiny:
-                new_g.append(g_out)
-                new_s.append(s)
-        geoms = np.array(new_g, dtype=object)
-        sets = new_s
-    pieces = []
-    for g, s in zip(geoms, sets, strict=True):
-        for part in shapely.get_parts(g):
-            if isinstance(part, Polygon) and part.area > tiny:
-                pieces.append((s, part))
+    """The regions: the boundaries of the free floor and of the visible polygons, noded with
+    snap-rounding on `grid` (robust) in coordinates local to the free floor (its centroid, rounded) and
+    polygonised into faces; each face is labelled by the cameras whose polygon holds an inner
+    point of it, and the faces of one label are merged and split into connected parts. A result
+    that does not tile the free floor is redone on a 100 and then 10^4 times coarser grid."""
+    size = math.hypot(*(np.subtract(free.bounds[2:], free.bounds[:2])))
+    step = 10.0 ** math.floor(math.log10(size))  # a round offset keeps decimal vertices on the grid
+    center = np.round(np.asarray(free.centroid.coords[0]) / step) * step
+    geoms = _translate(np.array([free, *visible], dtype=object), -center)
+    for g in (grid, 1e2 * grid, 1e4 * grid):
+        pieces = _label_faces(geoms, g, SLIVER * free.area)
+        total = sum(float(p.area) for _, p in pieces)
+        if abs(total - free.area) <= 1e-9 * free.area:
+            break
+    else:
+        raise OccplanError(
+            f"visibility regions: the overlay covers {total:.12g} of a free floor of "
+            f"{free.area:.12g} on every grid tried (a bug: please report the room)"
+        )
     pieces.sort(key=lambda sp: (len(sp[0]), sp[0], -sp[1].area))
-    return tuple(Region(k, s, p) for k, (s, p) in enumerate(pieces))
+    polys = _translate(np.array([p for _, p in pieces], dtype=object), center)
+    return tuple(Region(k, s, p) for k, ((s, _), p) in enumerate(zip(pieces, polys, strict=True)))
+
+
+def _label_faces(
+    geoms: np.ndarray, grid: float, tiny: float
+) -> list[tuple[tuple[int, ...], shapely.Geometry]]:
+    """(camera set, polygon) of every connected region; geoms = [free floor, *visible]."""
+    free, visible = geoms[0], geoms[1:]
+    lines = shapely.boundary(geoms[~shapely.is_empty(geoms)])
+    noded = shapely.get_parts(shapely.union_all(lines, grid_size=grid))
+    faces = shapely.get_parts(shapely.polygonize(noded))
+    faces = faces[shapely.area(faces) > tiny]
+    inner = shapely.get_coordinates(shapely.point_on_surface(faces))
+    on_floor = shapely.contains_xy(free, *inner.T)
+    faces, inner = faces[on_floor], inner[on_floor]
+    labels = np.zeros((len(faces), len(visible)), dtype=bool)
+    for i, v in enumerate(visible):
+        if not v.is_empty:
+            shapely.prepare(v)
+            labels[:, i] = shapely.contains_xy(v, *inner.T)
+    codes = np.packbits(labels, axis=1)
+    order = np.lexsort(codes.T[::-1]) if codes.shape[1] else np.arange(len(faces))
+    codes, faces, labels = codes[order], faces[order], labels[order]
+    new = np.ones(len(faces), dtype=bool)
+    new[1:] = (codes[1:] != codes[:-1]).any(axis=1)
+    starts = np.flatnonzero(new)
+    out = []
+    for s, e in zip(starts, np.append(starts[1:], len(faces)), strict=True):
+        key = tuple(np.flatnonzero(labels[s]).tolist())
+        if e - s == 1:
+            parts = [faces[s]]
+        else:
+            try:  # faces of a polygonisation share exact edges: a coverage
+                merged = shapely.coverage_union_all(faces[s:e])
+            except shapely.errors.GEOSException:
+                merged = shapely.union_all(faces[s:e], grid_size=grid)
+            parts = shapely.get_parts(merged)
+        out += [(key, p) for p in parts if shapely.get_type_id(p) == 3 and p.area > tiny]
+    return out

@@ -296,15 +296,10 @@ def test_generated_rooms_regions_explore(doc: dict) -> None:
     check_regions_and_query(doc)
 
 
-_GEOS_OVERLAY = (
-    "visibility.py trusts GEOS's floating-point overlay, which can return wildly wrong results "
-    "for nearly coincident edges (locationtech/jts#1000, libgeos/geos#1344); fix: overlay in "
-    "coordinates local to the apex / free-floor centroid, or snap-round (grid_size), and check "
-    "area(in) + area(out) == area(piece)"
-)
+# Regressions for GEOS's floating-point overlay (locationtech/jts#1000, libgeos/geos#1344), which
+# visibility.py now avoids: snap-rounded overlays in coordinates local to the apex / the floor.
 
 
-@pytest.mark.xfail(strict=True, reason="arrangement: " + _GEOS_OVERLAY)
 def test_regions_when_the_overlay_misplaces_a_piece() -> None:
     """Found by the property test: a 37 m room at 370 m from the origin; GEOS says piece ∩ v is
     a third of the piece where they only share edges, so the regions cover 6% more than the
@@ -312,7 +307,6 @@ def test_regions_when_the_overlay_misplaces_a_piece() -> None:
     check_regions_and_query(random_room("star", 5304, 37.0, 10.0))
 
 
-@pytest.mark.xfail(strict=True, reason="visible polygon: " + _GEOS_OVERLAY)
 def test_wall_camera_when_the_overlay_drops_its_view() -> None:
     """Found by the property test: a camera on a wall (5e-18 room sizes from it) sees nothing:
     GEOS says the FOV wedge minus the shadow of the far wall (which shares that wall's edge with
