@@ -299,7 +299,7 @@ class VisibilityMap:
         free = _translate(self._free, -apex)
         edges = self._edges - np.tile(apex, 2)
         origin = np.zeros(2)
-        far = 4.0 * self._size + float(np.hypot(*(apex - self._free.centroid.coords[0])))
+        far = 1.5 * float(np.hypot(*edges[:, :2].T).max(initial=self._size))  # past the floor
         psi, hf = float(cam.headings[i]), float(cam.half_fov[i])
         ang = np.linspace(psi - hf, psi + hf, 2 + int(math.ceil(2 * hf / (math.pi / 8))))
         wedge = Polygon(np.vstack([origin, far * np.column_stack([np.cos(ang), np.sin(ang)])]))
@@ -309,7 +309,7 @@ class VisibilityMap:
             cone = _free_cone(edges[incident], origin, far)
             base = _polygonal(shapely.intersection(base, cone, grid_size=grid))
         cast = ~incident & _may_shadow(edges, psi, hf, float(cam.max_range[i]))
-        shadows = _shadows(edges, self._rings, cast, far, grid)
+        shadows = _shadows(edges, self._rings, cast, (psi, hf), far, grid)
         if shadows is not None:
             base = _polygonal(shapely.difference(base, shadows, grid_size=grid))
         return _part_at(base, origin, 1e-6 * self._size)
@@ -477,14 +477,23 @@ def _free_cone(incident: np.ndarray, apex: np.ndarray, far: float) -> shapely.Ge
 
 
 def _shadows(
-    edges: np.ndarray, rings: np.ndarray, cast: np.ndarray, far: float, grid: float
+    edges: np.ndarray,
+    rings: np.ndarray,
+    cast: np.ndarray,
+    wedge: tuple[float, float],
+    far: float,
+    grid: float,
 ) -> shapely.Geometry | None:
     """Union of the shadows that the front-facing `cast` edges (local to the apex, the origin)
-    throw out to distance `far`.
+    throw, out to the square of half-side `far` around the apex.
 
     Consecutive front-facing edges of one ring form a chain running counter-clockwise around the
     apex; a chain turning less than 3/2 pi casts one shadow polygon: the chain, the rays through
-    its ends and an arc at `far`. All are built in one `shapely.polygons` call, unioned once."""
+    its ends out to the square, and the square's corners between them. Every shadow ends on the
+    same four lines (not on arcs whose chords nearly coincide, which make the union slow), and
+    all are built in one `shapely.polygons` call and unioned. A chain hidden behind nearer ones
+    at every bearing of the FOV wedge (`wedge` = heading, half FOV) that it spans is left out."""
+    psi, half_fov = wedge
     a, b = edges[:, :2], edges[:, 2:]
     cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
     scale = np.maximum(np.hypot(*a.T) * np.hypot(*b.T), 1e-300)
@@ -499,25 +508,106 @@ def _shadows(
     quarter = np.floor(turned / (math.pi / 2))
     start[1:] |= quarter[1:] != quarter[:-1]
     first = np.flatnonzero(start)
-    last = np.append(first[1:], len(idx)) - 1
-    total = np.add.reduceat(span, first)
-    pa, pb = a[idx], b[idx]
-    coords, ring_of = [], []
-    for k, (f, e, turn) in enumerate(zip(first, last, total, strict=True)):
-        ua, ub = pa[f] / math.hypot(*pa[f]), pb[e] / math.hypot(*pb[e])
-        end = math.atan2(ub[1], ub[0])
-        n = 1 + math.ceil(turn / (math.pi / 4))
-        arc = end - np.linspace(0.0, turn, n + 1)[1:-1]
-        ring = np.vstack(
-            [pa[f : e + 1], pb[e], far * ub, far * np.column_stack([np.cos(arc), np.sin(arc)])]
-            + [far * ua, pa[f]]
-        )
-        coords.append(ring)
-        ring_of.append(np.full(len(ring), k))
-    polys = shapely.polygons(
-        shapely.linearrings(np.vstack(coords), indices=np.concatenate(ring_of))
+    dist = np.maximum(np.hypot(*a[idx].T), np.hypot(*b[idx].T))
+    hidden = _hidden(
+        np.arctan2(a[idx[first], 1], a[idx[first], 0]) - (psi - half_fov),
+        np.add.reduceat(span, first),
+        np.minimum.reduceat(_segment_distance(edges[idx]), first),
+        np.maximum.reduceat(dist, first),
+        2 * half_fov,
     )
-    return shapely.union_all(polys, grid_size=grid)
+    keep = ~hidden[np.cumsum(start) - 1]  # whole chains only: their starts stay starts
+    idx, span, start = idx[keep], span[keep], start[keep]
+    first = np.flatnonzero(start)
+    last = np.append(first[1:], len(idx)) - 1
+    turn = np.add.reduceat(span, first)
+    head, tail = a[idx[first]], b[idx[last]]  # where each chain starts and ends
+    bearing = np.arctan2(head[:, 1], head[:, 0])
+    corner_angle = math.pi / 4 + np.arange(4) * (math.pi / 2)
+    rel = (corner_angle[None, :] - bearing[:, None]) % (2 * math.pi)  # (K, 4)
+    corner_in = (rel > 0) & (rel < turn[:, None])
+    kc, mc = np.nonzero(corner_in)
+    corners = far * np.column_stack([np.sign(np.cos(corner_angle)), np.sign(np.sin(corner_angle))])
+    # Every point with its chain and a key ordering it along the chain's ring: the chain's
+    # vertices, its last end, the far end of that ray, the corners clockwise, the far end of the
+    # first ray, the first vertex again (closing).
+    lk = last.astype(float)
+    pts = np.vstack([a[idx], tail, _on_square(tail, far), corners[mc], _on_square(head, far), head])
+    key = np.concatenate(
+        [
+            np.arange(len(idx), dtype=float),
+            lk + 0.1,
+            lk + 0.2,
+            lk[kc] + 0.3 + 0.4 * (1.0 - rel[kc, mc] / (2 * math.pi)),
+            lk + 0.8,
+            lk + 0.9,
+        ]
+    )
+    chain = np.cumsum(start) - 1
+    ring_of = np.concatenate(
+        [chain, *([np.arange(len(first))] * 2), kc, *([np.arange(len(first))] * 2)]
+    )
+    order = np.argsort(key, kind="stable")
+    shadows = shapely.polygons(shapely.linearrings(pts[order], indices=ring_of[order]))
+    return _union_in_order(shadows[np.argsort(bearing + turn / 2)], grid)
+
+
+def _union_in_order(geoms: np.ndarray, grid: float) -> shapely.Geometry:
+    """Union of `geoms` by pairs of neighbours in the given order, level by level (one vectorised
+    call per level). For shadows sorted by bearing this is 3-4 x faster than `union_all`, whose
+    tree groups the long wedges by their (all overlapping) bounding boxes."""
+    while len(geoms) > 1:
+        if len(geoms) % 2:
+            geoms = np.append(geoms, Polygon())
+        geoms = shapely.union(geoms[0::2], geoms[1::2], grid_size=grid)
+    return geoms[0]
+
+
+def _hidden(
+    start: np.ndarray,
+    turn: np.ndarray,
+    near: np.ndarray,
+    reach: np.ndarray,
+    width: float,
+    bins: int = 512,
+    block: int = 2048,
+) -> np.ndarray:
+    """(K,) bool: chains whose shadow lies inside the others' within the wedge of `width`.
+
+    Chain k spans the bearings start[k] .. start[k] + turn[k] (radians from the wedge's right
+    ray), its points lie between distances near[k] and reach[k] of the apex. Every point at a
+    bearing a chain spans and farther than its reach is in its shadow, so a chain is hidden when,
+    at every bin of bearings of the wedge it touches, some chain spanning that whole bin reaches
+    less far than it comes near (a one-dimensional depth buffer)."""
+    edge = np.linspace(0.0, width, bins + 1)
+    lo = np.mod(start, 2 * math.pi)[:, None]
+    hi = lo + turn[:, None]
+    depth = np.full(bins, np.inf)
+    hidden = np.zeros(len(start), dtype=bool)
+    for lap in (0, 1):  # the spans, and the spans past 2 pi wrapped back to the wedge
+        off = 2 * math.pi * lap
+        for k in range(0, len(start), block):
+            spans = (lo[k : k + block] - off <= edge[:-1]) & (edge[1:] <= hi[k : k + block] - off)
+            depth = np.minimum(depth, np.where(spans, reach[k : k + block, None], np.inf).min(0))
+    for k in range(0, len(start), block):
+        sl = slice(k, k + block)
+        clear = np.zeros((len(start[sl]), bins), dtype=bool)
+        for off in (0.0, 2 * math.pi):
+            touch = (lo[sl] - off < edge[1:]) & (hi[sl] - off > edge[:-1])
+            clear |= touch & (depth >= near[sl, None])
+        hidden[sl] = ~clear.any(axis=1)
+    return hidden
+
+
+def _on_square(p: np.ndarray, far: float) -> np.ndarray:
+    """(K, 2) where the rays from the origin through `p` leave the square of half-side `far`,
+    exactly on its sides."""
+    ax, ay = np.abs(p[:, 0]), np.abs(p[:, 1])
+    out = far * p / np.maximum(ax, ay)[:, None]
+    xside = ax >= ay
+    out[xside, 0] = np.copysign(far, p[xside, 0])
+    out[~xside, 1] = np.copysign(far, p[~xside, 1])
+    return out
 
 
 def _part_at(geom: shapely.Geometry, apex: np.ndarray, tol: float) -> shapely.Geometry:
