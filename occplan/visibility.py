@@ -670,23 +670,30 @@ def _arrangement(
     free: shapely.Geometry, visible: tuple[shapely.Geometry, ...], grid: float
 ) -> tuple[Region, ...]:
     """The regions: the boundaries of the free floor and of the visible polygons, noded with
-    snap-rounding on `grid` (robust) in coordinates local to the free floor (its centroid, rounded) and
-    polygonised into faces; each face is labelled by the cameras whose polygon holds an inner
-    point of it, and the faces of one label are merged and split into connected parts. A result
-    that does not tile the free floor is redone on a 100 and then 10^4 times coarser grid."""
+    snap-rounding on `grid` (robust) in coordinates local to the free floor (its centroid,
+    rounded) and polygonised into faces; each face is labelled by the cameras whose polygon holds
+    an inner point of it, and the faces of one label are merged and split into connected parts.
+
+    Checked: the regions' areas sum to the free floor's, and those holding camera i to its
+    visible polygon's (a face wrongly merged across a polygon's edge breaks that); otherwise the
+    arrangement is redone on a 100 and then 10^4 times coarser grid."""
     size = math.hypot(*(np.subtract(free.bounds[2:], free.bounds[:2])))
     step = 10.0 ** math.floor(math.log10(size))  # a round offset keeps decimal vertices on the grid
     center = np.round(np.asarray(free.centroid.coords[0]) / step) * step
     geoms = _translate(np.array([free, *visible], dtype=object), -center)
+    want = np.append(shapely.area(geoms[1:]), free.area)
     for g in (grid, 1e2 * grid, 1e4 * grid):
         pieces = _label_faces(geoms, g, SLIVER * free.area)
-        total = sum(float(p.area) for _, p in pieces)
-        if abs(total - free.area) <= 1e-9 * free.area:
+        got = np.zeros(len(visible) + 1)
+        for cams, poly in pieces:
+            got[[*cams, -1]] += poly.area
+        tol = 1e-9 * free.area + 8 * g * np.append(shapely.length(geoms[1:]), free.length)
+        if (np.abs(got - want) <= tol).all():
             break
     else:
         raise OccplanError(
-            f"visibility regions: the overlay covers {total:.12g} of a free floor of "
-            f"{free.area:.12g} on every grid tried (a bug: please report the room)"
+            f"visibility regions: the arrangement's areas ({got.tolist()}) are not the visible "
+            f"polygons' and the free floor's ({want.tolist()}) on any grid (please report the room)"
         )
     pieces.sort(key=lambda sp: (len(sp[0]), sp[0], -sp[1].area))
     polys = _translate(np.array([p for _, p in pieces], dtype=object), center)
@@ -698,7 +705,7 @@ def _label_faces(
 ) -> list[tuple[tuple[int, ...], shapely.Geometry]]:
     """(camera set, polygon) of every connected region; geoms = [free floor, *visible]."""
     free, visible = geoms[0], geoms[1:]
-    lines = shapely.boundary(geoms[~shapely.is_empty(geoms)])
+    lines = np.append(_interior_edges(visible, free, 4 * grid), shapely.boundary(free))
     noded = shapely.get_parts(shapely.union_all(lines, grid_size=grid))
     faces = shapely.get_parts(shapely.polygonize(noded))
     faces = faces[shapely.area(faces) > tiny]
@@ -729,3 +736,37 @@ def _label_faces(
             parts = shapely.get_parts(merged)
         out += [(key, p) for p in parts if shapely.get_type_id(p) == 3 and p.area > tiny]
     return out
+
+
+def _interior_edges(visible: np.ndarray, free: shapely.Geometry, tol: float) -> np.ndarray:
+    """The edges of the visible polygons as segments, less those on the free floor's boundary
+    (within `tol`: the walls every camera's polygon runs along would otherwise be noded once per
+    camera); the ends of the others that lie on a wall are put exactly on it, so that the noding
+    joins them to the wall."""
+    rings = shapely.get_rings(shapely.get_parts(visible))
+    xy, ring = shapely.get_coordinates(rings, return_index=True)
+    same = ring[1:] == ring[:-1]
+    a, b = xy[:-1][same], xy[1:][same]
+    wxy, wring = shapely.get_coordinates(
+        shapely.get_rings(shapely.get_parts(free)), return_index=True
+    )
+    same = wring[1:] == wring[:-1]
+    wa, wb = wxy[:-1][same], wxy[1:][same]
+    tree = shapely.STRtree(shapely.linestrings(np.stack([wa, wb], axis=1)))
+
+    def on_wall(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # (which, nearest wall edge)
+        i, w = tree.query_nearest(shapely.points(p), max_distance=tol, all_matches=False)
+        return i, w
+
+    wall = np.ones(len(a), dtype=bool)
+    for p in (a, b, (a + b) / 2):
+        near = np.zeros(len(a), dtype=bool)
+        near[on_wall(p)[0]] = True
+        wall &= near
+    a, b = a[~wall].copy(), b[~wall].copy()
+    for p in (a, b):
+        i, w = on_wall(p)
+        d = wb[w] - wa[w]
+        t = np.clip(((p[i] - wa[w]) * d).sum(1) / np.maximum((d * d).sum(1), 1e-300), 0.0, 1.0)
+        p[i] = wa[w] + t[:, None] * d
+    return shapely.linestrings(np.stack([a, b], axis=1))
