@@ -356,8 +356,8 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     that see the object, Z' those that do not but whose visibility region contains x, p_i the
     detection probabilities and p^mv_S(x) = Π_m max(0, 1 - Σ_{s∈S} q_s^m(x)) (eq. 5). With every
     p_i = 1 this is the recursion of eq. 6. p = 0 (log -inf) when a camera of O cannot see x.
-    The sum over T is built by subset sums, acc_T = acc_{T minus its lowest camera} + q_lowest, over
-    the occluders some unseen camera's q touches (the others give every T the same factor)."""
+    Occluders are grouped by the unseen cameras their q touches (below); only those touching two or
+    more need the subset sums acc_T = acc_{T minus its lowest camera} + q_lowest."""
     a = tables[2].shape[0] + tables[7].shape[0]
     n_p = points.shape[0]
     n = cams.shape[0]
@@ -371,6 +371,10 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
         nz_max = max(nz_max, nz)
     acc = np.empty((1 << nz_max, a))
     coef = np.empty(1 << nz_max)
+    gin = np.empty(1 << nz_max)
+    gout = np.empty(1 << nz_max)
+    g0 = np.empty(max(nz_max, 1))
+    g1 = np.empty(max(nz_max, 1))
     qz = np.empty((max(nz_max, 1), a))
     buf = np.empty((5, a))
     ibuf = np.empty(a, dtype=np.int64)
@@ -423,40 +427,68 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                 _q_row_exact(rx / r, ry / r, r, i, tables, half_d, qz, j, False)
             else:
                 _q_row_fast(rx / r, ry / r, r, i, tables, half_d, qz, j, False, buf, ibuf)
-        # Occluders that no unseen camera's q touches give the same factor to every subset T.
-        ns = 0
+        # Group the occluders by the unseen cameras their q touches. Untouched: the same factor
+        # for every subset T. Touching one camera j: factor (1 - base) when j is not in T and
+        # (1 - base - q_j) when it is, so their product over T is Π_j (g1_j if j in T else g0_j).
+        # Only occluders touching two or more unseen cameras need the explicit subset sums. With
+        # none of those, Σ_T (-1)^|T| Π_{j∈T} p_j Π_j g = Π_j (g0_j - p_j g1_j).
+        nm = 0
         common = 1.0
+        for j in range(nz):
+            g0[j] = 1.0
+            g1[j] = 1.0
         for m in range(a):
-            touched = False
+            cnt = 0
+            last = 0
             for j in range(nz):
                 if qz[j, m] != 0.0:
-                    touched = True
-            if touched:
-                sidx[ns] = m
-                ns += 1
+                    cnt += 1
+                    last = j
+            f0 = max(1.0 - base2[0, m], 0.0)
+            if cnt == 0:
+                common *= f0
+            elif cnt == 1:
+                g0[last] *= f0
+                g1[last] *= max(1.0 - base2[0, m] - qz[last, m], 0.0)
             else:
-                common *= max(1.0 - base2[0, m], 0.0)
+                sidx[nm] = m
+                nm += 1
         total = 0.0
-        if common > 0.0:
-            coef[0] = 1.0
+        if common > 0.0 and nm == 0:
             total = 1.0
-            for jj in range(ns):
+            for j in range(nz):
+                total *= g0[j] - cams[zlist[j], PDET] * g1[j]
+        elif common > 0.0:
+            coef[0] = 1.0
+            gin[0] = 1.0  # Π_{j∈T} g1_j
+            gout[0] = 1.0  # Π_{j∈T} g0_j
+            total = 1.0
+            for jj in range(nm):
                 v = base2[0, sidx[jj]]
                 acc[0, jj] = v
                 total *= max(1.0 - v, 0.0)
+            full = (1 << nz) - 1
             for t in range(1, 1 << nz):
                 prev = t & (t - 1)
                 low = 0
                 while not (t >> low) & 1:
                     low += 1
                 coef[t] = -coef[prev] * cams[zlist[low], PDET]
-                prod = 1.0
-                for jj in range(ns):
+                gin[t] = gin[prev] * g1[low]
+                gout[t] = gout[prev] * g0[low]
+            total *= gout[full]
+            for t in range(1, 1 << nz):
+                prev = t & (t - 1)
+                low = 0
+                while not (t >> low) & 1:
+                    low += 1
+                prod = gin[t] * gout[full ^ t]
+                for jj in range(nm):
                     v = acc[prev, jj] + qz[low, sidx[jj]]
                     acc[t, jj] = v
                     prod *= max(1.0 - v, 0.0)
                 total += coef[t] * prod
-            total *= common
+        total *= common
         out[l] = math.log(total) + log_pdet_o if total > 0.0 else -np.inf
 
 

@@ -20,10 +20,10 @@ from occplan.cli.app import app, console, err_console
 def track_command(
     room_path: Path = typer.Argument(..., metavar="ROOM", help="Room file.", show_default=False),
     cameras: str = typer.Option(
-        None, "--cameras", "-c", help="Camera set id, a count N, or mount ids a,b,c [default: all]."
+        None, "--cameras", "-c", help="Camera set id, a count N, or mount ids a,b,c (default: all)."
     ),
     occluders: int = typer.Option(
-        None, "--occluders", "-m", help="Moving occluders M [default: the room's crowd.count]."
+        None, "--occluders", "-m", help="Moving occluders M (default: the room's crowd.count)."
     ),
     prior: str = typer.Option(
         "none", "--prior", "-p", help="Occluder priors: none, perfect, sigma-v=S or visual-hull."
