@@ -1,64 +1,84 @@
-"""Is the visual hull a prior worth having? Reads a sweep's CSV and places visual-hull runs on the
-Gaussian σ_v curve (docs/reproduction.md, "Visual-hull priors").
+"""Is the visual hull a prior worth having? Reads a sweep's JSON and places the visual-hull runs on
+the Gaussian σ_v curve (docs/reproduction.md, "Visual-hull priors").
 
 For each (camera set, M): the curve RMSE_tr(RMSE_occ) through perfect (RMSE_occ = 0), the sigma-v=S
-modes and none (RMSE_occ = RMSE_max), made non-decreasing (running maximum from the left, so run
-noise cannot make a worse prior look better); the visual hull's RMSE_tr is read off it as the
-equivalent RMSE_occ: the accuracy Gaussian priors would need to track as well.
+modes and none (RMSE_occ = RMSE_max), fitted non-decreasing (isotonic least squares, so run noise
+cannot make a worse prior look better); the visual hull's RMSE_tr read off it is the equivalent
+RMSE_occ, the accuracy Gaussian priors would need to track as well. Runs r of every prior share
+the world seed (common random numbers), so the paired difference VH - none per run is printed too.
 
     occplan sweep rooms/paper-sim-open.toml -c "n2;n4;n8" -m 10,40,60 -r 2 -t 500 \\
         -p none,perfect,sigma-v=2,sigma-v=4,sigma-v=8,sigma-v=16,sigma-v=32,visual-hull -o OUT
-    python benchmarks/vh_worth.py OUT/sweep.csv
+    python benchmarks/vh_worth.py OUT/sweep.json
 """
 
 from __future__ import annotations
 
-import csv
+import json
 import sys
 from collections import defaultdict
 
 import numpy as np
 
 
+def isotonic(y: np.ndarray) -> np.ndarray:
+    """Least-squares non-decreasing fit (pool adjacent violators)."""
+    blocks: list[list[float]] = []  # [mean, count]
+    for v in y:
+        blocks.append([float(v), 1.0])
+        while len(blocks) > 1 and blocks[-2][0] > blocks[-1][0]:
+            m2, n2 = blocks.pop()
+            m1, n1 = blocks.pop()
+            blocks.append([(m1 * n1 + m2 * n2) / (n1 + n2), n1 + n2])
+    return np.concatenate([np.full(int(n), m) for m, n in blocks])
+
+
 def equivalent_rmse_occ(occ: np.ndarray, tr: np.ndarray, target: float) -> str:
-    """RMSE_occ at which the monotone curve (occ, tr) reaches `target`, as text."""
+    """RMSE_occ at which the isotonic curve through (occ, tr) reaches `target`, as text."""
     order = np.argsort(occ)
-    occ, tr = occ[order], np.maximum.accumulate(tr[order])
-    if target <= tr[0]:
-        return "<= 0 (as perfect)"
-    if target > tr[-1]:
-        return "> RMSE_max (worse than none)"
-    return f"{np.interp(target, tr, occ):.1f}"
+    occ, fit = occ[order], isotonic(tr[order])
+    if target <= fit[0]:
+        return "0 (as perfect)"
+    if target >= fit[-1]:
+        return "RMSE_max (as none)"
+    # first crossing on the piecewise-linear fitted curve
+    k = int(np.argmax(fit >= target))
+    x0, x1, y0, y1 = occ[k - 1], occ[k], fit[k - 1], fit[k]
+    return f"{x0 + (target - y0) * (x1 - x0) / max(y1 - y0, 1e-12):.1f}"
 
 
 def main(path: str) -> None:
-    rows = list(csv.DictReader(open(path, newline="")))
+    doc = json.load(open(path))
     groups: dict[tuple, dict[str, dict]] = defaultdict(dict)
-    for r in rows:
-        groups[(int(r["n_cameras"]), r["cameras"], int(r["occluders"]))][r["prior"]] = r
+    for c in doc["configurations"]:
+        groups[(c["n_cameras"], c["label"], c["occluders"])][c["prior"]] = c
+    print(f"{doc['room']}, {doc['steps']} steps, L = {doc['particles']}")
     print(
-        "| N | M | none | sigma-v=8 | perfect | visual hull | VH RMSE_occ (nearest) "
-        "| equivalent RMSE_occ | VH ms/step |"
+        "| N | M | none | sigma-v=8 | perfect | visual hull | VH - none, per run "
+        "| equivalent RMSE_occ | VH RMSE_occ (nearest) |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
-    for (n, _cams, m), by in sorted(groups.items()):
+    for (n, _label, m), by in sorted(groups.items()):
         if "visual-hull" not in by:
             continue
-        curve = [r for p, r in by.items() if p != "visual-hull"]
-        occ = np.array([float(r["rmse_occ"]) for r in curve])
-        tr = np.array([float(r["rmse_tr"]) for r in curve])
+        curve = [c for p, c in by.items() if p != "visual-hull"]
+        occ = np.array([c["rmse_occ"] for c in curve])
+        tr = np.array([c["rmse_tr"] for c in curve])
         vh = by["visual-hull"]
+        paired = ""
+        if "none" in by:
+            d = np.subtract(vh["rmse_tr_runs"], by["none"]["rmse_tr_runs"])
+            paired = " ".join(f"{x:+.2f}" for x in d)
 
         def cell(p: str, by=by) -> str:
-            return f"{float(by[p]['rmse_tr']):.2f}" if p in by else "-"
+            return f"{by[p]['rmse_tr']:.2f}" if p in by else "-"
 
         print(
             f"| {n} | {m} | {cell('none')} | {cell('sigma-v=8')} | {cell('perfect')} "
-            f"| {float(vh['rmse_tr']):.2f} | {float(vh['rmse_occ']):.1f} "
-            f"| {equivalent_rmse_occ(occ, tr, float(vh['rmse_tr']))} "
-            f"| {float(vh['ms_per_step']):.1f} |"
+            f"| {vh['rmse_tr']:.2f} | {paired} "
+            f"| {equivalent_rmse_occ(occ, tr, vh['rmse_tr'])} | {vh['rmse_occ']:.1f} |"
         )
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "sweep.csv")
+    main(sys.argv[1] if len(sys.argv) > 1 else "sweep.json")
