@@ -9,20 +9,25 @@ distribution over the part (then q_s^m(x) of eq. 4 is `occlusion_probability_uni
 Two implementations of the same hull:
 
 - `HullGrid` (the fast path used for priors): the free floor on a grid of cells (default D/6); a cell
-  is in the hull when, for every camera, either the camera cannot see the cell's centre or the
-  scan-line column the centre projects to is foreground. Components by `scipy.ndimage.label`, moments
-  by `numpy.bincount`.
+  is in the hull when every camera that can see the cell's centre has a people column within
+  ±`margin_sigmas` σ_v (eq. 2) of the column the centre projects to. Components by
+  `scipy.ndimage.label`, moments in a compiled pass.
 - `visual_hull_polygons` (exact, shapely): wedges, unions and intersections of polygons, for plots,
   for the uniform prior and as the reference the grid is tested against.
 
 Phantoms (parts holding nobody) and the object's own blob (paper 4.4, last paragraph):
 
-- the object's columns are background for the hull (the node labels them; `occplan.scanline`), so the
-  object's own part is carved away by every camera that sees it;
+- the object's columns (the node labels them, `occplan.scanline`) are empty up to the far side of the
+  object's own hull, which is removed (`object_blob = "depth"`; also "carve" and "unknown");
 - parts smaller than `min_area_fraction` x the footprint π D²/4 cannot hold a person: dropped;
 - support (after Yang et al., ICCV 2003, the paper's [24]): a part is *certain* when some camera has
   a blob whose cone meets no other part (that blob needs somebody, and only this part can hold him);
-  a part is kept when it is certain now or overlaps a part kept at the previous step (persistence).
+  a part is kept when it is certain now or overlaps a part kept at the previous step (persistence);
+  at the first step every large part is kept.
+
+Priors: each kept part's Gaussian is repeated by its share (by area) of the expected crowd M, and one
+diffuse catch-all prior stands for the people the hull missed. docs/visual-hull.md explains each
+choice with the measurement behind it.
 """
 
 from __future__ import annotations
