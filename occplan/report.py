@@ -260,8 +260,9 @@ def blocks(plan: Plan) -> list[Block]:
     out.append(
         Figure(
             "error_map",
-            "Predicted error per floor point from the cameras' Fisher information (a bound that "
-            "ignores the tracker's memory: read it for where the weak spots are).",
+            "Predicted error per floor point from the cameras' Fisher information and the chance "
+            "that people block each view (a snapshot bound that ignores the tracker's memory of the "
+            "motion: read it for where the weak spots are, not as the error to expect).",
         )
     )
     pq = plan.prediction
@@ -277,7 +278,8 @@ def blocks(plan: Plan) -> list[Block]:
         out.append(
             Para(
                 "How well the predicted RMSE ranks the camera sets against the simulation (1 = same "
-                "order), and the typical factor by which the simulated RMSE_tr exceeds it."
+                "order), and the typical ratio of the simulated RMSE_tr to the prediction (below 1: "
+                "the tracker's memory of the motion does better than the snapshot bound)."
             )
         )
 
