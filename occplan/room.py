@@ -649,7 +649,7 @@ def _read_model(r: _Reader, raw: Any, path: str, base: CameraModel) -> CameraMod
 def _read_simple(r: _Reader, raw: Any, path: str, base: Any, allowed: set[str]) -> Any:
     t = r.table(raw, path)
     r.keys(t, allowed, path)
-    vals = {}
+    vals: dict[str, float] = {}
     for k, v in t.items():
         fp = _join(path, k)
         if k == "count":
@@ -718,9 +718,9 @@ def select_mounts(room: Room, spec: str | int | None) -> tuple[Mount, ...]:
             raise InputError(
                 f"--cameras: {n} cameras asked for, the room has {len(room.mounts)} mounts"
             )
-        for ids in room.camera_sets.values():
-            if len(ids) == n:
-                return tuple(room.mount(m) for m in ids)
+        for set_ids in room.camera_sets.values():
+            if len(set_ids) == n:
+                return tuple(room.mount(m) for m in set_ids)
         return evenly_spaced_mounts(room, n)
     ids = [s.strip() for s in str(spec).split(",") if s.strip()]
     out = []

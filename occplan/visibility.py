@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import shapely
@@ -61,7 +61,8 @@ SLIVER = 1e-12  # x free-floor area: pieces of the arrangement smaller than this
 GRID = (
     1e-11  # x room size: the snap-rounding grid of every overlay (robust; see docs/visibility.md)
 )
-MAX_REGION_CAMERAS = 64  # regions of more cameras are refused unless asked for (they take minutes)
+MAX_REGION_CAMERAS = 64  # regions of more cameras are refused unless asked for (docs/visibility.md)
+MAX_REGION_CROSSINGS = 200_000  # so are arrangements whose edges cross more often (about a minute)
 
 
 @dataclass(frozen=True)
@@ -150,7 +151,8 @@ class VisibilityMap:
     """Geometry computed once per (room, camera set), queried for every particle at every step.
 
     The visible polygons and the polar form are built at once; the regions on first use, and only
-    for up to `max_region_cameras` cameras (None: any number; more raise `InputError`)."""
+    for up to `max_region_cameras` cameras whose visible polygons' edges cross at most
+    `max_region_crossings` times (None: no limit; beyond, asking for them raises InputError)."""
 
     def __init__(
         self,
@@ -158,10 +160,12 @@ class VisibilityMap:
         cameras: Cameras,
         *,
         max_region_cameras: int | None = MAX_REGION_CAMERAS,
+        max_region_crossings: int | None = MAX_REGION_CROSSINGS,
     ) -> None:
         self.room = room
         self.cameras = cameras
         self.max_region_cameras = max_region_cameras
+        self.max_region_crossings = max_region_crossings
         self._free = shapely.normalize(room.free_floor)
         minx, miny, maxx, maxy = self._free.bounds
         self._size = max(math.hypot(maxx - minx, maxy - miny), 1e-300)
@@ -191,8 +195,9 @@ class VisibilityMap:
     def regions(self) -> tuple[Region, ...]:
         """The arrangement of the visible polygons over the free floor, sorted by camera set.
 
-        Raises InputError for more than `max_region_cameras` cameras (the arrangement grows about
-        quadratically with them: minutes, then hours)."""
+        Raises InputError for more than `max_region_cameras` cameras, or when the visible
+        polygons' edges cross more than `max_region_crossings` times (the arrangement has about
+        one region per crossing, and takes about 0.3 ms per region)."""
         n, limit = len(self.cameras), self.max_region_cameras
         if limit is not None and n > limit:
             raise InputError(
@@ -200,7 +205,9 @@ class VisibilityMap:
                 "about quadratically with the cameras and would take minutes); choose fewer "
                 "cameras (--cameras), or build_visibility(..., max_region_cameras=None)"
             )
-        regions = _arrangement(self._free, self.visible_polygons, self._grid)
+        regions = _arrangement(
+            self._free, self.visible_polygons, self._grid, self.max_region_crossings
+        )
         for r in regions:
             shapely.prepare(r.polygon)
         return regions
@@ -345,11 +352,20 @@ class VisibilityMap:
 
 
 def build_visibility(
-    room: Room, cameras: Cameras, *, max_region_cameras: int | None = MAX_REGION_CAMERAS
+    room: Room,
+    cameras: Cameras,
+    *,
+    max_region_cameras: int | None = MAX_REGION_CAMERAS,
+    max_region_crossings: int | None = MAX_REGION_CROSSINGS,
 ) -> VisibilityMap:
     """The visibility geometry of `cameras` in `room` (paper 4.3); regions computed on first use,
-    for at most `max_region_cameras` cameras (None: no limit)."""
-    return VisibilityMap(room, cameras, max_region_cameras=max_region_cameras)
+    within the two limits (None: no limit; see `VisibilityMap.regions`)."""
+    return VisibilityMap(
+        room,
+        cameras,
+        max_region_cameras=max_region_cameras,
+        max_region_crossings=max_region_crossings,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -357,7 +373,7 @@ def build_visibility(
 # ---------------------------------------------------------------------------------------------
 
 
-def _translate(geom, offset: np.ndarray):
+def _translate(geom: Any, offset: np.ndarray) -> Any:
     """`geom` (a geometry or an array of them) moved by `offset`."""
     return shapely.transform(geom, lambda xy: xy + offset)
 
@@ -377,7 +393,8 @@ def _boundary_edges(free: shapely.Geometry) -> tuple[np.ndarray, np.ndarray]:
     """(E, 4) every boundary edge of the free floor, oriented with the free floor on its left,
     ring by ring in order along each ring, and (E,) the index of each edge's ring."""
     free = shapely.orient_polygons(free, exterior_cw=False)
-    out, ring_ids = [], []
+    out: list[np.ndarray] = []
+    ring_ids: list[np.ndarray] = []
     for poly in shapely.get_parts(free):
         for ring in [poly.exterior, *poly.interiors]:
             c = np.asarray(ring.coords)
@@ -518,6 +535,8 @@ def _shadows(
     )
     keep = ~hidden[np.cumsum(start) - 1]  # whole chains only: their starts stay starts
     idx, span, start = idx[keep], span[keep], start[keep]
+    if not len(idx):
+        return None
     first = np.flatnonzero(start)
     last = np.append(first[1:], len(idx)) - 1
     turn = np.add.reduceat(span, first)
@@ -640,12 +659,14 @@ def _polar_sectors(
     reject = np.array([[*apex, apex[0] - axis[1], apex[1] + axis[0]]])  # every point on its right
     slopes, edges = [np.array([-np.inf])], [reject]
     for start, end, e in lobes:
-        slopes += [start, [end]]
+        slopes += [start, np.array([end])]
         edges += [e, reject]
     return np.concatenate(slopes), np.vstack(edges)
 
 
-def _lobe_sectors(poly: shapely.Geometry, apex: np.ndarray, axis: np.ndarray, near: float):
+def _lobe_sectors(
+    poly: shapely.Geometry, apex: np.ndarray, axis: np.ndarray, near: float
+) -> tuple[np.ndarray, float, np.ndarray] | None:
     """(starts, end, edges) of one star-shaped polygon with the apex on its boundary, or None."""
     if poly.is_empty or poly.area == 0:
         return None
@@ -667,7 +688,10 @@ def _lobe_sectors(poly: shapely.Geometry, apex: np.ndarray, axis: np.ndarray, ne
 
 
 def _arrangement(
-    free: shapely.Geometry, visible: tuple[shapely.Geometry, ...], grid: float
+    free: shapely.Geometry,
+    visible: tuple[shapely.Geometry, ...],
+    grid: float,
+    max_crossings: int | None = None,
 ) -> tuple[Region, ...]:
     """The regions: the boundaries of the free floor and of the visible polygons, noded with
     snap-rounding on `grid` (robust) in coordinates local to the free floor (its centroid,
@@ -682,8 +706,18 @@ def _arrangement(
     center = np.round(np.asarray(free.centroid.coords[0]) / step) * step
     geoms = _translate(np.array([free, *visible], dtype=object), -center)
     want = np.append(shapely.area(geoms[1:]), free.area)
+    edges = _interior_edges(geoms[1:], geoms[0], 4 * grid)
+    if max_crossings is not None and _count_crossings(edges, max_crossings) > max_crossings:
+        raise InputError(
+            f"regions of {len(visible)} cameras: their visible polygons' edges cross more than "
+            f"{max_crossings:,} times (the limit: about a minute of overlay; the static occluders "
+            "multiply the shadow edges); choose fewer cameras (--cameras), or "
+            "build_visibility(..., max_region_crossings=None)"
+        )
     for g in (grid, 1e2 * grid, 1e4 * grid):
-        pieces = _label_faces(geoms, g, SLIVER * free.area)
+        if g != grid:
+            edges = _interior_edges(geoms[1:], geoms[0], 4 * g)
+        pieces = _label_faces(geoms, edges, g, SLIVER * free.area)
         got = np.zeros(len(visible) + 1)
         for cams, poly in pieces:
             got[[*cams, -1]] += poly.area
@@ -701,11 +735,12 @@ def _arrangement(
 
 
 def _label_faces(
-    geoms: np.ndarray, grid: float, tiny: float
+    geoms: np.ndarray, edges: np.ndarray, grid: float, tiny: float
 ) -> list[tuple[tuple[int, ...], shapely.Geometry]]:
-    """(camera set, polygon) of every connected region; geoms = [free floor, *visible]."""
+    """(camera set, polygon) of every connected region; geoms = [free floor, *visible], edges
+    the visible polygons' edges off the walls (`_interior_edges`)."""
     free, visible = geoms[0], geoms[1:]
-    lines = np.append(_interior_edges(visible, free, 4 * grid), shapely.boundary(free))
+    lines = np.append(edges, shapely.boundary(free))
     noded = shapely.get_parts(shapely.union_all(lines, grid_size=grid))
     faces = shapely.get_parts(shapely.polygonize(noded))
     faces = faces[shapely.area(faces) > tiny]
@@ -770,3 +805,15 @@ def _interior_edges(visible: np.ndarray, free: shapely.Geometry, tol: float) -> 
         t = np.clip(((p[i] - wa[w]) * d).sum(1) / np.maximum((d * d).sum(1), 1e-300), 0.0, 1.0)
         p[i] = wa[w] + t[:, None] * d
     return shapely.linestrings(np.stack([a, b], axis=1))
+
+
+def _count_crossings(edges: np.ndarray, stop: int | None, block: int = 4096) -> int:
+    """How many pairs of `edges` (segments) meet, counted until past `stop` (None: all)."""
+    tree = shapely.STRtree(edges)
+    total = 0
+    for k in range(0, len(edges), block):
+        i, j = tree.query(edges[k : k + block], predicate="intersects")
+        total += int(np.count_nonzero(j > i + k))  # each pair once, not an edge with itself
+        if stop is not None and total > stop:
+            break
+    return total

@@ -13,8 +13,15 @@ import shapely
 from numba import njit
 
 from occplan.camera import Cameras, in_field_of_view
+from occplan.errors import InputError
 from occplan.room import Room, load_room, room_from_dict, select_mounts
-from occplan.visibility import VisibilityMap, build_visibility, polar_sees, visible
+from occplan.visibility import (
+    MAX_REGION_CAMERAS,
+    VisibilityMap,
+    build_visibility,
+    polar_sees,
+    visible,
+)
 
 ROOMS = sorted((Path(__file__).parent.parent / "rooms").glob("*.toml"))
 
@@ -46,11 +53,98 @@ L_ROOM = {
     ],
 }
 
+# A warehouse: a 12 x 8 grid of racks (96 occluders, most hidden behind others from any camera:
+# the shadows that nearer racks cover are left out) and cameras on the walls and in the aisles.
+WAREHOUSE = {
+    "format": "occplan-room/1",
+    "name": "warehouse",
+    "floor": {"outline": [[0, 0], [130, 0], [130, 90], [0, 90]]},
+    "static_occluders": [
+        {"name": f"rack {i}-{j}", "polygon": [[x, y], [x + 4, y], [x + 4, y + 2], [x, y + 2]]}
+        for i in range(12)
+        for j in range(8)
+        for x, y in [(6 + 10 * i, 6 + 10 * j + (i % 2))]
+    ],
+    "mounts": [
+        {"id": "sw", "position": [0, 0], "aim_at": [65, 45]},
+        {"id": "south", "position": [65, 0], "heading_deg": 90, "fov_deg": 120},
+        {"id": "east", "position": [130, 40], "heading_deg": 180},
+        {"id": "aisle", "position": [50, 45], "heading_deg": 10, "fov_deg": 150},
+        {"id": "ne", "position": [130, 90], "aim_at": [60, 40], "fov_deg": 60},
+    ],
+}
+
+# Found by the reliability property test: every shadow chain of camera m1 (on a wall, looking out
+# of the floor) lies outside its FOV wedge.
+WALL_OUT = {
+    "format": "occplan-room/1",
+    "name": "star 3179",
+    "floor": {
+        "outline": [
+            [0.008800375199939372, 0.00035314268249915954],
+            [0.008133923182342007, 0.0025678663692139726],
+            [0.004450545546557415, 0.004151429724742883],
+            [0.0019449162358337363, 0.0033984704092605983],
+            [0.0011316113607834635, 0.006931331810303116],
+            [-0.0012726512371914712, 0.00866018839932102],
+            [-0.005501156322985614, 0.008199685621486598],
+            [-0.0036964465845237206, 0.002706307804429444],
+            [-0.0037736368052055064, 0.00131446283222856],
+            [-0.0032725874319039358, 2.9847035349181265e-05],
+            [-0.007327802797560602, -0.002399452560857141],
+            [-0.0024196137872021096, -0.0022585055069497197],
+            [-0.0031436689390700683, -0.005076816426523808],
+            [-0.0019026913317704691, -0.00861521083861262],
+            [0.0007660147830025127, -0.0036015432323163376],
+            [0.0026147430068560206, -0.003972396551894178],
+            [0.0038140076886752695, -0.0030035048994610266],
+            [0.004925601064483757, -0.0020605536520491093],
+        ]
+    },
+    "static_occluders": [
+        {
+            "name": "occluder 0",
+            "polygon": [
+                [-0.0017292584681156268, 0.0032417871314578124],
+                [-0.0019232592931393586, 0.0013607248476928196],
+                [-0.0002015681497411055, 0.0021429084848631937],
+            ],
+        }
+    ],
+    "mounts": [
+        {
+            "id": "m0",
+            "position": [-0.005501156322985614, 0.008199685621486598],
+            "aim_at": [-0.0018998271454037552, 0.0011268724171263867],
+            "fov_deg": 166.4270876844769,
+        },
+        {
+            "id": "m1",
+            "position": [-0.006906304791590195, -0.0023873485236972024],
+            "heading_deg": -109.90761473855922,
+            "fov_deg": 66.54907733172985,
+        },
+        {
+            "id": "m2",
+            "position": [0.0019449162358337363, 0.0033984704092605983],
+            "aim_at": [0.003367418150145333, 0.002517512861658251],
+            "fov_deg": 170.9688886493719,
+            "max_range": 0.015194999255340654,
+        },
+        {
+            "id": "m3",
+            "position": [-0.0036964465845237206, 0.002706307804429444],
+            "heading_deg": -70.30610590912859,
+        },
+    ],
+}
+TEST_ROOMS = {"l-pillars": L_ROOM, "warehouse": WAREHOUSE, "wall-out": WALL_OUT}
+
 
 @cache
 def room_named(name: str) -> Room:
-    if name == "l-pillars":
-        return room_from_dict(L_ROOM, source="<L_ROOM>")
+    if name in TEST_ROOMS:
+        return room_from_dict(TEST_ROOMS[name], source=f"<{name}>")
     return load_room(next(p for p in ROOMS if p.stem == name))
 
 
@@ -60,7 +154,7 @@ def vis_of(name: str, spec: str | None = None) -> VisibilityMap:
     return build_visibility(room, Cameras.from_mounts(select_mounts(room, spec)))
 
 
-ROOM_NAMES = ["l-pillars", *(p.stem for p in ROOMS)]
+ROOM_NAMES = [*TEST_ROOMS, *(p.stem for p in ROOMS)]
 
 
 def size_of(room: Room) -> float:
@@ -335,3 +429,43 @@ def test_two_corner_cameras_hand_worked_regions() -> None:
     open_vis = build_visibility(room, Cameras.from_mounts(room.mounts))
     assert [r.cameras for r in open_vis.regions] == [(0, 1)]
     assert open_vis.regions[0].area == pytest.approx(10000.0, rel=1e-12)
+
+
+def test_regions_are_computed_only_when_asked_and_refused_above_the_limits() -> None:
+    room = room_named("warehouse")
+    cams = Cameras.from_mounts(room.mounts)
+    vis = build_visibility(room, cams, max_region_cameras=4)
+    # The point query and the visible polygons need no regions.
+    assert vis.sees(np.array([[65.0, 3.0]])).shape == (1, 5)
+    assert all(p.area > 0 for p in vis.visible_polygons)
+    assert "regions" not in vis.__dict__
+    with pytest.raises(InputError, match=r"regions of 5 cameras: refused above 4 cameras"):
+        vis.coverage_areas()
+    with pytest.raises(InputError, match=r"cross more than 10 times"):
+        build_visibility(room, cams, max_region_crossings=10).coverage_areas()
+    # Asked for explicitly: no limit.
+    free = room.free_floor.area
+    unlimited = build_visibility(room, cams, max_region_cameras=None, max_region_crossings=None)
+    assert sum(r.area for r in unlimited.regions) == pytest.approx(free, rel=1e-9)
+    assert len(unlimited.regions) == len(vis_of("warehouse").regions)
+
+
+def test_default_limits_refuse_many_cameras_in_one_line() -> None:
+    # 65 mounts on the walls of an empty square: one camera past the default limit.
+    side = [[x, 0.0] for x in np.linspace(5, 95, 33)] + [[x, 100.0] for x in np.linspace(5, 95, 32)]
+    room = room_from_dict(
+        {
+            "format": "occplan-room/1",
+            "name": "many",
+            "floor": {"outline": [[0, 0], [100, 0], [100, 100], [0, 100]]},
+            "mounts": [
+                {"id": f"m{k}", "position": p, "aim_at": [50, 50]} for k, p in enumerate(side)
+            ],
+        }
+    )
+    vis = build_visibility(room, Cameras.from_mounts(room.mounts))
+    assert len(vis.cameras) == MAX_REGION_CAMERAS + 1
+    with pytest.raises(InputError) as err:
+        vis.region_of(np.array([[50.0, 50.0]]))
+    message = str(err.value)
+    assert "\n" not in message and "65 cameras" in message and f"{MAX_REGION_CAMERAS}" in message
