@@ -18,7 +18,7 @@ over occluders that LLVM vectorises.
 erf. `erf_fast` is Abramowitz & Stegun 7.1.28, erf x = 1 - (1 + a1 x + ... + a6 x^6)^-16 with
 |error| <= 3e-7 (2.6e-7 measured): only multiplications and one division, so the loop vectorises
 (no SVML on these machines, so libm's erf/exp would be scalar calls). It is odd, monotone and
-saturates at |x| = 6, so every q stays in [0, 1]. `exact=True` uses math.erf instead.
+saturates at |x| = 4 (ERF_CLIP), so every q stays in [0, 1]. `exact=True` uses math.erf instead.
 
 Skipping. Before the loops, per camera, the wedge of rays from the camera to the particles it sees
 is bounded (bearing interval, maximum range); an occluder whose prior mean is farther from that
