@@ -309,9 +309,7 @@ def test_sweep_command_end_to_end(tmp_path, capsys):
         "--out",
         str(out),
     ]
-    with pytest.raises(SystemExit) as exc:
-        main(args)
-    assert exc.value.code == 0
+    main(args)  # success returns normally
     text = " ".join(capsys.readouterr().out.split())
     assert "16 runs computed" in text and "n4-mid 4 perfect 10 2" in text
     rows = (out / "sweep.csv").read_text().splitlines()
@@ -319,8 +317,7 @@ def test_sweep_command_end_to_end(tmp_path, capsys):
     doc = json.loads((out / "sweep.json").read_text())
     assert len(doc["configurations"]) == 8 and len(doc["runs"]) == 16
     assert all(len(c["rmse_tr_runs"]) == 2 for c in doc["configurations"])
-    with pytest.raises(SystemExit):
-        main(args)
+    main(args)
     assert "0 runs computed, 16 from" in " ".join(capsys.readouterr().out.split())
 
 
