@@ -145,7 +145,8 @@ def plan_figure(plan: Plan) -> Figure:
             zorder=6,
         )
     title = "Recommended cameras" if plan.feasible else "Best achievable cameras (target not met)"
-    ax.set_title(f"{title}: {len(ids)}")
+    ax.set_title(f"{title}: {len(ids)}", pad=16)
+    ax.margins(0.04)
     fig.tight_layout()
     return fig
 
