@@ -394,15 +394,10 @@ def test_a_repeated_plan_reuses_the_results_store(tmp_path):
     "path",
     [
         "rooms/l-shaped.toml",
-        *(
-            pytest.param(p, marks=pytest.mark.slow)
-            for p in (
-                "rooms/paper-sim-open.toml",
-                "rooms/paper-lab.toml",
-                "rooms/airport-lounge.toml",
-                "rooms/retail-store.toml",
-            )
-        ),
+        "rooms/paper-sim-open.toml",
+        "rooms/paper-lab.toml",
+        "rooms/airport-lounge.toml",
+        "rooms/retail-store.toml",
     ],
 )
 def test_plans_every_sample_room(path):
