@@ -74,6 +74,20 @@ def _money(x: float, plan: Plan) -> str:
     return f"{x:.4g} {plan.room.costs.currency}"
 
 
+def prior_phrase(spec: str, units: str = "") -> str:
+    """A prior mode in words, with its `--prior` spelling."""
+    if spec == "none":
+        return "no occluder priors (--prior none)"
+    if spec == "perfect":
+        return "perfect occluder priors, the people's true positions (--prior perfect)"
+    if spec == "visual-hull":
+        return "occluder priors from the cameras' own visual hull (--prior visual-hull)"
+    if spec.startswith("sigma-v="):
+        accuracy = " ".join(x for x in (spec.split("=", 1)[1], units) if x)
+        return f"occluder priors from position sensors of accuracy {accuracy} (--prior {spec})"
+    return f"occluder priors '{spec}'"
+
+
 def track_command(plan: Plan, c: Configuration) -> str:
     """The command that re-simulates a configuration."""
     m = plan.design_occluders
@@ -108,8 +122,8 @@ def blocks(plan: Plan) -> list[Block]:
         mean, ci, ub, runs = _ci(rec, plan)
         out += [
             Para(
-                f"Install {rec.n_cameras} cameras at mounts {', '.join(rec.mounts)} and obtain "
-                f"occluder priors by '{rec.prior.spec}'. Total cost {_money(rec.cost, plan)} "
+                f"Install {rec.n_cameras} cameras at mounts {', '.join(rec.mounts)}, with "
+                f"{prior_phrase(rec.prior.spec, u)}. Total cost {_money(rec.cost, plan)} "
                 f"(cameras {_money(rec.cameras.camera_cost, plan)}, priors "
                 f"{_money(rec.prior.cost(rec.n_cameras), plan)}).",
                 "rec",
@@ -134,7 +148,7 @@ def blocks(plan: Plan) -> list[Block]:
             out.append(
                 Para(
                     f"Best achievable: {best.n_cameras} cameras at {', '.join(best.mounts)} with "
-                    f"'{best.prior.spec}' priors, RMSE_tr {mean} {u} (95% CI {ci}; {conf} upper "
+                    f"{prior_phrase(best.prior.spec, u)}, RMSE_tr {mean} {u} (95% CI {ci}; {conf} upper "
                     f"bound {ub}), cost {_money(best.cost, plan)}."
                 )
             )

@@ -29,6 +29,8 @@ def _fmt(x: float | None, digits: int = 3) -> str:
 
 def _summary(plan: Any) -> None:
     """The rich terminal summary: recommendation, trade-offs, refined configurations."""
+    from occplan.report import prior_phrase
+
     room, u, cur = plan.room, plan.room.units, plan.room.costs.currency
     conf = f"{plan.confidence:.0%}"
     rec = plan.recommendation
@@ -38,7 +40,7 @@ def _summary(plan: Any) -> None:
         console.print(
             f"[bold green]Recommendation[/] for {escape(room.name)}: "
             f"[bold]{rec.n_cameras} cameras[/] at {escape(', '.join(rec.mounts))} with "
-            f"[bold]{escape(rec.prior.spec)}[/] priors, cost {rec.cost:.4g} {escape(cur)}",
+            f"{escape(prior_phrase(rec.prior.spec, u))}, cost {rec.cost:.4g} {escape(cur)}",
             highlight=False,
         )
         console.print(
@@ -57,7 +59,7 @@ def _summary(plan: Any) -> None:
             _, s, ub = best.worst(plan.confidence)
             console.print(
                 f"  Best achievable: {best.n_cameras} cameras at {escape(', '.join(best.mounts))} "
-                f"with {escape(best.prior.spec)}: RMSE_tr {_fmt(s.mean)} ({conf} upper {_fmt(ub)}), "
+                f"with {escape(prior_phrase(best.prior.spec, u))}: RMSE_tr {_fmt(s.mean)} ({conf} upper {_fmt(ub)}), "
                 f"cost {best.cost:.4g} {escape(cur)}",
                 highlight=False,
             )
