@@ -97,7 +97,9 @@ def plan_figure(plan: Plan) -> Figure:
         inside = shapely.contains_xy(free, pts[:, 0], pts[:, 1])
         count = np.full(len(pts), np.nan)
         count[inside] = vis.sees(pts[inside]).sum(axis=1)
-        cmap = plt.get_cmap("Blues", len(ids) + 1)
+        blues = plt.get_cmap("Blues", len(ids) + 2)
+        colours = ["#f2b8b5"] + [blues(i + 1) for i in range(len(ids))]  # 0 cameras: light red
+        cmap = matplotlib.colors.ListedColormap(colours)
         im = ax.pcolormesh(
             gx,
             gy,
