@@ -431,3 +431,15 @@ def test_plans_with_the_real_simulation(tmp_path):
     s = rec.refined[10]
     assert s.runs == 3 and all(math.isfinite(x) and x > 0 for x in s.rmse_tr)
     assert math.isfinite(s.rmse_max) and s.rmse_max > 0
+
+
+def test_odd_rooms_one_mount_and_only_sensor_priors():
+    d = room().to_dict()
+    d["mounts"] = d["mounts"][:1]
+    d["camera_sets"] = []
+    d["costs"]["prior_modes"] = [{"mode": "sensors", "sigma_v": 4, "cost": 1}]
+    r = room_from_dict(d)
+    p = planner.plan(r, 100.0, 10, evaluator=FakeEvaluator(), n_grid=40)
+    assert p.feasible and p.recommendation.mounts == ("c1",)
+    assert p.recommendation.prior.spec == "sigma-v=4"
+    assert p.neighbours == {"one_less": None, "one_more": None}
