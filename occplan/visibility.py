@@ -6,13 +6,20 @@ Visible polygon of camera i (`VisibilityMap.visible_polygons[i]`): the FOV wedge
 inside the free floor, minus the shadow every front-facing boundary edge casts (edges of static
 occluders and of the floor outline, so the reflex corners of a non-convex floor shadow too). It
 is star-shaped from the camera: a Polygon, or a MultiPolygon of lobes meeting at the camera (a
-camera in a reflex corner looking along both walls); empty when the camera faces a wall. Cameras mounted on a wall or in a corner sit on the boundary: the
-wedge is cut by the walls through the apex, edges through the apex cast no shadow, and a mount the
-loader accepted a rounding error outside the floor is nudged in (`APEX_NUDGE` x room size).
+camera in a reflex corner looking along both walls); empty when the camera faces a wall.
+Cameras mounted on a wall or in a corner sit on the boundary: the wedge is cut by the walls
+through the apex, edges through the apex cast no shadow, and a mount the loader accepted a
+rounding error outside the floor is nudged in (`APEX_NUDGE` x room size).
 
 Regions (`VisibilityMap.regions`): the arrangement of the visible polygons over the free floor.
 Each `Region` is a connected part of the free floor seen by exactly one camera set (the empty set
 included); together they tile the free floor. `region_of(points)` gives each point's region.
+They are computed on first use, and refused (InputError) for more than `MAX_REGION_CAMERAS`
+cameras or `MAX_REGION_CROSSINGS` edge crossings unless the limits are lifted (None).
+
+Every overlay is GEOS's snap-rounding overlay (`grid_size`, GRID x room size) in coordinates local
+to the camera or to the free floor: the floating-point overlay can misplace whole pieces where
+edges nearly coincide (locationtech/jts#1000, libgeos/geos#1344), as shadows and walls do here.
 
 Point query (`VisibilityMap.sees(points) -> (L, N) bool`): each visible polygon is stored in polar
 form around its apex: the boundary vertices sorted by bearing, with the far boundary edge of every
