@@ -184,7 +184,7 @@ class VisibilityMap:
             apexes.append(apex)
             local.append(self._visible_polygon(i, apex))
         self._apexes = np.array(apexes, dtype=float).reshape(-1, 2)
-        self._local = tuple(local)  # apex at the origin, no range disk: the polar form's source
+        self._local = tuple(local)  # apex at the origin, range not clipped: the polar form's
         self.visible_polygons: tuple[shapely.Geometry, ...] = tuple(
             _translate(self._clip_to_range(i, p), self._apexes[i]) for i, p in enumerate(local)
         )
@@ -307,8 +307,8 @@ class VisibilityMap:
         return out
 
     def _visible_polygon(self, i: int, apex: np.ndarray) -> shapely.Geometry:
-        """Camera i's visible polygon without the range disk, in coordinates local to its apex
-        (which is the origin there)."""
+        """Camera i's visible polygon in coordinates local to its apex (the origin there), cut at
+        a polygon around its range circle (not inside it: the polar form's source)."""
         cam, grid = self.cameras, self._grid
         free = _translate(self._free, -apex)
         edges = self._edges - np.tile(apex, 2)
@@ -322,7 +322,12 @@ class VisibilityMap:
         if incident.any():  # on a wall, in a corner: only the floor's own directions at the apex
             cone = _free_cone(edges[incident], origin, far)
             base = _polygonal(shapely.intersection(base, cone, grid_size=grid))
-        cast = ~incident & _may_shadow(edges, psi, hf, float(cam.max_range[i]))
+        reach = float(cam.max_range[i])
+        if np.isfinite(reach):  # beyond the range nothing is asked: cut it off (and its edges)
+            reach *= (1.0 + 1e-9) / math.cos(math.pi / (4 * RANGE_QUAD_SEGS))  # around the circle
+            disk = shapely.Point(0.0, 0.0).buffer(reach, quad_segs=RANGE_QUAD_SEGS)
+            base = _polygonal(shapely.intersection(base, disk, grid_size=grid))
+        cast = ~incident & _may_shadow(edges, psi, hf, reach)
         shadows = _shadows(edges, self._rings, cast, (psi, hf), far, grid)
         if shadows is not None:
             base = _polygonal(shapely.difference(base, shadows, grid_size=grid))
