@@ -3,7 +3,10 @@ placement.csv and the figures as PNG and SVG (see docs/planner.md for how to rea
 
 The report is built once as a list of blocks (headings, paragraphs, tables, figures) and rendered to
 Markdown and to HTML, so the two always say the same. Every string that comes from the user (room,
-mount and occluder names, currency, units) is escaped in the HTML with `html.escape`.
+mount and occluder names, currency, units) is escaped: in the HTML with `html.escape`, in the
+Markdown by `_md_text` (HTML-special characters as entities, Markdown punctuation with a backslash,
+code in a fence longer than any backtick run it holds), so a viewer that renders raw HTML or links
+still shows the strings as text.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import csv
 import html
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -390,19 +394,38 @@ def blocks(plan: Plan) -> list[Block]:
 # ---------------------------------------------------------------------------------------------
 
 
+_MD_PUNCT = re.compile(r"([\\`*\[\]#~])|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9])")
+_MD_ENTITIES = {"&": "&amp;", "<": "&lt;", ">": "&gt;"}
+
+
+def _md_text(s: str) -> str:
+    """Text as Markdown that renders to exactly this text: no raw HTML, link, image or emphasis
+    (underscores inside words, as in RMSE_tr, are left alone: they emphasise nothing)."""
+    s = _MD_PUNCT.sub(lambda m: "\\" + m.group(0), s)
+    return re.sub(r"[&<>]", lambda m: _MD_ENTITIES[m.group(0)], s)
+
+
 def _md_cell(s: str) -> str:
-    return s.replace("|", "\\|").replace("\n", " ")
+    return _md_text(s).replace("|", "\\|").replace("\n", " ")
+
+
+def _md_fence(text: str) -> str:
+    """A backtick fence longer than any run of backticks in the text (CommonMark 4.5)."""
+    longest = max((len(r) for r in re.findall(r"`+", text)), default=0)
+    return "`" * max(3, longest + 1)
 
 
 def render_markdown(items: list[Block], figure_files: dict[str, str] | None = None) -> str:
     lines: list[str] = []
     for b in items:
         if isinstance(b, Heading):
-            lines += ["#" * b.level + " " + b.text, ""]
+            lines += ["#" * b.level + " " + _md_text(b.text).replace("\n", " "), ""]
         elif isinstance(b, Para):
-            lines += [("**" + b.text.strip() + "**") if b.css else b.text, ""]
+            text = _md_text(b.text)
+            lines += [("**" + text.strip() + "**") if b.css else text, ""]
         elif isinstance(b, Code):
-            lines += ["```", b.text, "```", ""]
+            fence = _md_fence(b.text)
+            lines += [fence, b.text, fence, ""]
         elif isinstance(b, Table):
             lines.append("| " + " | ".join(_md_cell(h) for h in b.header) + " |")
             lines.append("|" + "---|" * len(b.header))
@@ -411,7 +434,8 @@ def render_markdown(items: list[Block], figure_files: dict[str, str] | None = No
             lines.append("")
         elif isinstance(b, Figure):
             if figure_files and b.name in figure_files:
-                lines += [f"![{b.caption}]({figure_files[b.name]})", "", f"*{b.caption}*", ""]
+                cap = _md_text(b.caption).replace("\n", " ")
+                lines += [f"![{cap}](<{figure_files[b.name]}>)", "", f"*{cap}*", ""]
     return "\n".join(lines)
 
 

@@ -321,10 +321,65 @@ def test_report_html_renders_user_strings_as_text(tmp_path) -> None:
     assert_renders_as_text(report.render_html(report.blocks(p), {}, f"Camera plan for {room.name}"))
 
 
+def markdown_as_a_viewer_shows_it(text: str) -> str:
+    """report.md rendered as a permissive viewer does: CommonMark with raw HTML on, tables,
+    strikethrough and bare-link detection (markdown-it-py, which rich brings)."""
+    from markdown_it import MarkdownIt
+
+    return (
+        MarkdownIt("commonmark", {"html": True, "linkify": False})
+        .enable(["table", "strikethrough"])
+        .render(text)
+    )
+
+
+def test_report_markdown_renders_user_strings_as_text(tmp_path) -> None:
+    """report.md of the hostile room: rendered with raw HTML allowed, it holds no tag the room
+    put there, no link, and the hostile strings read back exactly, as text; a code block cannot
+    be closed early by backticks in it."""
+    import test_planner
+
+    from occplan import planner, report
+
+    room = load_room(hostile_room_file(tmp_path / "room.json"))
+    p = planner.plan(
+        room, 4.5, 40, evaluator=test_planner.FakeEvaluator(), max_cameras=3, n_grid=30
+    )
+    shown = markdown_as_a_viewer_shows_it(report.render_markdown(report.blocks(p)))
+    assert_renders_as_text(shown)
+    assert "<a " not in shown
+    tricky = [
+        report.Heading("[x](javascript:alert(5)) *bold* _em_ `tick`"),
+        report.Para("![i](//evil.example/p.png) <b>x</b> & RMSE_tr"),
+        report.Code("```\n<script>alert(6)</script>\n````"),
+        report.Table(("a|b", "<i>c</i>"), (("**d**", "e\\|f"),)),
+    ]
+    page = _Page()
+    page.feed(markdown_as_a_viewer_shows_it(report.render_markdown(tricky)))
+    assert set(page.tags) <= {"h2", "p", "pre", "code", "table", "thead", "tbody", "tr", "th", "td"}
+    text = "".join(page.text)
+    for expected in (
+        "[x](javascript:alert(5)) *bold* _em_ `tick`",
+        "![i](//evil.example/p.png) <b>x</b> & RMSE_tr",
+        "```\n<script>alert(6)</script>\n````",
+        "a|b", "<i>c</i>", "**d**", "e\\|f",
+    ):  # fmt: skip
+        assert expected in text, expected
+
+
 @pytest.mark.slow  # the planner and every figure through the CLI (~20 s)
 def test_report_files_render_user_strings_as_text(planned) -> None:
     _, rep, _, _ = planned
     assert_renders_as_text((rep / "report.html").read_text(encoding="utf-8"))
+    shown = markdown_as_a_viewer_shows_it((rep / "report.md").read_text(encoding="utf-8"))
+    page = _Page()
+    page.feed(shown)
+    assert "script" not in page.tags and "iframe" not in page.tags and "svg" not in page.tags
+    assert [k for _, k, _ in page.attrs if k.startswith("on")] == []
+    srcs = [v for t, k, v in page.attrs if k in ("src", "href")]
+    assert srcs and all(v.startswith("figures/") and v.endswith(".png") for v in srcs), srcs
+    for key in ("name", "currency", "mount"):
+        assert HOSTILE[key] in "".join(page.text), key
 
 
 @pytest.mark.slow
