@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import typer
 from rich.console import Console
 
@@ -12,8 +14,19 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-console = Console()
-err_console = Console(stderr=True)
+
+
+def _console(stderr: bool = False) -> Console:
+    """A rich console; written to a file or a pipe (a log, CI) it is 120 columns wide unless
+    COLUMNS says otherwise, so that the tables are not cut to rich's default of 80."""
+    c = Console(stderr=stderr)
+    if not c.is_terminal and "COLUMNS" not in os.environ:
+        c = Console(stderr=stderr, width=120)
+    return c
+
+
+console = _console()
+err_console = _console(stderr=True)
 
 
 def _version(value: bool) -> None:
