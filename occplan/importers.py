@@ -802,19 +802,7 @@ def room_document(plan: FloorPlan, options: ImportOptions | None = None) -> dict
         "target": {"speed": d["speed"], "motion_noise": d["motion_noise"]},
         "costs": {
             "currency": "unit",
-            "prior_modes": [
-                {
-                    k: v
-                    for k, v in (
-                        ("mode", p.mode),
-                        ("cost", p.cost),
-                        ("cost_per_camera", p.cost_per_camera),
-                        ("sigma_v", p.sigma_v),
-                    )
-                    if v is not None
-                }
-                for p in DEFAULT_PRIOR_MODE_COSTS
-            ],
+            "prior_modes": [p.to_dict() for p in DEFAULT_PRIOR_MODE_COSTS],
         },
     }
     if not doc["static_occluders"]:

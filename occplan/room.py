@@ -106,6 +106,16 @@ class PriorModeCost:
             return f"sigma-v={self.sigma_v:g}"
         return self.mode
 
+    def to_dict(self) -> dict[str, Any]:
+        """The `[[costs.prior_modes]]` entry of a room file (unset fields left out)."""
+        fields = (
+            ("mode", self.mode),
+            ("cost", self.cost),
+            ("cost_per_camera", self.cost_per_camera),
+            ("sigma_v", self.sigma_v),
+        )
+        return {k: v for k, v in fields if v is not None}
+
 
 DEFAULT_PRIOR_MODE_COSTS: tuple[PriorModeCost, ...] = (
     PriorModeCost("none", 0.0, 0.0),
@@ -218,19 +228,7 @@ class Room:
             d["name"] = self.name
             d["costs"] = {
                 "currency": self.costs.currency,
-                "prior_modes": [
-                    {
-                        k: v
-                        for k, v in (
-                            ("mode", p.mode),
-                            ("cost", p.cost),
-                            ("cost_per_camera", p.cost_per_camera),
-                            ("sigma_v", p.sigma_v),
-                        )
-                        if v is not None
-                    }
-                    for p in self.costs.prior_modes
-                ],
+                "prior_modes": [p.to_dict() for p in self.costs.prior_modes],
             }
         return d
 

@@ -15,7 +15,6 @@ Blob edges carry the noise of eq. 2: a shift common to the blob with the pose pa
 
 from __future__ import annotations
 
-import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +24,7 @@ from scipy import ndimage
 
 from occplan.camera import Cameras, measurement_std
 from occplan.room import Room
-from occplan.seeding import stream
+from occplan.seeding import camera_streams
 from occplan.world import WorldTrace
 
 # ---------------------------------------------------------------------------------------------
@@ -311,17 +310,7 @@ class ScanLines:
 def scanline_streams(seed: int, camera_ids: tuple[str, ...]) -> list[np.random.Generator]:
     """One generator per camera, children of the "scanline" stream of `occplan.seeding` keyed by the
     mount id: a camera's scan-line noise does not depend on the other cameras in the set."""
-    ss = stream(seed, "scanline").bit_generator.seed_seq
-    return [
-        np.random.Generator(
-            np.random.PCG64(
-                np.random.SeedSequence(
-                    ss.entropy, spawn_key=(*ss.spawn_key, zlib.crc32(cid.encode()))
-                )
-            )
-        )
-        for cid in camera_ids
-    ]
+    return camera_streams(seed, "scanline", camera_ids)
 
 
 def simulate_scan_lines(

@@ -7,6 +7,9 @@ how people walk (common random numbers), and the tracker's own randomness never 
 
 from __future__ import annotations
 
+import zlib
+from collections.abc import Sequence
+
 import numpy as np
 
 STREAMS = ("object", "crowd", "camera_noise", "priors", "tracker", "scanline")
@@ -24,6 +27,23 @@ def streams(seed: int) -> dict[str, np.random.Generator]:
 def stream(seed: int, name: str) -> np.random.Generator:
     """The one generator `name` of `streams(seed)`."""
     return streams(seed)[name]
+
+
+def camera_streams(seed: int, name: str, camera_ids: Sequence[str]) -> list[np.random.Generator]:
+    """One generator per camera, children of stream `name` keyed by the mount id (its CRC-32), so
+    that a camera's randomness does not depend on which other cameras are in the set."""
+    children = np.random.SeedSequence(seed).spawn(len(STREAMS))
+    ss = children[STREAMS.index(name)]  # the seed sequence of stream(seed, name)
+    return [
+        np.random.Generator(
+            np.random.PCG64(
+                np.random.SeedSequence(
+                    ss.entropy, spawn_key=(*ss.spawn_key, zlib.crc32(cid.encode()))
+                )
+            )
+        )
+        for cid in camera_ids
+    ]
 
 
 def run_seed(base_seed: int, run_index: int) -> int:

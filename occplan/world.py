@@ -11,7 +11,6 @@ id). Motion never looks at the cameras, so changing the camera set changes neith
 
 from __future__ import annotations
 
-import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -24,7 +23,7 @@ from occplan.camera import Cameras, in_field_of_view, measurement_std, project
 from occplan.errors import InputError
 from occplan.motion import free_space, walk
 from occplan.room import Mount, Room, select_mounts
-from occplan.seeding import streams
+from occplan.seeding import camera_streams, streams
 from occplan.visibility import VisibilityMap, build_visibility
 
 __all__ = [
@@ -220,17 +219,7 @@ def _people_block(cam, obj, occ, radius):
 def camera_noise_streams(seed: int, camera_ids: Sequence[str]) -> list[np.random.Generator]:
     """One generator per camera, children of the "camera_noise" stream keyed by the mount id, so a
     camera's noise does not depend on which other cameras are in the set."""
-    ss = streams(seed)["camera_noise"].bit_generator.seed_seq
-    return [
-        np.random.Generator(
-            np.random.PCG64(
-                np.random.SeedSequence(
-                    ss.entropy, spawn_key=(*ss.spawn_key, zlib.crc32(cid.encode()))
-                )
-            )
-        )
-        for cid in camera_ids
-    ]
+    return camera_streams(seed, "camera_noise", camera_ids)
 
 
 def measure(
