@@ -19,24 +19,13 @@ import sys
 from collections import defaultdict
 
 import numpy as np
-
-
-def isotonic(y: np.ndarray) -> np.ndarray:
-    """Least-squares non-decreasing fit (pool adjacent violators)."""
-    blocks: list[list[float]] = []  # [mean, count]
-    for v in y:
-        blocks.append([float(v), 1.0])
-        while len(blocks) > 1 and blocks[-2][0] > blocks[-1][0]:
-            m2, n2 = blocks.pop()
-            m1, n1 = blocks.pop()
-            blocks.append([(m1 * n1 + m2 * n2) / (n1 + n2), n1 + n2])
-    return np.concatenate([np.full(int(n), m) for m, n in blocks])
+from scipy.optimize import isotonic_regression
 
 
 def equivalent_rmse_occ(occ: np.ndarray, tr: np.ndarray, target: float) -> str:
     """RMSE_occ at which the isotonic curve through (occ, tr) reaches `target`, as text."""
     order = np.argsort(occ)
-    occ, fit = occ[order], isotonic(tr[order])
+    occ, fit = occ[order], isotonic_regression(tr[order]).x  # non-decreasing least squares
     if target <= fit[0]:
         return "0 (as perfect)"
     if target >= fit[-1]:
