@@ -25,3 +25,11 @@ class RoomError(OccplanError):
 
 class InputError(OccplanError):
     """Any other bad user input (a CLI option, a store file, an import file)."""
+
+
+class WorkerError(OccplanError):
+    """A worker process of the local executor died (killed, out of memory, or a script without
+    the `if __name__ == "__main__":` guard that multiprocessing needs). Runs that finished before
+    are in the results store; the same sweep again computes the rest."""
+
+    exit_code = 1

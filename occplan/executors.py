@@ -20,9 +20,10 @@ import os
 import signal
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from occplan.errors import InputError
+from occplan.errors import InputError, WorkerError
 from occplan.experiments import RunConfig, RunFunction, execute
 from occplan.room import Room
 
@@ -104,6 +105,12 @@ class LocalExecutor:
                     c = pending.pop(f)
                     yield c, f.result()
             finished = True
+        except BrokenProcessPool:
+            raise WorkerError(  # the pool is unusable: `finally` drops it, a later sweep starts anew
+                "a worker process died (killed, out of memory, or started from a script without "
+                'the `if __name__ == "__main__":` guard that multiprocessing needs; or use '
+                "workers=1); finished runs are in the store, the same sweep again computes the rest"
+            ) from None
         finally:
             if not finished:
                 for f in pending:

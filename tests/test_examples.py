@@ -10,6 +10,14 @@ import pytest
 
 EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.py"))
 
+#: What a user must see in an example's output, and the files it must leave (relative to its cwd).
+EXPECTED = {
+    "plan_and_check": (
+        ("recommended: ", "planner's estimate", "re-simulated on 3 new worlds", "meets the target"),
+        ("plan-example/report/report.html", "plan-example/report/placement.csv"),
+    ),
+}
+
 
 def test_there_are_examples() -> None:
     assert any(p.name == "room_regions.py" for p in EXAMPLES)
@@ -27,6 +35,11 @@ def test_example_runs(script: Path, tmp_path: Path) -> None:
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip(), "an example should print what it shows"
     assert "Traceback" not in out.stderr
+    lines, files = EXPECTED.get(script.stem, ((), ()))
+    for text in lines:
+        assert text in out.stdout, (text, out.stdout[-2000:])
+    for name in files:
+        assert (tmp_path / name).is_file(), name
 
 
 def test_room_regions_example_on_every_sample_room(monkeypatch, capsys) -> None:

@@ -190,3 +190,65 @@ def test_real_runs_are_identical_on_every_executor(room):
     assert comparable(pool) == comparable(ref) == comparable(dask)
     rmse = [r.result.rmse_tr for r in ref.records]
     assert all(np.isfinite(rmse)) and len(set(rmse)) > 1
+
+
+def dying_run(room, *args, **kwargs):
+    """A run whose worker process dies at once (as when the kernel kills it for memory)."""
+    os._exit(1)
+
+
+def test_a_dead_worker_is_one_clear_error_and_finished_runs_are_kept(room, tmp_path):
+    """A worker that dies breaks the process pool: the sweep raises WorkerError (one line, exit 1
+    in the CLI) naming the likely causes, runs finished before are in the store, and the executor
+    still works for the next sweep."""
+    from occplan.errors import WorkerError
+
+    with ResultStore(tmp_path / "runs.sqlite") as store, LocalExecutor(2) as ex:
+        first = run_sweep(
+            room, small_sweep(room, runs=1), store=store, executor=ex, run_fn=fake_run,
+            result_type=FakeResult,
+        )  # fmt: skip
+        with pytest.raises(WorkerError, match="worker process died.*__main__.*in the store"):
+            run_sweep(room, small_sweep(room), store=store, executor=ex, run_fn=dying_run)
+        again = run_sweep(
+            room, small_sweep(room), store=store, executor=ex, run_fn=fake_run,
+            result_type=FakeResult,
+        )  # fmt: skip
+    assert again.cached == len(first.records)  # nothing finished was lost
+    assert comparable(again) == comparable(reference_of(room))
+
+
+def reference_of(room):
+    return run_sweep(room, small_sweep(room), workers=1, run_fn=fake_run, result_type=FakeResult)
+
+
+def test_a_script_without_the_main_guard_gets_a_clear_error(tmp_path):
+    """The README's API example written as a script without `if __name__ == "__main__":`: the
+    workers cannot start, and the user gets WorkerError's message, not only multiprocessing's."""
+    script = tmp_path / "no_guard.py"
+    script.write_text(
+        textwrap.dedent(
+            f"""
+            import sys
+            sys.path.insert(0, {str(TESTS)!r})
+            from test_experiments import FakeResult, fake_run, small_sweep
+            from occplan.errors import WorkerError
+            from occplan.experiments import run_sweep
+            from occplan.room import load_room
+
+            room = load_room({str(ROOMS / "paper-sim-open.toml")!r})
+            try:
+                run_sweep(room, small_sweep(room), workers=2, run_fn=fake_run,
+                          result_type=FakeResult)
+            except WorkerError as exc:
+                print("WorkerError:", exc)
+                sys.exit(exc.exit_code)
+            """
+        )
+    )
+    out = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=tmp_path
+    )
+    assert out.returncode == 1, (out.stdout, out.stderr[-1500:])
+    assert "WorkerError: a worker process died" in out.stdout
+    assert '`if __name__ == "__main__":`' in out.stdout
