@@ -74,8 +74,18 @@ def _ci(c: Configuration, plan: Plan) -> tuple[str, str, str, str]:
     return _f(s.mean), f"{_f(lo)} - {_f(hi)}", _f(ub), str(s.runs)
 
 
+def format_cost(x: float, signed: bool = False) -> str:
+    """A cost as a facility engineer writes it: 65,250 or 4.2 (never 6.525e+04); `signed` adds +."""
+    if not math.isfinite(x):
+        return str(x)
+    sign = "+" if signed else ""
+    if abs(x) >= 1000:
+        return f"{x:{sign},.2f}".rstrip("0").rstrip(".")
+    return f"{x:{sign}.4g}"
+
+
 def _money(x: float, plan: Plan) -> str:
-    return f"{x:.4g} {plan.room.costs.currency}"
+    return f"{format_cost(x)} {plan.room.costs.currency}"
 
 
 def prior_phrase(spec: str, units: str = "") -> str:
@@ -180,7 +190,7 @@ def blocks(plan: Plan) -> list[Block]:
                 (
                     what,
                     f"{','.join(nb.mounts)} + {nb.prior.spec}",
-                    f"{nb.cost - chosen.cost:+.4g}",
+                    format_cost(nb.cost - chosen.cost, signed=True),
                     mean,
                     ub,
                     verdict,
@@ -244,7 +254,7 @@ def blocks(plan: Plan) -> list[Block]:
             str(c.n_cameras),
             ",".join(c.mounts),
             c.prior.spec,
-            f"{c.cost:.4g}",
+            format_cost(c.cost),
             _f(c.worst_mean()),
             c.stage,
         )
@@ -346,7 +356,7 @@ def blocks(plan: Plan) -> list[Block]:
                 ",".join(c.mounts),
                 "; ".join(c.cameras.sources),
                 c.prior.spec,
-                f"{c.cost:.4g}",
+                format_cost(c.cost),
                 mean,
                 ci,
                 ub,

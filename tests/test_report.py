@@ -171,3 +171,30 @@ def test_cli_bad_input_is_one_line_exit_2(capsys):
     assert "--occluders" in err and "Traceback" not in err
     code = run_cli(["plan", "rooms/paper-sim.toml", "--target-rmse", "3", "--fidelity", "best"])
     assert code == 2
+
+
+def test_costs_read_as_an_engineer_writes_them(capsys) -> None:
+    """Real prices (4,350 EUR a camera) print as 17,400, not 1.74e+04, in the terminal, the
+    Markdown and the HTML; small costs keep their decimals."""
+    assert report.format_cost(65250) == "65,250"
+    assert report.format_cost(1234.5) == "1,234.5"
+    assert report.format_cost(4.2) == "4.2" and report.format_cost(0.05) == "0.05"
+    assert report.format_cost(350, signed=True) == "+350"
+    assert report.format_cost(-4350, signed=True) == "-4,350"
+
+    d = load_room("rooms/paper-sim.toml").to_dict()
+    d["camera_model"]["cost"] = 4350.0
+    d["costs"]["currency"] = "EUR"
+    room = room_from_dict(d, source="priced.toml")
+    p = planner.plan(room, 4.5, 40, evaluator=FakeEvaluator(), **FAST)
+    assert p.recommendation is not None
+    md = report.render_markdown(report.blocks(p))
+    page = report.render_html(report.blocks(p), {}, "t")
+    from occplan.cli.plan_commands import _summary
+
+    _summary(p)
+    terminal = capsys.readouterr().out
+    for text in (md, page, terminal):
+        assert not re.search(r"\d\.?\d*e\+0\d", text), re.search(r".{40}\de\+0\d.{20}", text)
+        assert f"{report.format_cost(p.recommendation.cost)} EUR" in text
+    assert "," in report.format_cost(p.recommendation.cost)  # thousands, grouped

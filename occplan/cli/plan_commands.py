@@ -29,7 +29,7 @@ def _fmt(x: float | None, digits: int = 3) -> str:
 
 def _summary(plan: Any) -> None:
     """The rich terminal summary: recommendation, trade-offs, refined configurations."""
-    from occplan.report import prior_phrase
+    from occplan.report import format_cost, prior_phrase
 
     room, u, cur = plan.room, plan.room.units, plan.room.costs.currency
     conf = f"{plan.confidence:.0%}"
@@ -40,7 +40,7 @@ def _summary(plan: Any) -> None:
         console.print(
             f"[bold green]Recommendation[/] for {escape(room.name)}: "
             f"[bold]{rec.n_cameras} cameras[/] at {escape(', '.join(rec.mounts))} with "
-            f"{escape(prior_phrase(rec.prior.spec, u))}, cost {rec.cost:.4g} {escape(cur)}",
+            f"{escape(prior_phrase(rec.prior.spec, u))}, cost {format_cost(rec.cost)} {escape(cur)}",
             highlight=False,
         )
         console.print(
@@ -60,7 +60,7 @@ def _summary(plan: Any) -> None:
             console.print(
                 f"  Best achievable: {best.n_cameras} cameras at {escape(', '.join(best.mounts))} "
                 f"with {escape(prior_phrase(best.prior.spec, u))}: RMSE_tr {_fmt(s.mean)} ({conf} upper {_fmt(ub)}), "
-                f"cost {best.cost:.4g} {escape(cur)}",
+                f"cost {format_cost(best.cost)} {escape(cur)}",
                 highlight=False,
             )
         for need in plan.needed:
@@ -71,7 +71,7 @@ def _summary(plan: Any) -> None:
             console.print(
                 f"  {what}: {escape(','.join(nb.mounts))} + {escape(nb.prior.spec)}: RMSE_tr "
                 f"{_fmt(nb.worst_mean())} ({conf} upper {_fmt(nb.upper(plan.confidence))}), "
-                f"cost {nb.cost - plan.chosen.cost:+.4g}",
+                f"cost {format_cost(nb.cost - plan.chosen.cost, signed=True)}",
                 highlight=False,
             )
 
@@ -98,7 +98,7 @@ def _summary(plan: Any) -> None:
             str(c.n_cameras),
             escape(",".join(c.mounts)),
             escape(c.prior.spec),
-            f"{c.cost:.4g}",
+            format_cost(c.cost),
             f"{_fmt(s.mean)} ({_fmt(lo)}-{_fmt(hi)})",
             _fmt(ub),
             str(s.runs),
