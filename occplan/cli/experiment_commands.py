@@ -291,7 +291,7 @@ def reproduce(
         show_default=False,
     ),
     quick: bool = typer.Option(
-        False, "--quick", help="Few short runs (about 3 minutes for all on 2 cores)."
+        False, "--quick", help="Few short runs (all six figures in under a minute on 2 idle cores)."
     ),
     fidelity: str = typer.Option(
         None,
