@@ -21,7 +21,7 @@ def _console(stderr: bool = False) -> Console:
     COLUMNS says otherwise, so that the tables are not cut to rich's default of 80."""
     c = Console(stderr=stderr)
     if not c.is_terminal and "COLUMNS" not in os.environ:
-        c = Console(stderr=stderr, width=120)
+        c.width = 120
     return c
 
 
