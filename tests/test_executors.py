@@ -197,7 +197,7 @@ def dying_run(room, *args, **kwargs):
     os._exit(1)
 
 
-def test_a_dead_worker_is_one_clear_error_and_finished_runs_are_kept(room, tmp_path):
+def test_a_dead_worker_is_one_clear_error_and_finished_runs_are_kept(room, reference, tmp_path):
     """A worker that dies breaks the process pool: the sweep raises WorkerError (one line, exit 1
     in the CLI) naming the likely causes, runs finished before are in the store, and the executor
     still works for the next sweep."""
@@ -215,11 +215,7 @@ def test_a_dead_worker_is_one_clear_error_and_finished_runs_are_kept(room, tmp_p
             result_type=FakeResult,
         )  # fmt: skip
     assert again.cached == len(first.records)  # nothing finished was lost
-    assert comparable(again) == comparable(reference_of(room))
-
-
-def reference_of(room):
-    return run_sweep(room, small_sweep(room), workers=1, run_fn=fake_run, result_type=FakeResult)
+    assert comparable(again) == comparable(reference)
 
 
 def test_a_script_without_the_main_guard_gets_a_clear_error(tmp_path):
