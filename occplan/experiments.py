@@ -31,40 +31,78 @@ from occplan.room import Room, select_mounts
 from occplan.seeding import run_seed
 from occplan.store import ResultStore, dumps
 
-#: Modules whose code determines a run's numbers (fingerprinted into MODEL_VERSION).
-SIMULATION_MODULES = (
-    "room",
-    "camera",
-    "visibility",
-    "motion",
-    "world",
-    "priors",
-    "scanline",
-    "visual_hull",
-    "likelihood",
-    "kernels",
-    "resampling",
-    "tracker",
-    "runs",
-    "seeding",
-)
+#: The module of the run function: the code fingerprint covers it and everything it imports.
+SIMULATION_ENTRY = "occplan.runs"
 #: Bump by hand when results change in a way the code fingerprint cannot see (e.g. a dependency).
 MODEL_REVISION = "2"
 
+PACKAGE_ROOT = Path(__file__).resolve().parent
 
-def code_fingerprint(paths: Sequence[Path] | None = None) -> str:
-    """12 hex digits of SHA-256 over the syntax trees of the simulation modules (default: those of
-    SIMULATION_MODULES), without docstrings; comments and formatting do not enter the tree, any
+
+def _module_file(name: str, root: Path) -> Path | None:
+    """The source file of module `name` (``occplan.x.y``) under the package `root`, if it exists."""
+    parts = name.split(".")[1:]
+    base = root.joinpath(*parts)
+    for cand in (base.with_suffix(".py"), base / "__init__.py"):
+        if parts and cand.is_file():
+            return cand
+    return root / "__init__.py" if not parts else None
+
+
+def _imported_modules(path: Path, package: str, root: Path) -> set[str]:
+    """Names of the `package` modules that `path` imports anywhere (top level or inside functions),
+    with every parent package (importing a.b.c runs a/__init__ and a/b/__init__)."""
+    name = package + "." + ".".join(path.relative_to(root).with_suffix("").parts)
+    name = name.removesuffix(".__init__")
+    here = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            mods = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = ".".join(here[: len(here) - node.level + 1])
+                mod = f"{base}.{node.module}" if node.module else base
+            else:
+                mod = node.module or ""
+            mods = [mod] + [f"{mod}.{a.name}" for a in node.names]
+        else:
+            continue
+        for m in mods:
+            if m == package or m.startswith(package + "."):
+                parts = m.split(".")
+                out.update(".".join(parts[:i]) for i in range(1, len(parts) + 1))
+    return out
+
+
+def simulation_sources(entry: str = SIMULATION_ENTRY, root: Path = PACKAGE_ROOT) -> list[Path]:
+    """Every source file of the package that the run function's module imports, directly or through
+    other modules (found by walking the import statements, so a new or moved file is covered)."""
+    package = entry.split(".")[0]
+    todo, seen = [entry], set()
+    files: set[Path] = set()
+    while todo:
+        mod = todo.pop()
+        if mod in seen:
+            continue
+        seen.add(mod)
+        f = _module_file(mod, root)
+        if f is None:
+            continue  # a name imported from a module (from occplan.x import func), not a module
+        files.add(f)
+        todo.extend(_imported_modules(f, package, root) - seen)
+    return sorted(files)
+
+
+def code_fingerprint(paths: Sequence[Path] | None = None, root: Path = PACKAGE_ROOT) -> str:
+    """12 hex digits of SHA-256 over the syntax trees of the simulation sources (default:
+    `simulation_sources()`), without docstrings; comments and formatting do not enter the tree, any
     change of code does."""
     h = hashlib.sha256()
-    here = Path(__file__).resolve().parent
     if paths is None:
-        paths = [here / f"{name}.py" for name in SIMULATION_MODULES]
+        paths = simulation_sources(root=root)
     for path in paths:
         path = Path(path)
-        name = path.stem
-        if not path.exists():
-            continue
         tree = ast.parse(path.read_text(encoding="utf-8"))
         for node in ast.walk(tree):
             body = getattr(node, "body", None)
@@ -76,6 +114,10 @@ def code_fingerprint(paths: Sequence[Path] | None = None) -> str:
                 and isinstance(body[0].value.value, str)
             ):
                 node.body = body[1:] or [ast.Pass()]
+        try:
+            name = path.resolve().relative_to(root.resolve()).as_posix()
+        except ValueError:
+            name = path.name
         h.update(name.encode())
         h.update(ast.dump(tree, annotate_fields=False, include_attributes=False).encode())
     return h.hexdigest()[:12]

@@ -332,3 +332,27 @@ def test_model_version_follows_the_code_not_its_comments(tmp_path):
     src.write_text('"""Doc."""\n\ndef step(x):\n    return x + 2\n')
     assert code_fingerprint([src]) != base
     assert MODEL_VERSION.endswith(code_fingerprint())
+
+
+def test_the_fingerprint_covers_every_simulation_source_and_sees_any_edit(tmp_path):
+    """Found by walking the imports of the run function's module: every file it reaches is in the
+    fingerprint, a file nobody imports is not, and an edit to any covered file changes it."""
+    import shutil
+
+    from occplan.experiments import PACKAGE_ROOT, code_fingerprint, simulation_sources
+
+    pkg = tmp_path / "occplan"
+    shutil.copytree(PACKAGE_ROOT, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    sources = simulation_sources(root=pkg)
+    names = {p.relative_to(pkg).as_posix() for p in sources}
+    for must in ("seeding.py", "errors.py"):
+        assert must in names
+    assert not any(n.startswith("cli/") for n in names), "the CLI cannot change a simulated number"
+    base = code_fingerprint(root=pkg)
+    assert base == code_fingerprint(sources, root=pkg)
+    for path in sources:
+        text = path.read_text()
+        path.write_text(text + "\n_EDITED = 1\n")
+        assert code_fingerprint(root=pkg) != base, f"an edit to {path.name} went unseen"
+        path.write_text(text)
+    assert code_fingerprint(root=pkg) == base
