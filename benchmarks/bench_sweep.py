@@ -16,11 +16,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from occplan.executors import default_workers, make_executor
-from occplan.experiments import Sweep, run_sweep
-from occplan.reproduce import PAPER_FIDELITY, ROOMS_DIR
-from occplan.room import load_room, select_mounts
-from occplan.store import ResultStore
+from occplan.engine.executors import default_workers, make_executor
+from occplan.engine.paper import PAPER_FIDELITY, ROOMS_DIR
+from occplan.engine.store import ResultStore
+from occplan.engine.sweep import Sweep, run_sweep
+from occplan.model.room import load_room, select_mounts
 
 
 def main() -> None:

@@ -31,12 +31,12 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 import reference_likelihood as ref  # noqa: E402
 
-from occplan.priors import make_priors, parse_prior  # noqa: E402
-from occplan.room import load_room  # noqa: E402
+from occplan.model.room import load_room  # noqa: E402
+from occplan.model.visibility import build_visibility  # noqa: E402
+from occplan.model.world import resolve_cameras, simulate_world  # noqa: E402
+from occplan.priors.produce import make_priors, parse_prior  # noqa: E402
 from occplan.seeding import stream  # noqa: E402
-from occplan.tracker import Tracker, TrackerSettings, _kind  # noqa: E402
-from occplan.visibility import build_visibility  # noqa: E402
-from occplan.world import resolve_cameras, simulate_world  # noqa: E402
+from occplan.tracking.filter import Tracker, TrackerSettings, _kind  # noqa: E402
 
 
 def cpu() -> float:

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from occplan.camera import Cameras, in_field_of_view
-from occplan.room import Room, load_room, select_mounts
-from occplan.visibility import build_visibility
+from occplan.model.camera import Cameras, in_field_of_view
+from occplan.model.room import Room, load_room, select_mounts
+from occplan.model.visibility import build_visibility
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 

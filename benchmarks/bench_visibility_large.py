@@ -17,9 +17,9 @@ from types import ModuleType
 
 import numpy as np
 
-import occplan.visibility
-from occplan.camera import Cameras
-from occplan.room import room_from_dict
+import occplan.model.visibility
+from occplan.model.camera import Cameras
+from occplan.model.room import room_from_dict
 
 
 def big_room(n_vertices: int, n_occluders: int, n_mounts: int) -> dict:
@@ -78,7 +78,7 @@ def main() -> None:
         "--all-mounts", action="store_true", help="also build all 200 mounts of the large room"
     )
     args = ap.parse_args()
-    versions = [("this", occplan.visibility)]
+    versions = [("this", occplan.model.visibility)]
     if args.against:
         versions.append(("against", load_version(args.against)))
     cases = [((10_000, 1_000, 200), 4), ((400, 0, 64), 16), ((400, 0, 64), 32), ((400, 0, 64), 64)]

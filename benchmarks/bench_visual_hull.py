@@ -13,15 +13,15 @@ from __future__ import annotations
 import argparse
 import time
 
-from occplan.room import load_room
-from occplan.scanline import scan_geometry, simulate_scan_lines
-from occplan.visual_hull import (
+from occplan.model.room import load_room
+from occplan.model.world import resolve_cameras, simulate_world
+from occplan.priors.scanline import scan_geometry, simulate_scan_lines
+from occplan.priors.visual_hull import (
     HullSettings,
     hull_grid,
     visual_hull_polygons,
     visual_hull_priors,
 )
-from occplan.world import resolve_cameras, simulate_world
 
 
 def main() -> None:

@@ -11,9 +11,9 @@ import argparse
 import time
 from pathlib import Path
 
-from occplan.room import load_room
-from occplan.visibility import build_visibility
-from occplan.world import measure, resolve_cameras, simulate_motion, simulate_world
+from occplan.model.room import load_room
+from occplan.model.visibility import build_visibility
+from occplan.model.world import measure, resolve_cameras, simulate_motion, simulate_world
 
 ROOMS = Path(__file__).resolve().parents[1] / "rooms"
 NAMES = ("paper-sim", "paper-sim-open", "retail-store", "l-shaped", "airport-lounge")

@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 
 from occplan.errors import RoomError
-from occplan.room import load_room, room_from_dict, room_summary, select_mounts
+from occplan.model.room import load_room, room_from_dict, room_summary, select_mounts
 
 
 def corridor(length: float = 30.0, width: float = 6.0, spacing: float = 5.0) -> dict:

@@ -16,11 +16,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from occplan.experiments import Sweep, run_sweep
-from occplan.planner import EngineEvaluator, plan
-from occplan.report import write_report
-from occplan.room import load_room
-from occplan.store import open_store
+from occplan.engine.store import open_store
+from occplan.engine.sweep import Sweep, run_sweep
+from occplan.model.room import load_room
+from occplan.output.report import write_report
+from occplan.planning.plan import EngineEvaluator, plan
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 

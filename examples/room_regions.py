@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from occplan.camera import Cameras
-from occplan.room import load_room, room_summary, select_mounts
-from occplan.visibility import build_visibility
+from occplan.model.camera import Cameras
+from occplan.model.room import load_room, room_summary, select_mounts
+from occplan.model.visibility import build_visibility
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 

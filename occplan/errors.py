@@ -24,7 +24,20 @@ class RoomError(OccplanError):
 
 
 class InputError(OccplanError):
-    """Any other bad user input (a CLI option, a store file, an import file)."""
+    """Any other bad user input (a store file, an import file, a value out of range)."""
+
+
+class ParameterError(InputError):
+    """A bad value of one named parameter of the Python API (`n_particles`, `prior`, `steps`...).
+
+    The message names the parameter as the API spells it (`n_particles: must be at least 1, got
+    0`); the CLI prints the same reason under its own option name (`--particles: ...`), so no
+    layer below the CLI knows a flag."""
+
+    def __init__(self, parameter: str, reason: str) -> None:
+        self.parameter = parameter
+        self.reason = reason
+        super().__init__(f"{parameter}: {reason}")
 
 
 class WorkerError(OccplanError):

@@ -1,9 +1,9 @@
 """Plain NumPy reference of the tracker's likelihood, written straight from the paper (oracle).
 
-Independent of occplan.kernels: eq. 4 in the paper's own eigen-decomposition form (σ_m², α, θ_ms,
+Independent of occplan.tracking.kernels: eq. 4 in the paper's own eigen-decomposition form (σ_m², α, θ_ms,
 v1, v1', v2, φ), eq. 5 as a product over occluders, eq. 6 as the explicit inclusion-exclusion sum
 over every subset T of the cameras that do not see the object (masked by the partitioning of 4.3),
-the measurement density from occplan.camera (eqs. 1-2). Broadcasting over (L, N, K); exponential in
+the measurement density from occplan.model.camera (eqs. 1-2). Broadcasting over (L, N, K); exponential in
 the number of unseen cameras, as the paper's recursion is. Slow by design.
 
 `erf` is either scipy.special.erf (compare with the kernels' exact mode) or `erf_fast_np`, the same
@@ -18,8 +18,8 @@ import itertools
 import numpy as np
 from scipy.special import erf as scipy_erf
 
-from occplan.camera import Cameras, measurement_std, project
-from occplan.likelihood import SIGMA_FLOOR
+from occplan.model.camera import Cameras, measurement_std, project
+from occplan.tracking.likelihood import SIGMA_FLOOR
 
 _A = (0.0705230784, 0.0422820123, 0.0092705272, 0.0001520143, 0.0002765672, 0.0000430638)
 
@@ -144,7 +144,7 @@ def pattern_none(visible, seen, p_detect) -> np.ndarray:
 
 
 def measurement_loglik(points, z, cameras) -> np.ndarray:
-    """Σ_{i seen} log N(z_i; f h/d, σ_v²) with occplan.camera's eq. 1 and eq. 2."""
+    """Σ_{i seen} log N(z_i; f h/d, σ_v²) with occplan.model.camera's eq. 1 and eq. 2."""
     z = np.asarray(z, float)
     seen = np.isfinite(z)
     mean = project(cameras, points)

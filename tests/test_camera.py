@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from occplan.camera import Cameras, camera_frame, in_field_of_view, measurement_std, project
-from occplan.room import CameraModel, Mount
+from occplan.model.camera import Cameras, camera_frame, in_field_of_view, measurement_std, project
+from occplan.model.room import CameraModel, Mount
 
 
 def cams(*specs: tuple[tuple[float, float], float, dict]) -> Cameras:

@@ -10,11 +10,11 @@ import pytest
 import shapely
 from matplotlib.figure import Figure
 
-from occplan.camera import Cameras
 from occplan.cli import main
-from occplan.plot import draw_plan
-from occplan.room import load_room, select_mounts
-from occplan.visibility import build_visibility
+from occplan.model.camera import Cameras
+from occplan.model.room import load_room, select_mounts
+from occplan.model.visibility import build_visibility
+from occplan.output.plot import draw_plan
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 

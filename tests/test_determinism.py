@@ -17,14 +17,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from occplan.camera import Cameras
-from occplan.executors import DaskExecutor, LocalExecutor
-from occplan.experiments import Sweep, run_sweep
-from occplan.room import Room, load_room, select_mounts
-from occplan.runs import run_once
-from occplan.store import dumps
-from occplan.tracker import TrackerSettings
-from occplan.world import simulate_world
+from occplan.engine.executors import DaskExecutor, LocalExecutor
+from occplan.engine.run import run_once
+from occplan.engine.store import dumps
+from occplan.engine.sweep import Sweep, run_sweep
+from occplan.model.camera import Cameras
+from occplan.model.room import Room, load_room, select_mounts
+from occplan.model.world import simulate_world
+from occplan.tracking.filter import TrackerSettings
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from test_experiments import FakeResult, comparable, fake_run, small_sweep
 
+from occplan.engine.executors import DaskExecutor, LocalExecutor, make_executor
+from occplan.engine.store import ResultStore
+from occplan.engine.sweep import run_sweep
 from occplan.errors import InputError
-from occplan.executors import DaskExecutor, LocalExecutor, make_executor
-from occplan.experiments import run_sweep
-from occplan.room import load_room
-from occplan.store import ResultStore
+from occplan.model.room import load_room
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 TESTS = Path(__file__).resolve().parent
@@ -83,10 +83,10 @@ _CHILD = textwrap.dedent(
     import sys
     sys.path.insert(0, {tests!r})
     from test_experiments import FakeResult, fake_run, small_sweep
-    from occplan.executors import LocalExecutor
-    from occplan.experiments import SweepInterrupted, run_sweep
-    from occplan.room import load_room
-    from occplan.store import ResultStore
+    from occplan.engine.executors import LocalExecutor
+    from occplan.engine.sweep import SweepInterrupted, run_sweep
+    from occplan.model.room import load_room
+    from occplan.engine.store import ResultStore
 
     room = load_room({room!r})
     with ResultStore(sys.argv[1]) as store:
@@ -169,8 +169,8 @@ def test_an_interrupted_sweep_resumes_with_nothing_lost(room, reference, tmp_pat
 
 
 def test_real_runs_are_identical_on_every_executor(room):
-    """End to end with occplan.runs.run_once (tiny sizes): in-process, process pool, Dask."""
-    from occplan.experiments import Sweep
+    """End to end with occplan.engine.run.run_once (tiny sizes): in-process, process pool, Dask."""
+    from occplan.engine.sweep import Sweep
 
     sw = Sweep(
         room=room,
@@ -229,8 +229,8 @@ def test_a_script_without_the_main_guard_gets_a_clear_error(tmp_path):
             sys.path.insert(0, {str(TESTS)!r})
             from test_experiments import FakeResult, fake_run, small_sweep
             from occplan.errors import WorkerError
-            from occplan.experiments import run_sweep
-            from occplan.room import load_room
+            from occplan.engine.sweep import run_sweep
+            from occplan.model.room import load_room
 
             room = load_room({str(ROOMS / "paper-sim-open.toml")!r})
             try:

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from occplan.errors import InputError
-from occplan.experiments import (
+from occplan.engine.store import ResultStore
+from occplan.engine.sweep import (
     MODEL_VERSION,
     RunConfig,
     Sweep,
@@ -25,15 +25,15 @@ from occplan.experiments import (
     run_sweep,
     summarize,
 )
-from occplan.room import load_room
+from occplan.errors import InputError
+from occplan.model.room import load_room
 from occplan.seeding import run_seed
-from occplan.store import ResultStore
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 
 
 # ---------------------------------------------------------------------------------------------
-# A small deterministic stand-in for occplan.runs.run_once (same signature), used by the engine
+# A small deterministic stand-in for occplan.engine.run.run_once (same signature), used by the engine
 # tests of this file, test_executors.py and test_store.py.
 # ---------------------------------------------------------------------------------------------
 
@@ -322,7 +322,7 @@ def test_sweep_command_end_to_end(tmp_path, capsys):
 
 
 def test_model_version_follows_the_code_not_its_comments(tmp_path):
-    from occplan.experiments import code_fingerprint
+    from occplan.engine.sweep import code_fingerprint
 
     src = tmp_path / "world.py"
     src.write_text('"""Doc."""\n\ndef step(x):\n    """Move."""\n    return x + 1  # one\n')
@@ -339,7 +339,7 @@ def test_the_fingerprint_covers_every_simulation_source_and_sees_any_edit(tmp_pa
     fingerprint, a file nobody imports is not, and an edit to any covered file changes it."""
     import shutil
 
-    from occplan.experiments import PACKAGE_ROOT, code_fingerprint, simulation_sources
+    from occplan.engine.sweep import PACKAGE_ROOT, code_fingerprint, simulation_sources
 
     pkg = tmp_path / "occplan"
     shutil.copytree(PACKAGE_ROOT, pkg, ignore=shutil.ignore_patterns("__pycache__"))

@@ -54,15 +54,10 @@ def _cli(args: list[str]) -> dict:
 
 def collect_runs() -> dict:
     """Every field of each RunResult: paper-sim-open, N = 4, M = 40, each prior mode, two runs."""
-    try:
-        from occplan.engine.run import run_once
-        from occplan.model.room import load_room
-        from occplan.tracking.filter import TrackerSettings
-    except ImportError:  # the layout before issue 11, where the fixture was made
-        from occplan.room import load_room
-        from occplan.runs import run_once
-        from occplan.tracker import TrackerSettings
+    from occplan.engine.run import run_once
+    from occplan.model.room import load_room
     from occplan.seeding import run_seed
+    from occplan.tracking.filter import TrackerSettings
 
     room = load_room(ROOMS / f"{RUN_ROOM}.toml")
     s = RUN_SIZE

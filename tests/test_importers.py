@@ -16,8 +16,8 @@ from shapely.geometry import Point, Polygon, box
 
 from occplan.cli import main
 from occplan.errors import InputError
-from occplan.importers import ImportOptions, import_room, room_toml, write_room
-from occplan.room import load_room
+from occplan.model.importers import ImportOptions, import_room, room_toml, write_room
+from occplan.model.room import load_room
 
 W, D = 10.0, 8.0  # the test room, metres
 FURN = [(2, 2), (3, 2), (3, 3), (2, 3)]  # a 1 x 1 closed occluder

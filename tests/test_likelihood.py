@@ -17,10 +17,12 @@ from reference_likelihood import (
 from scipy.special import erf
 from scipy.stats import norm
 
-from occplan import kernels
-from occplan.camera import Cameras, in_field_of_view, measurement_std, project
 from occplan.errors import InputError
-from occplan.likelihood import (
+from occplan.model.camera import Cameras, in_field_of_view, measurement_std, project
+from occplan.model.room import Mount, load_room, select_mounts
+from occplan.model.visibility import build_visibility
+from occplan.tracking import kernels
+from occplan.tracking.likelihood import (
     GaussianPriors,
     Likelihood,
     all_clear_probability,
@@ -28,8 +30,6 @@ from occplan.likelihood import (
     occlusion_probability,
     pattern_probability,
 )
-from occplan.room import Mount, load_room, select_mounts
-from occplan.visibility import build_visibility
 
 D = 3.33
 

@@ -1,4 +1,4 @@
-"""Random-waypoint motion and the free-space geometry (occplan.motion), against shapely oracles."""
+"""Random-waypoint motion and the free-space geometry (occplan.model.motion), against shapely oracles."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import shapely
 
-from occplan.motion import FreeSpace, MotionParams, Regime, sample_free_points, walk
-from occplan.room import load_room, room_from_dict
+from occplan.model.motion import FreeSpace, MotionParams, Regime, sample_free_points, walk
+from occplan.model.room import load_room, room_from_dict
 
 ROOMS = Path(__file__).resolve().parents[1] / "rooms"
 

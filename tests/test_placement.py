@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from occplan import placement as pl
-from occplan.camera import Cameras, measurement_std, project
-from occplan.room import load_room, room_from_dict
+from occplan.model.camera import Cameras, measurement_std, project
+from occplan.model.room import load_room, room_from_dict
+from occplan.planning import placement as pl
 
 ROOMS = ("rooms/paper-sim.toml", "rooms/paper-sim-open.toml")
 

@@ -13,10 +13,10 @@ from functools import cache
 import numpy as np
 import pytest
 
-from occplan import planner
+from occplan.engine.sweep import canonical_prior, prior_sigma_v
 from occplan.errors import InputError
-from occplan.experiments import canonical_prior, prior_sigma_v
-from occplan.room import load_room, room_from_dict
+from occplan.model.room import load_room, room_from_dict
+from occplan.planning import plan as planner
 
 ROOM = "rooms/paper-sim.toml"
 FAST = {"max_cameras": 5, "n_grid": 60}
@@ -376,8 +376,8 @@ def stand_in_run(room, mounts, n_occluders, prior, steps, seed, settings):
 
 
 def test_a_repeated_plan_reuses_the_results_store(tmp_path):
-    from occplan.executors import LocalExecutor
-    from occplan.store import open_store
+    from occplan.engine.executors import LocalExecutor
+    from occplan.engine.store import open_store
 
     results = []
     for _ in range(2):
@@ -414,9 +414,9 @@ def test_plans_every_sample_room(path):
 
 
 def test_plans_with_the_real_simulation(tmp_path):
-    """End to end through the experiment engine and occplan.runs.run_once, at a tiny fidelity."""
-    from occplan.executors import LocalExecutor
-    from occplan.store import open_store
+    """End to end through the experiment engine and occplan.engine.run.run_once, at a tiny fidelity."""
+    from occplan.engine.executors import LocalExecutor
+    from occplan.engine.store import open_store
 
     d = load_room("rooms/paper-sim-open.toml").to_dict()
     d["costs"]["prior_modes"] = [{"mode": "none"}, {"mode": "perfect", "cost": 5}]

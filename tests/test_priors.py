@@ -1,4 +1,4 @@
-"""Occluder priors (occplan.priors): spellings, the extremes, the KF against a textbook oracle, NEES
+"""Occluder priors (occplan.priors.produce): spellings, the extremes, the KF against a textbook oracle, NEES
 consistency, the mode registry and the `priors` command."""
 
 from __future__ import annotations
@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from occplan.errors import InputError
-from occplan.priors import (
+from occplan.model.room import load_room
+from occplan.model.world import WorldTrace, simulate_motion
+from occplan.priors.produce import (
     PRIOR_PRODUCERS,
     OccluderPriors,
     PriorSpec,
@@ -21,8 +23,6 @@ from occplan.priors import (
     register_prior_mode,
     rmse_max,
 )
-from occplan.room import load_room
-from occplan.world import WorldTrace, simulate_motion
 
 ROOMS = Path(__file__).resolve().parents[1] / "rooms"
 

@@ -15,8 +15,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from occplan.camera import Cameras, project
-from occplan.likelihood import (
+from occplan.model.camera import Cameras, project
+from occplan.model.room import Room, load_room, room_from_dict
+from occplan.model.visibility import build_visibility
+from occplan.seeding import stream
+from occplan.tracking.filter import Tracker, TrackerSettings, track
+from occplan.tracking.likelihood import (
     GaussianPriors,
     Likelihood,
     all_clear_probability,
@@ -24,10 +28,6 @@ from occplan.likelihood import (
     occlusion_probability,
     pattern_probability,
 )
-from occplan.room import Room, load_room, room_from_dict
-from occplan.seeding import stream
-from occplan.tracker import Tracker, TrackerSettings, track
-from occplan.visibility import build_visibility
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 FUZZ = int(os.environ.get("OCCPLAN_FUZZ_SCALE", "1"))
@@ -187,7 +187,7 @@ def test_pattern_probabilities_sum_to_one_over_patterns(data, diameter: float) -
     """p(η | x) is a distribution over the 2^N patterns (clear views detected for sure): eq. 6's
     inclusion-exclusion sums to exactly 1 over η for any set function p_S with p_∅ = 1, so the
     sum is 1, except that a pattern whose sum comes out negative (approximation (d) overshooting,
-    documented in occplan.likelihood) is clamped to 0, which can only raise the total."""
+    documented in occplan.tracking.likelihood) is clamped to 0, which can only raise the total."""
     cams = paper_cameras().subset([0, 2, 4])
     pts = data.draw(points(4))
     means, covs = data.draw(priors(pts, 3))
@@ -364,8 +364,8 @@ def test_impossible_pattern_everywhere_keeps_a_finite_cloud() -> None:
 def test_tracking_with_degenerate_priors_is_finite(cov: np.ndarray) -> None:
     """A short run with occluder priors that are singular, tiny or huge, one of them on a camera,
     gives finite estimates and RMSE."""
-    from occplan.priors import OccluderPriors
-    from occplan.world import simulate_world
+    from occplan.model.world import simulate_world
+    from occplan.priors.produce import OccluderPriors
 
     room = paper_room()
     cams = paper_cameras().subset([0, 2, 4, 6])

@@ -31,11 +31,11 @@ from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon, box
 from typer.testing import CliRunner
 
-from occplan.camera import Cameras, in_field_of_view
 from occplan.cli import app
 from occplan.errors import OccplanError, RoomError
-from occplan.room import load_room, room_from_dict
-from occplan.visibility import build_visibility
+from occplan.model.camera import Cameras, in_field_of_view
+from occplan.model.room import load_room, room_from_dict
+from occplan.model.visibility import build_visibility
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 SAMPLE_ROOMS = sorted(ROOMS.glob("*.toml"))
@@ -317,7 +317,7 @@ def test_wall_camera_when_the_overlay_drops_its_view() -> None:
 @settings(max_examples=10 * FUZZ, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(room_docs)
 def test_generated_rooms_validate_from_toml_and_json(doc: dict) -> None:
-    from occplan.importers import room_toml
+    from occplan.model.importers import room_toml
 
     with tempfile.TemporaryDirectory() as tmp:
         j = Path(tmp) / "room.json"
@@ -606,7 +606,7 @@ def test_mutated_rooms_give_the_documented_one_line_error(
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / ("bad.json" if not as_toml else "bad.toml")
         if as_toml:
-            from occplan.importers import room_toml
+            from occplan.model.importers import room_toml
 
             try:  # the importer's TOML writer; JSON where it cannot say the mutated value
                 text = room_toml(bad)
@@ -747,7 +747,7 @@ def import_source(ext: str) -> bytes:
 
 def test_uncorrupted_import_sources_import(tmp_path: Path) -> None:
     """The fuzz below starts from files that do import (so it tests corruption, not bad fixtures)."""
-    from occplan.importers import import_room, write_room
+    from occplan.model.importers import import_room, write_room
 
     for ext in IMPORT_FORMATS:
         path = tmp_path / f"plan.{ext}"
@@ -777,7 +777,7 @@ def test_uncorrupted_import_sources_import(tmp_path: Path) -> None:
 @example(ext="obj", edits=[("delete", 0.5, 4)])  # 2-D vertices: mesh.bounds[:, 2] failed
 @example(ext="glb", edits=[("flip", 0.75, 1)])  # a face index beyond the vertices
 def test_corrupted_cad_and_mesh_files_import_or_fail_cleanly(ext: str, edits: list) -> None:
-    from occplan.importers import import_room, write_room
+    from occplan.model.importers import import_room, write_room
 
     data = bytearray(import_source(ext))
     rng = np.random.default_rng(len(edits))

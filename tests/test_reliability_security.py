@@ -24,7 +24,7 @@ import pytest
 import occplan
 from occplan.cli import main
 from occplan.errors import InputError, OccplanError
-from occplan.room import load_room, room_from_dict
+from occplan.model.room import load_room, room_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = Path(occplan.__file__).resolve().parent
@@ -120,7 +120,7 @@ def test_the_package_never_evaluates_or_unpickles() -> None:
 
 def test_a_trace_with_a_pickled_array_is_refused_unopened(tmp_path: Path) -> None:
     """A .npz whose arrays hold a pickle (an object array) is an InputError; the pickle never runs."""
-    from occplan.world import TRACE_FORMAT, WorldTrace
+    from occplan.model.world import TRACE_FORMAT, WorldTrace
 
     marker = tmp_path / "PWNED"
     evil = tmp_path / "trace.npz"
@@ -145,7 +145,7 @@ def test_a_trace_with_a_pickled_array_is_refused_unopened(tmp_path: Path) -> Non
 
 
 def test_a_store_row_holding_a_pickle_is_an_error_never_unpickled(tmp_path, capsys) -> None:
-    from occplan.store import ResultStore
+    from occplan.engine.store import ResultStore
 
     path = tmp_path / "r.sqlite"
     marker = tmp_path / "PWNED"
@@ -249,7 +249,7 @@ def planned(tmp_path_factory):
     --report, run in an empty working directory: (cwd, report dir, files before, files after)."""
     import test_planner
 
-    from occplan import planner
+    from occplan.planning import plan as planner
 
     class Fake(test_planner.FakeEvaluator):
         def __init__(self, **_kw):
@@ -312,7 +312,8 @@ def test_report_html_renders_user_strings_as_text(tmp_path) -> None:
     are PNG bytes; the full `occplan plan --report` run is the slow test below)."""
     import test_planner
 
-    from occplan import planner, report
+    from occplan.output import report
+    from occplan.planning import plan as planner
 
     room = load_room(hostile_room_file(tmp_path / "room.json"))
     p = planner.plan(
@@ -339,7 +340,8 @@ def test_report_markdown_renders_user_strings_as_text(tmp_path) -> None:
     be closed early by backticks in it."""
     import test_planner
 
-    from occplan import planner, report
+    from occplan.output import report
+    from occplan.planning import plan as planner
 
     room = load_room(hostile_room_file(tmp_path / "room.json"))
     p = planner.plan(
@@ -502,8 +504,8 @@ def test_a_tls_scheduler_address_is_used_with_tls_and_the_given_files(tls_cluste
     encryption required and the results equal an in-process sweep."""
     from test_experiments import FakeResult, comparable, fake_run, small_sweep
 
-    from occplan.executors import DaskExecutor, tls_security
-    from occplan.experiments import run_sweep
+    from occplan.engine.executors import DaskExecutor, tls_security
+    from occplan.engine.sweep import run_sweep
 
     cluster, sec = tls_cluster
     assert cluster.scheduler_address.startswith("tls://")
@@ -522,7 +524,7 @@ def test_a_tls_scheduler_with_a_certificate_of_another_ca_is_not_trusted(tls_clu
     """The client verifies the scheduler: with another CA the connection fails (a clear error)."""
     from distributed import Security
 
-    from occplan.executors import DaskExecutor, tls_security
+    from occplan.engine.executors import DaskExecutor, tls_security
 
     cluster, _ = tls_cluster
     other = tls_security(*_pem_files(Security.temporary(), tmp_path))

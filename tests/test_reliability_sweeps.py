@@ -24,10 +24,10 @@ import pytest
 from test_experiments import FakeResult, comparable, fake_run, small_sweep
 
 from occplan.cli import main
+from occplan.engine.store import ResultStore
+from occplan.engine.sweep import run_sweep
 from occplan.errors import InputError
-from occplan.experiments import run_sweep
-from occplan.room import load_room
-from occplan.store import ResultStore
+from occplan.model.room import load_room
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 ROOM_FILE = ROOMS / "paper-sim-open.toml"
@@ -84,10 +84,10 @@ _CHILD = textwrap.dedent(
     import json, sys
     sys.path.insert(0, {tests!r})
     from test_experiments import FakeResult, fake_run, small_sweep
-    from occplan.executors import LocalExecutor
-    from occplan.experiments import run_sweep
-    from occplan.room import load_room
-    from occplan.store import ResultStore
+    from occplan.engine.executors import LocalExecutor
+    from occplan.engine.sweep import run_sweep
+    from occplan.model.room import load_room
+    from occplan.engine.store import ResultStore
 
     room = load_room({room!r})
     kw = {{k: tuple(v) if isinstance(v, list) else v for k, v in json.loads(sys.argv[2]).items()}}
@@ -209,7 +209,7 @@ class _KillAWorker:
 
 @pytest.mark.slow  # ~15 s: a cluster of worker processes, one killed and restarted
 def test_a_dask_worker_killed_mid_sweep_is_replaced(room, reference, tmp_path, monkeypatch):
-    from occplan.executors import DaskExecutor
+    from occplan.engine.executors import DaskExecutor
 
     monkeypatch.setenv("OCCPLAN_FAKE_DELAY", "0.1")  # inherited by the worker processes
     store = tmp_path / "r.sqlite"

@@ -10,9 +10,10 @@ import re
 import pytest
 from test_planner import FAST, FakeEvaluator
 
-from occplan import planner, report
 from occplan.cli import main
-from occplan.room import load_room, room_from_dict
+from occplan.model.room import load_room, room_from_dict
+from occplan.output import report
+from occplan.planning import plan as planner
 
 HOSTILE = "<script>alert('x')</script> & Co"
 FILES = ("report.html", "report.md", "report.json", "placement.csv")

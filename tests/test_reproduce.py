@@ -12,7 +12,7 @@ import pytest
 import shapely
 
 from occplan.cli import main
-from occplan.reproduce import (
+from occplan.engine.paper import (
     COLUMNS,
     FIG15_STEPS,
     QUICK_FIDELITY,
@@ -22,8 +22,8 @@ from occplan.reproduce import (
     lab_path,
     required_rmse_occ,
 )
-from occplan.room import load_room
-from occplan.store import ResultStore
+from occplan.engine.store import ResultStore
+from occplan.model.room import load_room
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from occplan.errors import InputError
-from occplan.resampling import RESAMPLERS, get_resampler, residual, systematic
+from occplan.tracking.resampling import RESAMPLERS, get_resampler, residual, systematic
 
 SCHEMES = sorted(RESAMPLERS)
 

@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 
 from occplan.cli import app
 from occplan.errors import InputError, RoomError
-from occplan.room import load_room, room_from_dict, select_mounts
+from occplan.model.room import load_room, room_from_dict, select_mounts
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 SAMPLE_ROOMS = sorted(ROOMS.glob("*.toml"))

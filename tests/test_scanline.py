@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 import shapely
 
-from occplan.camera import Cameras, measurement_std, project
-from occplan.room import load_room, room_from_dict
-from occplan.scanline import (
+from occplan.model.camera import Cameras, measurement_std, project
+from occplan.model.room import load_room, room_from_dict
+from occplan.model.visibility import build_visibility
+from occplan.model.world import resolve_cameras
+from occplan.priors.scanline import (
     column_to_z,
     find_blobs,
     render_scan_lines,
@@ -17,8 +19,6 @@ from occplan.scanline import (
     simulate_scan_lines,
     z_to_column,
 )
-from occplan.visibility import build_visibility
-from occplan.world import resolve_cameras
 
 ROOMS = "rooms"
 

@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 
 from occplan.cli import main
+from occplan.engine.store import EXPORT_COLUMNS, ResultStore
+from occplan.engine.sweep import MODEL_VERSION
 from occplan.errors import InputError
-from occplan.experiments import MODEL_VERSION
-from occplan.store import EXPORT_COLUMNS, ResultStore
 
 CONFIG = {
     "room_hash": "ab" * 32,
@@ -117,7 +117,7 @@ def test_missing_store_for_reading(tmp_path):
 
 _WRITER = """
 import sys, time
-from occplan.store import ResultStore
+from occplan.engine.store import ResultStore
 cfg = {"room_hash": "ab" * 32, "cameras": ["c1"], "prior": "none", "n_occluders": 1, "steps": 1,
        "particles": 1, "resampler": "systematic", "seed": 1, "run": 0, "model_version": "1"}
 s = ResultStore(sys.argv[1])

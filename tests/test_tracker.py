@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 import shapely
 
-from occplan.camera import in_field_of_view, measurement_std, project
 from occplan.cli import main
+from occplan.engine.run import RunResult, run_detailed, run_once
 from occplan.errors import InputError
-from occplan.motion import MotionParams
-from occplan.priors import make_priors
-from occplan.room import load_room
-from occplan.runs import RunResult, run_detailed, run_once
+from occplan.model.camera import in_field_of_view, measurement_std, project
+from occplan.model.motion import MotionParams
+from occplan.model.room import load_room
+from occplan.model.world import NaNCause, WorldTrace, resolve_cameras
+from occplan.priors.produce import make_priors
 from occplan.seeding import stream
-from occplan.tracker import Tracker, TrackerSettings, track
-from occplan.world import NaNCause, WorldTrace, resolve_cameras
+from occplan.tracking.filter import Tracker, TrackerSettings, track
 
 ROOM = "rooms/paper-sim-open.toml"
 

@@ -12,10 +12,10 @@ import pytest
 import shapely
 from numba import njit
 
-from occplan.camera import Cameras, in_field_of_view
 from occplan.errors import InputError
-from occplan.room import Room, load_room, room_from_dict, select_mounts
-from occplan.visibility import (
+from occplan.model.camera import Cameras, in_field_of_view
+from occplan.model.room import Room, load_room, room_from_dict, select_mounts
+from occplan.model.visibility import (
     MAX_REGION_CAMERAS,
     VisibilityMap,
     build_visibility,

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 import shapely
 
-from occplan.camera import Cameras
-from occplan.priors import make_priors
-from occplan.room import load_room
-from occplan.scanline import render_scan_lines, scan_geometry, simulate_scan_lines
-from occplan.visual_hull import (
+from occplan.model.camera import Cameras
+from occplan.model.room import load_room
+from occplan.model.world import resolve_cameras, simulate_world
+from occplan.priors.produce import make_priors
+from occplan.priors.scanline import render_scan_lines, scan_geometry, simulate_scan_lines
+from occplan.priors.visual_hull import (
     HullSettings,
     hull_grid,
     hull_occupancy,
@@ -21,7 +22,6 @@ from occplan.visual_hull import (
     visual_hull_polygons,
     visual_hull_priors,
 )
-from occplan.world import resolve_cameras, simulate_world
 
 D = 3.33
 EXACT = HullSettings(margin_sigmas=0.0, support="none")

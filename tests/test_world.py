@@ -1,4 +1,4 @@
-"""The simulated world (occplan.world): determinism, common random numbers, eq. 1-2 measurement
+"""The simulated world (occplan.model.world): determinism, common random numbers, eq. 1-2 measurement
 statistics, NaN causes in constructed scenes, trace files, and the `simulate` command."""
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from occplan.camera import Cameras, measurement_std, project
 from occplan.errors import InputError
-from occplan.room import load_room, room_from_dict
-from occplan.world import NaNCause, WorldTrace, measure, simulate_motion, simulate_world
+from occplan.model.camera import Cameras, measurement_std, project
+from occplan.model.room import load_room, room_from_dict
+from occplan.model.world import NaNCause, WorldTrace, measure, simulate_motion, simulate_world
 
 ROOMS = Path(__file__).resolve().parents[1] / "rooms"
 

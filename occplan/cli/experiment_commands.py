@@ -1,6 +1,6 @@
 """CLI commands of the experiment engine: `sweep`, `reproduce`, `store info|export|prune`.
 
-A thin layer over occplan.experiments, occplan.executors, occplan.store and occplan.reproduce:
+A thin layer over occplan.engine.sweep, occplan.engine.executors, occplan.engine.store and occplan.engine.paper:
 parsing, progress, tables and files only.
 """
 
@@ -35,7 +35,7 @@ def _out_dir(out: Path | None) -> None:
 
 
 def _executor(executor: str, workers: int | None, scheduler: str | None, tls: tuple) -> Any:
-    from occplan.executors import make_executor, tls_security
+    from occplan.engine.executors import make_executor, tls_security
 
     security = None
     if scheduler and scheduler.startswith("tls://"):
@@ -64,7 +64,7 @@ def summary_table(room: Any, summaries: list[Any], title: str) -> Table:
     """One row per configuration: mean RMSE_tr over runs with the half-width of its 95% CI."""
     from rich import box
 
-    from occplan.experiments import camera_set_label
+    from occplan.engine.sweep import camera_set_label
 
     t = Table(
         title=title,
@@ -123,7 +123,7 @@ SUMMARY_COLUMNS = (
 
 def write_summaries(out: Path, room: Any, result: Any, settings: dict[str, Any]) -> None:
     """sweep.csv (one row per configuration) and sweep.json (configurations and every run)."""
-    from occplan.experiments import camera_set_label
+    from occplan.engine.sweep import camera_set_label
 
     out.mkdir(parents=True, exist_ok=True)
     summaries = result.summaries()
@@ -149,7 +149,7 @@ def write_summaries(out: Path, room: Any, result: Any, settings: dict[str, Any])
                     s.ms_per_step,
                 ]
             )
-    from occplan.store import plain
+    from occplan.engine.store import plain
 
     doc = {
         "room": room.name,
@@ -212,7 +212,8 @@ def sweep(
 
     Same numbers whichever executor and worker count.
     """
-    from occplan.experiments import (
+    from occplan.engine.store import open_store
+    from occplan.engine.sweep import (
         Sweep,
         SweepInterrupted,
         parse_camera_sets,
@@ -220,8 +221,7 @@ def sweep(
         parse_priors,
         run_sweep,
     )
-    from occplan.room import load_room
-    from occplan.store import open_store
+    from occplan.model.room import load_room
 
     room = load_room(room_file)
     _out_dir(out)
@@ -260,7 +260,7 @@ def sweep(
     if out is not None:
         write_summaries(out, room, result, settings)
     if json_out:
-        from occplan.store import plain
+        from occplan.engine.store import plain
 
         doc = [s.to_dict() for s in result.summaries()]
         sys.stdout.write(json.dumps(plain(doc), indent=1) + "\n")
@@ -307,9 +307,9 @@ def reproduce(
     store: Path = typer.Option(None, "--store", help=STORE_HELP),
 ) -> None:
     """Reproduce the paper's figures 9-13 and 15: a CSV, a PNG and a Markdown section each."""
-    from occplan.experiments import SweepInterrupted
-    from occplan.reproduce import FIGURES, reproduce_figures
-    from occplan.store import open_store
+    from occplan.engine.paper import FIGURES, reproduce_figures
+    from occplan.engine.store import open_store
+    from occplan.engine.sweep import SweepInterrupted
 
     names: list[str] = []
     for f in figures:
@@ -376,8 +376,8 @@ def store_info(store: Path = typer.Option(None, "--store", help=STORE_HELP)) -> 
     """Runs, rooms, model versions and size of the store."""
     import datetime as dt
 
-    from occplan.experiments import MODEL_VERSION
-    from occplan.store import open_store
+    from occplan.engine.store import open_store
+    from occplan.engine.sweep import MODEL_VERSION
 
     with open_store(store, create=False) as st:
         info = st.info()
@@ -414,7 +414,7 @@ def store_export(
     ),
 ) -> None:
     """Export every run as CSV (one row per run: config and headline results)."""
-    from occplan.store import open_store
+    from occplan.engine.store import open_store
 
     with open_store(store, create=False) as st:
         if output is None:
@@ -442,13 +442,13 @@ def store_prune(
     dry_run: bool = typer.Option(False, "--dry-run", help="Only count what would be removed."),
 ) -> None:
     """Remove runs matching every given filter (at least one)."""
-    from occplan.experiments import MODEL_VERSION
-    from occplan.store import open_store
+    from occplan.engine.store import open_store
+    from occplan.engine.sweep import MODEL_VERSION
 
     room_hash = None
     if room is not None:
         if Path(room).is_file():
-            from occplan.room import load_room
+            from occplan.model.room import load_room
 
             room_hash = load_room(room).content_hash
         elif re.fullmatch(r"[0-9a-f]{4,64}", room):

@@ -1,4 +1,4 @@
-"""`occplan plan`: recommend camera count, placement and prior mode (a thin layer over occplan.planner).
+"""`occplan plan`: recommend camera count, placement and prior mode (a thin layer over occplan.planning.plan).
 
 Exit codes: 0 a recommendation was found, 3 nothing meets the target (the report is still written),
 2 bad input, 130 interrupted (finished runs stay in the store).
@@ -29,7 +29,7 @@ def _fmt(x: float | None, digits: int = 3) -> str:
 
 def _summary(plan: Any) -> None:
     """The rich terminal summary: recommendation, trade-offs, refined configurations."""
-    from occplan.report import format_cost, prior_phrase
+    from occplan.output.report import format_cost, prior_phrase
 
     room, u, cur = plan.room, plan.room.units, plan.room.costs.currency
     conf = f"{plan.confidence:.0%}"
@@ -160,12 +160,12 @@ def plan_command(
     nothing meets the target (the report still says what would be needed).
     """
     from occplan.cli.experiment_commands import _executor
-    from occplan.experiments import RichProgress, SweepInterrupted
-    from occplan.planner import EngineEvaluator, fidelity_of, parse_occluders
-    from occplan.planner import plan as make_plan
-    from occplan.report import plan_json, write_report
-    from occplan.room import load_room
-    from occplan.store import open_store
+    from occplan.engine.store import open_store
+    from occplan.engine.sweep import RichProgress, SweepInterrupted
+    from occplan.model.room import load_room
+    from occplan.output.report import plan_json, write_report
+    from occplan.planning.plan import EngineEvaluator, fidelity_of, parse_occluders
+    from occplan.planning.plan import plan as make_plan
 
     room = load_room(room_file)
     if report is not None:  # a bad --report fails now, not after hours of planning

@@ -1,5 +1,5 @@
-"""CLI commands on room files: validate, show, regions, import (thin layer over occplan.room and
-occplan.visibility)."""
+"""CLI commands on room files: validate, show, regions, import (thin layer over occplan.model.room and
+occplan.model.visibility)."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def validate(
     Exit code 0 when every file is valid, 2 when any is not.
     """
     from occplan.errors import RoomError
-    from occplan.room import load_room, room_summary
+    from occplan.model.room import load_room, room_summary
 
     failed = 0
     for path in rooms:
@@ -101,7 +101,7 @@ def import_room_command(
     """Import a room from a DXF floor plan, a 3-D mesh or GeoJSON and write an occplan-room/1 file."""
     from rich.markup import escape
 
-    from occplan.importers import ImportOptions, read_floor_plan, room_document, write_room
+    from occplan.model.importers import ImportOptions, read_floor_plan, room_document, write_room
 
     layers = tuple(s.strip() for v in occluder_layer or [] for s in v.split(",") if s.strip())
     opts = ImportOptions(
@@ -164,9 +164,9 @@ _PLAN_SUFFIXES = (".png", ".svg", ".pdf")
 
 def _visibility_for(room_path: Path, cameras: str | None):
     """Load the room, resolve --cameras and build its visibility map."""
-    from occplan.camera import Cameras
-    from occplan.room import load_room, select_mounts
-    from occplan.visibility import build_visibility
+    from occplan.model.camera import Cameras
+    from occplan.model.room import load_room, select_mounts
+    from occplan.model.visibility import build_visibility
 
     room = load_room(room_path)
     cams = Cameras.from_mounts(select_mounts(room, cameras))
@@ -200,7 +200,7 @@ def show(
     """Draw the plan: floor, static occluders, mounts with FOV wedges, and the regions shaded by
     how many cameras see them, with legend and scale bar."""
     from occplan.errors import InputError
-    from occplan.plot import plan_figure
+    from occplan.output.plot import plan_figure
 
     if output.suffix.lower() not in _PLAN_SUFFIXES:
         raise InputError(

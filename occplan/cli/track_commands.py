@@ -1,5 +1,5 @@
 """CLI command `track`: R full runs (world, priors, ASIR tracker) and their RMSE_tr. Thin layer over
-occplan.runs."""
+occplan.engine.run."""
 
 from __future__ import annotations
 
@@ -42,14 +42,14 @@ def track_command(
 ) -> None:
     """Track the object through R simulated runs (paper sections 4-5) and report RMSE_tr, the RMS of
     the 2-D tracking error over all steps, with a 95% interval over runs."""
+    from occplan.engine.run import rmse_ci95, run_detailed
     from occplan.errors import InputError
-    from occplan.priors import parse_prior
-    from occplan.room import load_room
-    from occplan.runs import rmse_ci95, run_detailed
+    from occplan.model.room import load_room
+    from occplan.model.visibility import build_visibility
+    from occplan.model.world import resolve_cameras
+    from occplan.priors.produce import parse_prior
     from occplan.seeding import run_seed
-    from occplan.tracker import TrackerSettings
-    from occplan.visibility import build_visibility
-    from occplan.world import resolve_cameras
+    from occplan.tracking.filter import TrackerSettings
 
     room = load_room(room_path)
     m = room.crowd.count if occluders is None else occluders
@@ -153,7 +153,7 @@ def _finite(v: float) -> float | None:
 def _plot_run(room, detail, path: Path) -> None:
     from matplotlib.figure import Figure
 
-    from occplan.plot import draw_plan
+    from occplan.output.plot import draw_plan
 
     trace, est = detail.trace, detail.track.estimates
     fig = Figure(figsize=(8.0, 6.2), dpi=150)

@@ -1,5 +1,5 @@
 """CLI commands on the simulated world: `simulate` (the world alone) and `priors` (RMSE_occ and
-RMSE_max of an occluder-prior mode). Thin layer over occplan.world and occplan.priors."""
+RMSE_max of an occluder-prior mode). Thin layer over occplan.model.world and occplan.priors.produce."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ CAUSE_COLORS = {  # line-of-sight colours in the animation, by NaNCause
 
 
 def _load(room_path: Path):
-    from occplan.room import load_room
+    from occplan.model.room import load_room
 
     return load_room(room_path)
 
@@ -53,7 +53,7 @@ def simulate(
     why it does not: outside its FOV or range, behind walls/static occluders, hidden by people, or
     missed (p_detect < 1)."""
     from occplan.errors import InputError
-    from occplan.world import resolve_cameras, simulate_world
+    from occplan.model.world import resolve_cameras, simulate_world
 
     room = _load(room_path)
     m = room.crowd.count if occluders is None else occluders
@@ -127,9 +127,9 @@ def priors(
     """Accuracy of occluder priors: RMSE_occ of a prior mode and RMSE_max (every person at the
     free-floor centroid), as root mean square 2-D errors over all steps and people."""
     from occplan.errors import InputError
-    from occplan.priors import PriorSpec, make_priors, parse_prior
+    from occplan.model.world import simulate_world
+    from occplan.priors.produce import PriorSpec, make_priors, parse_prior
     from occplan.seeding import streams
-    from occplan.world import simulate_world
 
     if (sigma_v is None) == (mode is None):
         raise InputError("give exactly one of --sigma-v S and --mode MODE")
@@ -182,7 +182,7 @@ def priors(
 def _plan_axes(room, cams):
     from matplotlib.figure import Figure
 
-    from occplan.plot import draw_plan
+    from occplan.output.plot import draw_plan
 
     fig = Figure(figsize=(7.5, 6.0), layout="constrained")
     ax = fig.add_subplot()

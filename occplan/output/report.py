@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from occplan.planner import Configuration, Plan
+from occplan.planning.plan import Configuration, Plan
 
 # ---------------------------------------------------------------------------------------------
 # Blocks
@@ -539,7 +539,7 @@ def plan_json(plan: Plan) -> str:
 
 def write_report(plan: Plan, out_dir: str | Path) -> dict[str, Path]:
     """Write report.html, report.md, report.json, placement.csv and figures/*.png|svg into out_dir."""
-    from occplan.figures import save_figures
+    from occplan.output.figures import save_figures
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -17,7 +17,7 @@ Two implementations of the same hull:
 
 Phantoms (parts holding nobody) and the object's own blob (paper 4.4, last paragraph):
 
-- the object's columns (the node labels them, `occplan.scanline`) are empty up to the far side of the
+- the object's columns (the node labels them, `occplan.priors.scanline`) are empty up to the far side of the
   object's own hull, which is removed (`object_blob = "depth"`; also "carve" and "unknown");
 - parts smaller than `min_area_fraction` x the footprint π D²/4 cannot hold a person: dropped;
 - support (after Yang et al., ICCV 2003, the paper's [24]): a part is *certain* when some camera has
@@ -41,18 +41,18 @@ import shapely
 from numba import njit
 from scipy import ndimage
 
-from occplan.camera import Cameras, camera_frame, measurement_std
-from occplan.priors import OccluderPriors, PriorSpec, register_prior_mode, rmse_max
-from occplan.room import Room
-from occplan.scanline import (
+from occplan.model.camera import Cameras, camera_frame, measurement_std
+from occplan.model.room import Room
+from occplan.model.visibility import build_visibility
+from occplan.model.world import WorldTrace
+from occplan.priors.produce import OccluderPriors, PriorSpec, register_prior_mode, rmse_max
+from occplan.priors.scanline import (
     ScanGeometry,
     ScanLines,
     find_blobs,
     scan_geometry,
     trace_scan_lines,
 )
-from occplan.visibility import build_visibility
-from occplan.world import WorldTrace
 
 # ---------------------------------------------------------------------------------------------
 # Settings

@@ -2,7 +2,7 @@
 
 `run_once` is what the experiment engine calls for every run of a sweep, in worker processes: a pure
 function of its arguments (module-level, picklable arguments, no global state), with the randomness
-split by concern: the world from `seed` (occplan.world's own streams), the priors from
+split by concern: the world from `seed` (occplan.model.world's own streams), the priors from
 `stream(seed, "priors")`, the tracker from `stream(seed, "tracker")`. So the same seed gives the
 same people and measurements for every camera set and prior mode (common random numbers), and
 changing the tracker's settings changes neither.
@@ -18,14 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from occplan.camera import Cameras
 from occplan.errors import InputError
-from occplan.priors import OccluderPriors, PriorSpec, make_priors, parse_prior
-from occplan.room import Mount, Room
+from occplan.model.camera import Cameras
+from occplan.model.room import Mount, Room
+from occplan.model.visibility import VisibilityMap, build_visibility
+from occplan.model.world import WorldTrace, resolve_cameras, simulate_world
+from occplan.priors.produce import OccluderPriors, PriorSpec, make_priors, parse_prior
 from occplan.seeding import stream
-from occplan.tracker import TrackerSettings, TrackResult, track
-from occplan.visibility import VisibilityMap, build_visibility
-from occplan.world import WorldTrace, resolve_cameras, simulate_world
+from occplan.tracking.filter import TrackerSettings, TrackResult, track
 
 __all__ = ["RunDetail", "RunResult", "run_detailed", "run_once"]
 

@@ -19,12 +19,12 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from occplan.camera import Cameras, in_field_of_view, measurement_std, project
 from occplan.errors import InputError
-from occplan.motion import free_space, walk
-from occplan.room import Mount, Room, select_mounts
+from occplan.model.camera import Cameras, in_field_of_view, measurement_std, project
+from occplan.model.motion import free_space, walk
+from occplan.model.room import Mount, Room, select_mounts
+from occplan.model.visibility import VisibilityMap, build_visibility
 from occplan.seeding import camera_streams, streams
-from occplan.visibility import VisibilityMap, build_visibility
 
 __all__ = [
     "Motion",

@@ -22,10 +22,10 @@ import shapely
 from numba import njit
 from scipy import ndimage
 
-from occplan.camera import Cameras, measurement_std
-from occplan.room import Room
+from occplan.model.camera import Cameras, measurement_std
+from occplan.model.room import Room
+from occplan.model.world import WorldTrace
 from occplan.seeding import camera_streams
-from occplan.world import WorldTrace
 
 # ---------------------------------------------------------------------------------------------
 # From images (section 3, Fig. 2)

@@ -43,14 +43,14 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from occplan import kernels
-from occplan.camera import Cameras
 from occplan.errors import InputError
-from occplan.likelihood import GaussianPriors, Likelihood
-from occplan.motion import MotionParams, free_space
-from occplan.resampling import get_resampler
-from occplan.room import Room
-from occplan.visibility import VisibilityMap, build_visibility
+from occplan.model.camera import Cameras
+from occplan.model.motion import MotionParams, free_space
+from occplan.model.room import Room
+from occplan.model.visibility import VisibilityMap, build_visibility
+from occplan.tracking import kernels
+from occplan.tracking.likelihood import GaussianPriors, Likelihood
+from occplan.tracking.resampling import get_resampler
 
 __all__ = ["Tracker", "TrackerSettings", "TrackResult", "track"]
 
@@ -351,7 +351,7 @@ def track(
 ) -> TrackResult:
     """Track the object of a world trace: estimates for every step and RMSE_tr.
 
-    `priors` is an `occplan.priors.OccluderPriors` for the trace. `rng` drives the filter (use
+    `priors` is an `occplan.priors.produce.OccluderPriors` for the trace. `rng` drives the filter (use
     `occplan.seeding.stream(seed, "tracker")`). `progress(n)` is called with the number of steps done
     since the last call (every 50 steps and at the end)."""
     settings = TrackerSettings() if settings is None else settings

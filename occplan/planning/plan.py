@@ -4,7 +4,7 @@ Given a room, a crowd size M (or a range A:B) and a target RMSE_tr, `plan` recom
 deployment whose simulated RMSE_tr meets the target with confidence, and shows the trade-offs:
 
 1. Camera candidates for each N: the room's named camera sets of size N, N evenly spaced mounts, and
-   the optimised selection of `occplan.placement` (at the largest crowd size of the range).
+   the optimised selection of `occplan.planning.placement` (at the largest crowd size of the range).
 2. Prior modes from the room's `[costs]`: `none`, `visual-hull` (when its prior mode is available),
    `sensors` at each σ_v (spelled `sigma-v=S`), `perfect`; cost = fixed + per camera x N. A
    configuration's cost is the sum of its mounts' camera costs plus its prior mode's cost.
@@ -36,9 +36,9 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from occplan import placement
 from occplan.errors import InputError
-from occplan.room import Room, evenly_spaced_mounts
+from occplan.model.room import Room, evenly_spaced_mounts
+from occplan.planning import placement
 
 # ---------------------------------------------------------------------------------------------
 # Fidelity levels
@@ -151,7 +151,7 @@ Evaluator = Callable[[Room, Sequence[EvalRequest]], list[Samples]]
 
 
 class EngineEvaluator:
-    """Runs requests through `occplan.experiments.run_sweep` (results store, executor, progress).
+    """Runs requests through `occplan.engine.sweep.run_sweep` (results store, executor, progress).
 
     Run r of every request uses the world seed `run_seed(base_seed, r)` (common random numbers)."""
 
@@ -170,7 +170,7 @@ class EngineEvaluator:
         self.cached = 0
 
     def __call__(self, room: Room, requests: Sequence[EvalRequest]) -> list[Samples]:
-        from occplan.experiments import Sweep, run_sweep
+        from occplan.engine.sweep import Sweep, run_sweep
 
         configs = []
         spans = []
@@ -258,15 +258,15 @@ class PriorOption:
 
 
 def visual_hull_available() -> bool:
-    """True when `occplan.priors` has a producer registered for the `visual-hull` prior mode (the
+    """True when `occplan.priors.produce` has a producer registered for the `visual-hull` prior mode (the
     visual-hull module registers itself when imported)."""
     try:
-        from occplan import priors
+        from occplan.priors.produce import produce as priors
     except ImportError:
         return False
     if "visual-hull" not in priors.PRIOR_PRODUCERS:
         try:
-            import occplan.visual_hull  # noqa: F401  registers the mode when it provides one
+            import occplan.priors.visual_hull  # noqa: F401  registers the mode when it provides one
         except ImportError:
             return False
     return "visual-hull" in priors.PRIOR_PRODUCERS

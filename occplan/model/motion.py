@@ -31,7 +31,7 @@ import numpy as np
 import shapely
 
 from occplan.errors import RoomError
-from occplan.room import Room
+from occplan.model.room import Room
 
 __all__ = [
     "FreeSpace",

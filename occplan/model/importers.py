@@ -29,7 +29,7 @@ from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
 from occplan.errors import InputError, RoomError
-from occplan.room import DEFAULT_PRIOR_MODE_COSTS, FORMAT, UNITS, room_from_dict
+from occplan.model.room import DEFAULT_PRIOR_MODE_COSTS, FORMAT, UNITS, room_from_dict
 
 DXF_SUFFIXES = (".dxf",)
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf")

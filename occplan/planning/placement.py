@@ -38,10 +38,10 @@ import cvxpy as cp
 import numpy as np
 import shapely
 
-from occplan.camera import Cameras, camera_frame, measurement_std
 from occplan.errors import InputError
-from occplan.room import Mount, Room
-from occplan.visibility import VisibilityMap
+from occplan.model.camera import Cameras, camera_frame, measurement_std
+from occplan.model.room import Mount, Room
+from occplan.model.visibility import VisibilityMap
 
 DEFAULT_GRID_POINTS = 200
 

@@ -24,10 +24,10 @@ import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from occplan import placement  # noqa: E402
-from occplan.camera import Cameras  # noqa: E402
-from occplan.planner import Configuration, Plan  # noqa: E402
-from occplan.visibility import VisibilityMap  # noqa: E402
+from occplan.model.camera import Cameras  # noqa: E402
+from occplan.model.visibility import VisibilityMap  # noqa: E402
+from occplan.planning import placement  # noqa: E402
+from occplan.planning.plan import Configuration, Plan  # noqa: E402
 
 PRIOR_STYLE = {
     "none": ("tab:red", "o"),

@@ -28,7 +28,7 @@ wedge), so a query is one division, a binary search and one cross product.
 
 Numba-callable form, for compiled kernels (the tracker's likelihood loops)::
 
-    from occplan.visibility import polar_sees, visible
+    from occplan.model.visibility import polar_sees, visible
     pv = vis.polar                     # PolarVisibility: a NamedTuple of arrays, passed to the kernel
     ok = polar_sees(pv, x, y, i)       # inside an @njit function: bool, camera i sees point (x, y)
     ok = visible(x, y, i, pv.origin, pv.axis, pv.tan_half_fov, pv.range2,
@@ -57,9 +57,9 @@ import shapely
 from numba import njit
 from shapely.geometry import Polygon
 
-from occplan.camera import Cameras
 from occplan.errors import InputError, OccplanError
-from occplan.room import Room
+from occplan.model.camera import Cameras
+from occplan.model.room import Room
 
 APEX_NUDGE = 1e-10  # x room size: how far a mount just outside the floor (rounding) moves in
 RANGE_QUAD_SEGS = 64  # polygon approximation of a range disk (the point query uses the exact disk)

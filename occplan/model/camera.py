@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from occplan.room import Mount
+from occplan.model.room import Mount
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from occplan.errors import InputError
-from occplan.experiments import (
+from occplan.engine.store import ResultStore
+from occplan.engine.sweep import (
     ConfigSummary,
     RichProgress,
     Sweep,
@@ -26,11 +26,11 @@ from occplan.experiments import (
     prior_sigma_v,
     run_sweep,
 )
-from occplan.room import Room, load_room, select_mounts
-from occplan.store import ResultStore
+from occplan.errors import InputError
+from occplan.model.room import Room, load_room, select_mounts
 
 FIGURES = ("fig9", "fig10", "fig11", "fig12", "fig13", "fig15")
-ROOMS_DIR = Path(__file__).resolve().parent.parent / "rooms"
+ROOMS_DIR = Path(__file__).resolve().parent.parent.parent / "rooms"
 
 #: Columns of each figure's CSV (tests check them).
 COLUMNS: dict[str, tuple[str, ...]] = {
@@ -418,7 +418,7 @@ def _per_run_table(summaries: list[ConfigSummary], key: Callable[[ConfigSummary]
 def no_tracking_rmse(room: Room, n_occluders: int, steps: int, seeds: Sequence[int]) -> float:
     """RMSE of guessing the free floor's centroid for the object on these runs' true paths (the
     dotted line of Fig. 9)."""
-    from occplan.world import simulate_motion
+    from occplan.model.world import simulate_motion
 
     sq = []
     for seed in seeds:
@@ -939,9 +939,9 @@ def calibrate_sigma_v(
 ) -> float:
     """The σ_v (2 significant digits) whose Kalman-filter priors give RMSE_occ closest to `target`
     on these runs (log-linear interpolation over a grid)."""
-    from occplan.priors import make_priors
+    from occplan.model.world import simulate_world
+    from occplan.priors.produce import make_priors
     from occplan.seeding import stream
-    from occplan.world import simulate_world
 
     grid = np.array([2.0, 4.0, 8.0, 16.0, 32.0, 64.0])
     occ = np.zeros(len(grid))
@@ -1083,7 +1083,7 @@ def reproduce_figures(
     """Reproduce the named figures into `out` (one executor for all of them).
 
     `fidelity` is "quick", "standard" or "paper" (the default; `quick=True` means "quick")."""
-    from occplan.executors import LocalExecutor
+    from occplan.engine.executors import LocalExecutor
 
     if fidelity is None:
         fid = QUICK_FIDELITY if quick else PAPER_FIDELITY

@@ -33,9 +33,9 @@ import numba
 import numpy as np
 
 from occplan.errors import InputError
-from occplan.motion import free_space
-from occplan.room import Room
-from occplan.world import WorldTrace
+from occplan.model.motion import free_space
+from occplan.model.room import Room
+from occplan.model.world import WorldTrace
 
 __all__ = [
     "PRIOR_PRODUCERS",
@@ -121,7 +121,7 @@ class OccluderPriors:
 Producer = Callable[[WorldTrace, PriorSpec, Room, np.random.Generator], OccluderPriors]
 PRIOR_PRODUCERS: dict[str, Producer] = {}
 # Modes whose producer lives in a module that registers itself when imported.
-_PLUGIN_MODULES = {"visual-hull": "occplan.visual_hull"}
+_PLUGIN_MODULES = {"visual-hull": "occplan.priors.visual_hull"}
 
 
 def register_prior_mode(mode: str) -> Callable[[Producer], Producer]:

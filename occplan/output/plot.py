@@ -18,9 +18,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, PathPatch, Rectangle
 from matplotlib.path import Path as MplPath
 
-from occplan.camera import Cameras
-from occplan.room import Room
-from occplan.visibility import VisibilityMap
+from occplan.model.camera import Cameras
+from occplan.model.room import Room
+from occplan.model.visibility import VisibilityMap
 
 # Coverage classes: seen by 0 cameras (blind), 1 (bearing only), 2 (triangulated), 3+.
 COVERAGE_COLORS = ("#f4cccc", "#cfe2f3", "#9fc5e8", "#6fa8dc", "#3d85c6", "#1c5a99")
@@ -52,7 +52,7 @@ def draw_plan(
     the room's other mounts as grey circles.
     """
     if visibility is None and cameras is not None and show_regions:
-        from occplan.visibility import build_visibility
+        from occplan.model.visibility import build_visibility
 
         visibility = build_visibility(room, cameras)
     if cameras is None and visibility is not None:

@@ -1,6 +1,6 @@
 """The tracker's likelihood f(Z, η | x) = p(η | x) f(Z | η, x) (paper eqs. 3-6, section 4.3).
 
-Public pieces, each vectorised over L points (the compiled loops are in `occplan.kernels`):
+Public pieces, each vectorised over L points (the compiled loops are in `occplan.tracking.kernels`):
 
 - `occlusion_probability`   q_s^m(x), eq. 4: P(occluder m hides x from camera s), (L, N, K).
 - `all_clear_probability`   p_S^mv(x), eq. 5: P(every camera of S sees x), moving occluders only.
@@ -34,9 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from occplan import kernels
-from occplan.camera import Cameras, in_field_of_view
 from occplan.errors import InputError
+from occplan.model.camera import Cameras, in_field_of_view
+from occplan.tracking import kernels
 
 SIGMA_FLOOR = 1e-6  # x D: smallest prior standard deviation used in eq. 4
 KINDS = ("gaussian", "perfect", "none")

@@ -23,9 +23,9 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
+from occplan.engine.sweep import RunConfig, RunFunction, execute
 from occplan.errors import InputError, WorkerError
-from occplan.experiments import RunConfig, RunFunction, execute
-from occplan.room import Room
+from occplan.model.room import Room
 
 EXECUTORS = ("local", "dask")
 
@@ -67,7 +67,7 @@ class LocalExecutor:
             ctx = mp.get_context(method)
             if method == "forkserver":
                 # Workers fork from a server that imported the simulation code once.
-                modules = ["occplan.experiments", "occplan.runs"]
+                modules = ["occplan.engine.sweep", "occplan.engine.run"]
                 if run_fn is not None and getattr(run_fn, "__module__", None):
                     modules.append(run_fn.__module__)
                 ctx.set_forkserver_preload(modules)

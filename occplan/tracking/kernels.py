@@ -1,6 +1,6 @@
 """Compiled kernels of the tracker's likelihood (paper eqs. 3-6 and 4.3), numba with cache=True.
 
-The readable statement of the model is in `occplan.likelihood`; this module is its fast form. The
+The readable statement of the model is in `occplan.tracking.likelihood`; this module is its fast form. The
 plain NumPy reference (tests/reference_likelihood.py, written from the paper's eigen-decomposition
 form of eq. 4) must agree with these kernels to 1e-9 relative.
 
@@ -34,7 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
-from occplan.motion import _draw_target, _step_free  # the world's free-floor kernels
+from occplan.model.motion import _draw_target, _step_free  # the world's free-floor kernels
 
 # Abramowitz & Stegun 7.1.28
 _A1 = 0.0705230784
@@ -48,7 +48,7 @@ ERF_FAST_MAX_ERROR = 3e-7  # A&S's bound (2.6e-7 measured over [0, 8])
 ZCUT = 8.5  # Gaussian tail of a skipped occluder: Φ̄(8.5) ≈ 1e-17
 LOG_2PI = math.log(2.0 * math.pi)
 
-# Camera table columns (one row per camera): see `camera_table` in occplan.likelihood.
+# Camera table columns (one row per camera): see `camera_table` in occplan.tracking.likelihood.
 CX, CY, COS, SIN, FOCAL, SPOS, STHETA, SREAD, PDET = range(9)
 
 # No "nnan"/"ninf" (-inf log-likelihoods are real) and no "reassoc" (keeps the cancellation-safe

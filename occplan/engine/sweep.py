@@ -26,17 +26,17 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from occplan.engine.store import ResultStore, dumps
 from occplan.errors import InputError
-from occplan.room import Room, select_mounts
+from occplan.model.room import Room, select_mounts
 from occplan.seeding import run_seed
-from occplan.store import ResultStore, dumps
 
 #: The module of the run function: the code fingerprint covers it and everything it imports.
-SIMULATION_ENTRY = "occplan.runs"
+SIMULATION_ENTRY = "occplan.engine.run"
 #: Bump by hand when results change in a way the code fingerprint cannot see (e.g. a dependency).
 MODEL_REVISION = "2"
 
-PACKAGE_ROOT = Path(__file__).resolve().parent
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 
 
 def _module_file(name: str, root: Path) -> Path | None:
@@ -144,8 +144,8 @@ _PRIOR_RE = re.compile(r"^sigma-v=([0-9.eE+-]+)$")
 
 def canonical_prior(spec: str) -> str:
     """The one spelling of a prior mode (`none`, `perfect`, `visual-hull`, `sigma-v=S` with `%g`), as
-    `occplan.priors.parse_prior` reads it; bad spellings raise InputError."""
-    from occplan.priors import parse_prior
+    `occplan.priors.produce.parse_prior` reads it; bad spellings raise InputError."""
+    from occplan.priors.produce import parse_prior
 
     return str(parse_prior(str(spec).strip().replace(" ", "")))
 
@@ -227,8 +227,8 @@ class RunConfig:
         return replace(self, run=-1, seed=-1)
 
     def tracker_settings(self) -> Any:
-        """The `occplan.tracker.TrackerSettings` of this run."""
-        from occplan.tracker import TrackerSettings
+        """The `occplan.tracking.filter.TrackerSettings` of this run."""
+        from occplan.tracking.filter import TrackerSettings
 
         return TrackerSettings(
             n_particles=self.particles, resampler=self.resampler, **dict(self.tracker_options)
@@ -240,7 +240,7 @@ def execute(room: Room, config: RunConfig, run_fn: RunFunction | None = None) ->
     if room.content_hash != config.room_hash:
         raise ValueError("execute: the room does not match the config's room hash")
     if run_fn is None:
-        from occplan.runs import run_once as run_fn
+        from occplan.engine.run import run_once as run_fn
     mounts = tuple(room.mount(m) for m in config.cameras)
     result = run_fn(
         room,
@@ -573,14 +573,14 @@ def run_sweep(
 ) -> SweepResult:
     """Compute the runs missing from `store` and return every run of `configs`.
 
-    `executor` is an executor of `occplan.executors` (default: a local process pool with `workers`
-    processes, created and closed here). `run_fn` has the signature of `occplan.runs.run_once`
+    `executor` is an executor of `occplan.engine.executors` (default: a local process pool with `workers`
+    processes, created and closed here). `run_fn` has the signature of `occplan.engine.run.run_once`
     (the default); `result_type.from_dict` turns stored dicts back into results (default
-    `occplan.runs.RunResult`; a plain dict when `run_fn` is given without a `result_type`).
+    `occplan.engine.run.RunResult`; a plain dict when `run_fn` is given without a `result_type`).
     Each result is written to the store (by this process) as soon as it arrives. Ctrl-C cancels
     the pending runs, keeps the finished ones and raises `SweepInterrupted`.
     """
-    from occplan.executors import LocalExecutor
+    from occplan.engine.executors import LocalExecutor
 
     t0 = time.perf_counter()
     cfgs = configs.configs() if isinstance(configs, Sweep) else list(configs)
@@ -588,7 +588,7 @@ def run_sweep(
         if c.room_hash != room.content_hash:
             raise InputError("run_sweep: a config belongs to another room (content hash differs)")
     if result_type is None and run_fn is None:
-        from occplan.runs import RunResult as result_type
+        from occplan.engine.run import RunResult as result_type
     decode: Callable[[dict[str, Any]], Any] = (
         result_type.from_dict if result_type is not None else (lambda d: d)
     )
