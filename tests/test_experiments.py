@@ -18,7 +18,6 @@ from occplan.engine.sweep import (
     RunConfig,
     Sweep,
     canonical_prior,
-    mean_ci95,
     parse_camera_sets,
     parse_int_list,
     parse_priors,
@@ -244,8 +243,6 @@ def test_summaries_mean_and_t_interval(room):
     assert set(s.visibility) == set(s.cameras)
     assert 0 <= s.visibility[s.cameras[0]]["seen"] <= 1
     assert summarize(res.records)[3].to_dict()["prior"] == summaries[3].prior
-    m, ci = mean_ci95([2.0])
-    assert m == 2.0 and ci == (-math.inf, math.inf)
 
 
 def test_sweep_rejects_bad_settings(room):

@@ -1,4 +1,7 @@
-"""The `occplan` command. Each module registers its commands on the shared `app`.
+"""The `occplan` command. Each module registers its commands on the shared `app`; commands only
+parse options and present results (everything they compute is a function of the layers below).
+
+May import: every layer. Nothing imports it.
 
 Errors derived from `OccplanError` print as one red line on stderr with their exit code (2 for bad
 input); nothing else is caught, so a bug still shows its traceback.
@@ -19,7 +22,15 @@ from occplan.cli import (
     world_commands,  # noqa: F401, E402  simulate, priors
 )
 from occplan.cli.app import app, err_console
-from occplan.errors import OccplanError
+from occplan.cli.options import flag_for
+from occplan.errors import OccplanError, ParameterError
+
+
+def message(exc: OccplanError) -> str:
+    """The one line a user reads: a bad parameter is named by the option that sets it."""
+    if isinstance(exc, ParameterError):
+        return f"{flag_for(exc.parameter)}: {exc.reason}"
+    return str(exc)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -37,7 +48,7 @@ def main(argv: list[str] | None = None) -> None:
             raise
     except OccplanError as exc:
         err_console.print(
-            f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True
+            f"[bold red]error:[/] {escape(message(exc))}", highlight=False, soft_wrap=True
         )
         sys.exit(exc.exit_code)
     except KeyboardInterrupt:

@@ -42,7 +42,8 @@ def track_command(
 ) -> None:
     """Track the object through R simulated runs (paper sections 4-5) and report RMSE_tr, the RMS of
     the 2-D tracking error over all steps, with a 95% interval over runs."""
-    from occplan.engine.run import rmse_ci95, run_detailed
+    from occplan.engine.run import run_detailed
+    from occplan.engine.stats import t_interval
     from occplan.errors import InputError
     from occplan.model.room import load_room
     from occplan.model.visibility import build_visibility
@@ -94,7 +95,8 @@ def track_command(
             if r == 0:
                 first = detail
     rmse_runs = [x.rmse_tr for x in results]
-    mean, ci = rmse_ci95(rmse_runs)
+    mean, lo, hi = t_interval(rmse_runs)
+    ci = (lo, hi)
     out = {
         "rmse_tr": mean,
         "rmse_tr_runs": rmse_runs,

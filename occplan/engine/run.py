@@ -10,7 +10,6 @@ changing the tracker's settings changes neither.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
@@ -148,15 +147,3 @@ def run_once(
         raise InputError(f"run_once: unknown world option(s) {', '.join(sorted(unknown))}")
     detail = run_detailed(room, cameras, n_occluders, prior, steps, seed, settings, **world_options)
     return detail.result
-
-
-def rmse_ci95(values: Sequence[float]) -> tuple[float, tuple[float, float]]:
-    """Mean over runs and the two-sided 95% Student-t interval of the mean (one run: infinite)."""
-    from scipy import stats
-
-    x = np.asarray(values, dtype=float)
-    m = float(np.mean(x)) if len(x) else math.nan
-    if len(x) < 2:
-        return m, (-math.inf, math.inf)
-    half = float(stats.t.ppf(0.975, len(x) - 1) * np.std(x, ddof=1) / math.sqrt(len(x)))
-    return m, (m - half, m + half)

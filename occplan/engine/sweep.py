@@ -26,6 +26,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from occplan.engine.stats import t_interval
 from occplan.engine.store import ResultStore, dumps
 from occplan.errors import InputError
 from occplan.model.room import Room, select_mounts
@@ -390,21 +391,6 @@ class ConfigSummary:
         }
 
 
-def mean_ci95(values: Sequence[float]) -> tuple[float, tuple[float, float]]:
-    """Mean and the two-sided 95% confidence interval of the mean (Student t over runs; a single
-    run gives an infinite interval)."""
-    from scipy import stats
-
-    x = np.asarray([v for v in values if v is not None], dtype=float)
-    if len(x) == 0:
-        return math.nan, (math.nan, math.nan)
-    m = float(np.mean(x))
-    if len(x) < 2:
-        return m, (-math.inf, math.inf)
-    half = float(stats.t.ppf(0.975, len(x) - 1) * np.std(x, ddof=1) / math.sqrt(len(x)))
-    return m, (m - half, m + half)
-
-
 def _mean(values: Iterable[Any]) -> float:
     xs = [float(v) for v in values if isinstance(v, int | float) and not isinstance(v, bool)]
     xs = [v for v in xs if math.isfinite(v)] if xs else xs
@@ -422,7 +408,8 @@ def summarize(records: Iterable[RunRecord]) -> list[ConfigSummary]:
     out = []
     for cfg, vals in groups.items():
         rmse_runs = tuple(float(v["rmse_tr"]) for v in vals)
-        m, ci = mean_ci95(rmse_runs)
+        m, lo, hi = t_interval(rmse_runs)
+        ci = (lo, hi)
         vis: dict[str, dict[str, list[float]]] = {}
         for v in vals:
             for cam, stats_ in _visibility_items(v.get("visibility"), cfg.cameras):

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from occplan.engine.stats import t_interval
 from occplan.errors import InputError
 from occplan.model.room import Room, evenly_spaced_mounts
 from occplan.planning import placement
@@ -129,22 +130,11 @@ class Samples:
     def bounds(self, confidence: float) -> tuple[float, float]:
         """One-sided (lower, upper) confidence bounds of the mean at level `confidence` (Student t;
         infinite with fewer than two runs)."""
-        return _bounds(self.rmse_tr, confidence)
+        return t_interval(self.rmse_tr, confidence, two_sided=False).bounds
 
     def ci95(self) -> tuple[float, float]:
         """Two-sided 95% confidence interval of the mean."""
-        return _bounds(self.rmse_tr, 0.975)
-
-
-def _bounds(values: Sequence[float], confidence: float) -> tuple[float, float]:
-    x = np.asarray(values, dtype=float)
-    if len(x) == 0:
-        return math.nan, math.nan
-    m = float(x.mean())
-    if len(x) < 2:
-        return -math.inf, math.inf
-    half = float(stats.t.ppf(confidence, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-    return m - half, m + half
+        return t_interval(self.rmse_tr, 0.95).bounds
 
 
 Evaluator = Callable[[Room, Sequence[EvalRequest]], list[Samples]]
@@ -693,7 +683,7 @@ def paired_better(a: Samples, b: Samples, confidence: float) -> bool:
     if n < 2:
         return False
     d = np.asarray(a.rmse_tr[:n]) - np.asarray(b.rmse_tr[:n])
-    return _bounds(d, confidence)[1] < 0
+    return t_interval(d, confidence, two_sided=False).upper < 0
 
 
 def prune_screened(
