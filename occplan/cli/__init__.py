@@ -15,7 +15,8 @@ from rich.markup import escape
 
 # Command modules: importing them registers their commands.
 from occplan.cli import (
-    experiment_commands,  # noqa: F401, E402  sweep, reproduce, store
+    experiment_commands,  # noqa: F401, E402  sweep, store
+    paper_commands,  # noqa: F401, E402  reproduce
     plan_commands,  # noqa: F401, E402  plan
     room_commands,  # noqa: F401, E402  validate, show, regions, import
     track_commands,  # noqa: F401, E402  track

@@ -1,4 +1,4 @@
-"""CLI commands of the experiment engine: `sweep`, `reproduce`, `store info|export|prune`.
+"""CLI commands of the experiment engine: `sweep`, `store info|export|prune`.
 
 A thin layer over occplan.engine.sweep, occplan.engine.executors, occplan.engine.store and occplan.engine.paper:
 parsing, progress, tables and files only.
@@ -19,30 +19,8 @@ from rich.markup import escape
 from rich.table import Table
 
 from occplan.cli.app import app, console, err_console
+from occplan.cli.options import STORE_HELP, cli_executor, ensure_out_dir
 from occplan.errors import InputError
-
-STORE_HELP = "Results store (SQLite). Default: .occplan/results.sqlite in the working directory."
-
-
-def _out_dir(out: Path | None) -> None:
-    """Create the output folder now, so a bad --out fails before any simulation."""
-    if out is None:
-        return
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out: cannot create {out} ({exc.strerror or exc})") from None
-
-
-def _executor(executor: str, workers: int | None, scheduler: str | None, tls: tuple) -> Any:
-    from occplan.engine.executors import make_executor, tls_security
-
-    security = None
-    if scheduler and scheduler.startswith("tls://"):
-        security = tls_security(*tls)
-    elif any(tls):
-        raise InputError("--tls-ca-file/--tls-cert/--tls-key: only with a tls:// --scheduler")
-    return make_executor(executor, workers, scheduler, security)
 
 
 def _fmt(x: float, digits: int = 2) -> str:
@@ -224,7 +202,7 @@ def sweep(
     from occplan.model.room import load_room
 
     room = load_room(room_file)
-    _out_dir(out)
+    ensure_out_dir(out)
     sets = parse_camera_sets(room, cameras or ["all"])
     crowd = parse_int_list(occluders, "--occluders") if occluders else [room.crowd.count]
     sw = Sweep(
@@ -238,7 +216,7 @@ def sweep(
         resampler=resampler,
         base_seed=seed,
     )
-    ex = _executor(executor, workers, scheduler, (tls_ca_file, tls_cert, tls_key))
+    ex = cli_executor(executor, workers, scheduler, (tls_ca_file, tls_cert, tls_key))
     with open_store(store) as st:
         try:
             with ex:
@@ -275,81 +253,6 @@ def sweep(
     )
     if out is not None:
         console.print(f"wrote {escape(str(out / 'sweep.csv'))} and sweep.json", highlight=False)
-
-
-# ---------------------------------------------------------------------------------------------
-# occplan reproduce
-# ---------------------------------------------------------------------------------------------
-
-
-@app.command("reproduce")
-def reproduce(
-    figures: list[str] = typer.Argument(
-        ...,
-        metavar="FIG",
-        help="fig9 fig10 fig11 fig12 fig13 fig15, or all.",
-        show_default=False,
-    ),
-    quick: bool = typer.Option(
-        False, "--quick", help="Few short runs (all six figures in under a minute on 2 idle cores)."
-    ),
-    fidelity: str = typer.Option(
-        None,
-        "--fidelity",
-        help="quick, standard (3 runs x 1000 steps, L = 1000) or paper (the default: 5 x 4000).",
-    ),
-    out: Path = typer.Option(Path("reproduction"), "--out", "-o", help="Output folder."),
-    executor: str = typer.Option("local", "--executor", help="local or dask."),
-    workers: int = typer.Option(
-        None, "--workers", "-w", help="Worker processes (default: all cores)."
-    ),
-    scheduler: str = typer.Option(None, "--scheduler", help="Dask scheduler address."),
-    store: Path = typer.Option(None, "--store", help=STORE_HELP),
-) -> None:
-    """Reproduce the paper's figures 9-13 and 15: a CSV, a PNG and a Markdown section each."""
-    from occplan.engine.paper import FIGURES, reproduce_figures
-    from occplan.engine.store import open_store
-    from occplan.engine.sweep import SweepInterrupted
-
-    names: list[str] = []
-    for f in figures:
-        for part in f.split(","):
-            p = part.strip().lower()
-            if not p:
-                continue
-            if p == "all":
-                names.extend(FIGURES)
-            elif p in FIGURES:
-                names.append(p)
-            else:
-                raise InputError(
-                    f"reproduce: unknown figure {part!r}; use {', '.join(FIGURES)} or all"
-                )
-    names = list(dict.fromkeys(names))
-    _out_dir(out)
-    ex = _executor(executor, workers, scheduler, (None, None, None))
-    with open_store(store) as st:
-        try:
-            with ex:
-                done = reproduce_figures(
-                    names,
-                    out,
-                    quick=quick,
-                    fidelity=fidelity,
-                    store=st,
-                    executor=ex,
-                    progress=True,
-                    console=console,
-                )
-        except SweepInterrupted as exc:
-            err_console.print(f"[yellow]{escape(str(exc))}[/]", highlight=False, soft_wrap=True)
-            raise typer.Exit(130) from None
-    for fig in done:
-        console.print(
-            f"[green]{fig.name}[/]: {escape(str(fig.csv))}, {escape(fig.png.name)}, "
-            f"{escape(fig.markdown.name)}  [dim]{escape(fig.headline)}[/]",
-            highlight=False,
-        )
 
 
 # ---------------------------------------------------------------------------------------------

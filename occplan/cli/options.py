@@ -8,9 +8,11 @@ typed (`--particles`), so the one red line speaks the user's language.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
+
+from occplan.errors import InputError
 
 RoomArg = Annotated[
     Path,
@@ -38,6 +40,8 @@ OccludersOpt = Annotated[
         show_default=False,
     ),
 ]
+
+STORE_HELP = "Results store (SQLite). Default: .occplan/results.sqlite in the working directory."
 
 #: API parameter (as errors below the CLI name it) -> the option that sets it.
 PARAMETER_FLAGS: dict[str, str] = {
@@ -68,3 +72,24 @@ PARAMETER_FLAGS: dict[str, str] = {
 def flag_for(parameter: str) -> str:
     """The option a user types for an API parameter (the parameter itself when no flag sets it)."""
     return PARAMETER_FLAGS.get(parameter, parameter)
+
+
+def ensure_out_dir(out: Path | None) -> None:
+    """Create the output folder now, so a bad --out fails before any simulation."""
+    if out is None:
+        return
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out: cannot create {out} ({exc.strerror or exc})") from None
+
+
+def cli_executor(executor: str, workers: int | None, scheduler: str | None, tls: tuple) -> Any:
+    from occplan.engine.executors import make_executor, tls_security
+
+    security = None
+    if scheduler and scheduler.startswith("tls://"):
+        security = tls_security(*tls)
+    elif any(tls):
+        raise InputError("--tls-ca-file/--tls-cert/--tls-key: only with a tls:// --scheduler")
+    return make_executor(executor, workers, scheduler, security)

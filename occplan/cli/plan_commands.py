@@ -159,7 +159,7 @@ def plan_command(
     costs table, drops the clearly infeasible or dominated, refines the rest by cost; exit code 3 when
     nothing meets the target (the report still says what would be needed).
     """
-    from occplan.cli.experiment_commands import _executor
+    from occplan.cli.options import cli_executor
     from occplan.engine.store import open_store
     from occplan.engine.sweep import RichProgress, SweepInterrupted
     from occplan.model.room import load_room
@@ -177,7 +177,7 @@ def plan_command(
             raise InputError(f"--report: cannot create {report} ({exc.strerror or exc})") from None
     levels = parse_occluders(occluders, room)
     fid = fidelity_of(fidelity)
-    ex = _executor(executor, workers, scheduler, (None, None, None))
+    ex = cli_executor(executor, workers, scheduler, (None, None, None))
 
     def stage(msg: str) -> None:
         err_console.print(f"[dim]{escape(msg)}[/]", highlight=False)

@@ -1,0 +1,41 @@
+"""The sample rooms that ship with occplan, found by name (`occplan plan paper-sim ...`).
+
+In a wheel they are package data (`occplan/rooms/`, hatch force-include of the top-level `rooms/`);
+in a source checkout they are the top-level `rooms/` itself.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from occplan.errors import InputError
+
+__all__ = ["bundled_rooms", "resolve_room_path", "rooms_dir"]
+
+_PACKAGE = Path(__file__).resolve().parent.parent
+
+
+def rooms_dir() -> Path:
+    """The folder of the bundled rooms: inside the installed package, else the checkout's."""
+    inside = _PACKAGE / "rooms"
+    return inside if inside.is_dir() else _PACKAGE.parent / "rooms"
+
+
+def bundled_rooms() -> dict[str, Path]:
+    """Name (the file's stem, e.g. `paper-sim`) -> room file, sorted by name."""
+    d = rooms_dir()
+    files = sorted(d.glob("*.toml")) + sorted(d.glob("*.json")) if d.is_dir() else []
+    return {p.stem: p for p in files}
+
+
+def resolve_room_path(room: str | Path) -> Path:
+    """`room` itself when it is an existing file, else the bundled room of that name; a path that
+    is neither is an InputError naming it (and the bundled names)."""
+    path = Path(room)
+    if path.exists():
+        return path
+    rooms = bundled_rooms()
+    if path.suffix == "" and str(room) in rooms:
+        return rooms[str(room)]
+    names = ", ".join(rooms) or "none"
+    raise InputError(f"{room}: file not found (nor a bundled room: {names})")
