@@ -23,6 +23,7 @@ from shapely.geometry import Point, Polygon
 from shapely.validation import explain_validity
 
 from occplan.errors import RoomError
+from occplan.prior_spec import PriorMode, PriorSpec
 
 FORMAT = "occplan-room/1"
 UNITS = ("m", "cm", "mm", "ft", "in", "unit")
@@ -92,19 +93,21 @@ class TargetMotion:
 
 @dataclass(frozen=True)
 class PriorModeCost:
-    """Cost of obtaining occluder priors one way: fixed cost plus a cost per installed camera."""
+    """Cost of obtaining occluder priors one way (`spec`): a fixed cost plus a cost per installed
+    camera. The room file's `sensors` mode with `sigma_v = S` is `PriorSpec.sensors(S)`."""
 
-    mode: str
+    spec: PriorSpec
     cost: float = 0.0
     cost_per_camera: float = 0.0
-    sigma_v: float | None = None  # for mode = "sensors"
 
     @property
-    def prior_spec(self) -> str:
-        """The mode spelled as `--prior` takes it."""
-        if self.mode == "sensors":
-            return f"sigma-v={self.sigma_v:g}"
-        return self.mode
+    def mode(self) -> str:
+        """The mode as the room file spells it (one of PRIOR_MODE_KINDS: `sensors`, not `sigma-v`)."""
+        return "sensors" if self.spec.mode is PriorMode.SIGMA_V else self.spec.mode.value
+
+    @property
+    def sigma_v(self) -> float | None:
+        return self.spec.sigma_v
 
     def to_dict(self) -> dict[str, Any]:
         """The `[[costs.prior_modes]]` entry of a room file (unset fields left out)."""
@@ -118,10 +121,10 @@ class PriorModeCost:
 
 
 DEFAULT_PRIOR_MODE_COSTS: tuple[PriorModeCost, ...] = (
-    PriorModeCost("none", 0.0, 0.0),
-    PriorModeCost("visual-hull", 0.0, 0.05),
-    PriorModeCost("sensors", 2.0, 0.0, 8.0),
-    PriorModeCost("perfect", 20.0, 0.0),
+    PriorModeCost(PriorSpec(PriorMode.NONE), 0.0, 0.0),
+    PriorModeCost(PriorSpec(PriorMode.VISUAL_HULL), 0.0, 0.05),
+    PriorModeCost(PriorSpec.sensors(8.0), 2.0, 0.0),
+    PriorModeCost(PriorSpec(PriorMode.PERFECT), 20.0, 0.0),
 )
 
 
@@ -683,12 +686,14 @@ def _read_costs(r: _Reader, raw: Any) -> Costs:
             )
         cost = r.number(p.get("cost", 0.0), f"{path}.cost", minimum=0.0)
         per_cam = r.number(p.get("cost_per_camera", 0.0), f"{path}.cost_per_camera", minimum=0.0)
-        sigma_v = None
         if mode == "sensors":
             sigma_v = r.number(r.required(p, "sigma_v", path), f"{path}.sigma_v", positive=True)
+            spec = PriorSpec.sensors(sigma_v)
         elif "sigma_v" in p:
             raise r.fail(f"{path}.sigma_v", "only a 'sensors' mode takes sigma_v")
-        modes.append(PriorModeCost(mode, cost, per_cam, sigma_v))
+        else:
+            spec = PriorSpec(PriorMode(mode))
+        modes.append(PriorModeCost(spec, cost, per_cam))
     return Costs(currency=currency, prior_modes=tuple(modes))
 
 

@@ -270,7 +270,7 @@ def prior_options(room: Room, visual_hull: bool | None = None) -> list[PriorOpti
     for p in room.costs.prior_modes:
         if p.mode == "visual-hull" and not vh:
             continue
-        spec = p.prior_spec
+        spec = str(p.spec)
         if spec in seen:
             continue
         seen.add(spec)
