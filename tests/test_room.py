@@ -1,4 +1,4 @@
-"""Room files (format occplan-room/1): loading, every documented bad input, --cameras selection."""
+"""Room files (format occplan-room/1): loading, every documented bad input, choosing cameras."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from occplan.cli import app
-from occplan.errors import InputError, RoomError
+from occplan.errors import ParameterError, RoomError
 from occplan.model.room import load_room, room_from_dict, select_mounts
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
@@ -410,7 +410,7 @@ BAD_INPUTS = [
         ".toml",
         edit('id = "pair"', 'id = "2"'),
         "camera_sets[0].id",
-        "--cameras count",
+        "reads as a camera count",
     ),
     (
         "set-id-is-mount",
@@ -827,11 +827,11 @@ def test_select_by_comma_list_and_all(paper_sim) -> None:
         (0, "0 cameras asked for"),
     ],
 )
-def test_select_bad_spec_is_input_error(paper_sim, spec, words) -> None:
-    with pytest.raises(InputError) as info:
+def test_select_bad_spec_names_the_cameras_parameter(paper_sim, spec, words) -> None:
+    with pytest.raises(ParameterError) as info:
         select_mounts(paper_sim, spec)
-    assert words in str(info.value)
-    assert str(info.value).startswith("--cameras")
+    assert info.value.parameter == "cameras"
+    assert words in info.value.reason
 
 
 def test_documented_error_messages_are_the_real_ones(tmp_path: Path) -> None:

@@ -1,0 +1,308 @@
+"""Loading and validating a room file (TOML or JSON, format occplan-room/1) into a `Room`.
+
+Every problem raises `RoomError(file, field_path, reason)`, which the CLI prints as one line with
+exit code 2. A name that is no file but a bundled room's (`paper-sim`) loads that room.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import tomllib
+from dataclasses import fields, replace
+from pathlib import Path
+from typing import Any
+
+import shapely
+from shapely.geometry import Point, Polygon
+
+from occplan.errors import RoomError
+from occplan.model.costs import read_costs
+from occplan.model.room_reader import (
+    MAX_CROWD,
+    TOP_KEYS,
+    RoomReader,
+    join_path,
+    list_hint,
+    type_name,
+)
+from occplan.model.room_schema import (
+    FORMAT,
+    UNITS,
+    CameraModel,
+    Crowd,
+    Mount,
+    Room,
+    StaticOccluder,
+    TargetMotion,
+)
+
+_MODEL_KEYS = {f.name for f in fields(CameraModel)}
+_MOUNT_KEYS = {"id", "position", "aim_at", "heading_deg"} | _MODEL_KEYS
+_OCCLUDER_KEYS = {"name", "polygon", "center", "radius"}
+_CROWD_KEYS = {f.name for f in fields(Crowd)}
+_TARGET_KEYS = {f.name for f in fields(TargetMotion)}
+
+
+def _canonical_heading(radians: float) -> float:
+    """A heading with its degrees rounded to 12 significant digits and wrapped to (-180, 180], so
+    that writing it in degrees (`Room.to_dict`) and reading it back gives the same float (and the same
+    content hash). The rounding moves a heading by at most ~1e-11 rad."""
+
+    def snap(deg: float) -> float:
+        return float(f"{deg:.12g}") + 0.0  # + 0.0 turns -0.0 into 0.0
+
+    d = math.fmod(snap(math.degrees(radians)), 360.0)  # fmod is exact
+    if d > 180.0:
+        d -= 360.0
+    elif d <= -180.0:
+        d += 360.0
+    return math.radians(snap(d))
+
+
+def load_room(path: str | Path) -> Room:
+    """Read a room file (TOML, or JSON by extension or content) and validate it."""
+    p = Path(path)
+    source = str(path)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise RoomError(source, "", "file not found") from None
+    except IsADirectoryError:
+        raise RoomError(source, "", "is a directory, not a room file") from None
+    except OSError as exc:
+        raise RoomError(source, "", f"cannot read file ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise RoomError(source, "", "not a UTF-8 text file") from None
+    is_json = p.suffix.lower() == ".json" or (
+        p.suffix.lower() != ".toml" and text.lstrip()[:1] == "{"
+    )
+    if is_json:
+        try:
+            data = json.loads(text)  # NaN / Infinity become floats, rejected with their field path
+        except json.JSONDecodeError as exc:
+            raise RoomError(
+                source, "", f"JSON syntax error at line {exc.lineno}, column {exc.colno}: {exc.msg}"
+            ) from None
+        except RecursionError:
+            raise RoomError(source, "", "JSON syntax error: nested too deeply") from None
+    else:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            msg = str(exc)
+            if "line" not in msg:  # e.g. '(at end of document)'
+                msg = f"{msg} (last line is {text.count(chr(10)) + 1})"
+            raise RoomError(source, "", f"TOML syntax error: {msg}") from None
+    return room_from_dict(data, source=source)
+
+
+def room_from_dict(data: Any, source: str = "<dict>") -> Room:
+    """Validate a parsed room document and build the `Room`."""
+    r = RoomReader(source)
+    doc = r.table(data, "(document)")
+    r.keys(doc, TOP_KEYS, "")
+    fmt = r.required(doc, "format", "")
+    if fmt != FORMAT:
+        raise r.fail("format", f"unsupported format {fmt!r} (expected {FORMAT!r})")
+    name = r.string(r.required(doc, "name", ""), "name")
+    units = r.string(doc.get("units", "unit"), "units")
+    if units not in UNITS:
+        close = difflib.get_close_matches(str(units), UNITS, n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise r.fail("units", f"unknown units {units!r}; use one of {', '.join(UNITS)}{hint}")
+    time_step_s = r.number(doc.get("time_step_s", 1.0), "time_step_s", positive=True)
+
+    floor = r.table(r.required(doc, "floor", ""), "floor")
+    r.keys(floor, {"outline"}, "floor")
+    outline = r.polygon(r.required(floor, "outline", "floor"), "floor.outline")
+
+    occluders = _read_occluders(r, doc.get("static_occluders", []), outline)
+    occ_union = shapely.union_all([o.polygon for o in occluders]) if occluders else Polygon()
+    if not occ_union.is_empty and shapely.difference(outline, occ_union).area <= 0:
+        raise r.fail("static_occluders", "the static occluders cover the whole floor")
+
+    model = _read_model(r, doc.get("camera_model", {}), "camera_model", CameraModel())
+
+    mounts_raw = r.required(doc, "mounts", "")
+    if not isinstance(mounts_raw, list) or not mounts_raw:
+        raise r.fail(
+            "mounts", f"expected a non-empty list of mounts{list_hint(mounts_raw, 'mounts')}"
+        )
+    mounts: list[Mount] = []
+    seen_ids: set[str] = set()
+    tol = 1e-9 * max(1.0, math.sqrt(outline.area))
+    shapely.prepare(outline)
+    occ_core = occ_union.buffer(-tol) if not occ_union.is_empty else occ_union
+    shapely.prepare(occ_core)
+    for i, m_raw in enumerate(mounts_raw):
+        path = f"mounts[{i}]"
+        m = r.table(m_raw, path)
+        r.keys(m, _MOUNT_KEYS, path)
+        mid = r.string(r.required(m, "id", path), f"{path}.id")
+        if "," in mid or mid != mid.strip():
+            raise r.fail(
+                f"{path}.id", f"mount id {mid!r} must not contain commas or spaces at its ends"
+            )
+        if mid in seen_ids:
+            raise r.fail(f"{path}.id", f"duplicate mount id {mid!r}")
+        seen_ids.add(mid)
+        pos = r.point(r.required(m, "position", path), f"{path}.position")
+        pt = Point(pos)
+        if not outline.covers(pt) and outline.distance(pt) > tol:
+            raise r.fail(f"{path}.position", f"mount {mid!r} at {list(pos)} is outside the floor")
+        if not occ_core.is_empty and occ_core.contains(pt):
+            raise r.fail(
+                f"{path}.position", f"mount {mid!r} at {list(pos)} is inside a static occluder"
+            )
+        has_aim, has_heading = "aim_at" in m, "heading_deg" in m
+        if has_aim == has_heading:
+            raise r.fail(path, "give exactly one of 'aim_at' and 'heading_deg'")
+        if has_aim:
+            aim = r.point(m["aim_at"], f"{path}.aim_at")
+            if math.hypot(aim[0] - pos[0], aim[1] - pos[1]) <= tol:
+                raise r.fail(f"{path}.aim_at", "aim_at equals the mount position")
+            heading = math.atan2(aim[1] - pos[1], aim[0] - pos[0])
+        else:
+            heading = math.radians(r.number(m["heading_deg"], f"{path}.heading_deg"))
+        overrides = {k: v for k, v in m.items() if k in _MODEL_KEYS}
+        heading = _canonical_heading(heading)
+        mounts.append(Mount(mid, pos, heading, _read_model(r, overrides, path, model)))
+
+    camera_sets: dict[str, tuple[str, ...]] = {}
+    sets_raw = doc.get("camera_sets", [])
+    if not isinstance(sets_raw, list):
+        raise r.fail(
+            "camera_sets",
+            f"expected a list, got {type_name(sets_raw)}{list_hint(sets_raw, 'camera_sets')}",
+        )
+    for i, s_raw in enumerate(sets_raw):
+        path = f"camera_sets[{i}]"
+        s = r.table(s_raw, path)
+        r.keys(s, {"id", "mounts"}, path)
+        sid = r.string(r.required(s, "id", path), f"{path}.id")
+        if sid in camera_sets:
+            raise r.fail(f"{path}.id", f"duplicate camera set id {sid!r}")
+        if sid in seen_ids:
+            raise r.fail(f"{path}.id", f"camera set id {sid!r} is also a mount id (ambiguous)")
+        if sid.strip().isdigit() or "," in sid or sid.strip() == "all":
+            raise r.fail(
+                f"{path}.id",
+                f"camera set id {sid!r} reads as a camera count, a list of mounts or 'all'; rename it",
+            )
+        ids = r.required(s, "mounts", path)
+        if not isinstance(ids, list) or not ids:
+            raise r.fail(f"{path}.mounts", "expected a non-empty list of mount ids")
+        for j, mid in enumerate(ids):
+            r.string(mid, f"{path}.mounts[{j}]")
+            if mid not in seen_ids:
+                close = difflib.get_close_matches(str(mid), sorted(seen_ids), n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                raise r.fail(f"{path}.mounts[{j}]", f"unknown mount {mid!r}{hint}")
+        if len(set(ids)) != len(ids):
+            raise r.fail(f"{path}.mounts", "a mount is listed twice")
+        camera_sets[sid] = tuple(ids)
+
+    crowd = _read_simple(r, doc.get("crowd", {}), "crowd", Crowd(), _CROWD_KEYS)
+    if crowd.count != int(crowd.count):
+        raise r.fail("crowd.count", f"expected an integer, got {crowd.count!r}")
+    crowd = replace(crowd, count=int(crowd.count))
+    target = _read_simple(r, doc.get("target", {}), "target", TargetMotion(), _TARGET_KEYS)
+    # The file gives speeds per second; the simulation moves per time step.
+    crowd = replace(crowd, speed=crowd.speed * time_step_s)
+    target = replace(target, speed=target.speed * time_step_s)
+    costs = read_costs(r, doc.get("costs", {}))
+
+    return Room(
+        name=name,
+        outline=outline,
+        static_occluders=tuple(occluders),
+        mounts=tuple(mounts),
+        camera_model=model,
+        camera_sets=camera_sets,
+        crowd=crowd,
+        target=target,
+        costs=costs,
+        units=units,
+        time_step_s=time_step_s,
+        source=source,
+    )
+
+
+def _read_occluders(r: RoomReader, raw: Any, outline: Polygon) -> list[StaticOccluder]:
+    if not isinstance(raw, list):
+        raise r.fail(
+            "static_occluders",
+            f"expected a list, got {type_name(raw)}{list_hint(raw, 'static_occluders')}",
+        )
+    out: list[StaticOccluder] = []
+    tol = 1e-9 * max(1.0, math.sqrt(outline.area))
+    floor_grown = outline.buffer(tol)
+    shapely.prepare(floor_grown)
+    for i, o_raw in enumerate(raw):
+        path = f"static_occluders[{i}]"
+        o = r.table(o_raw, path)
+        r.keys(o, _OCCLUDER_KEYS, path)
+        name = r.string(o.get("name", f"occluder {i + 1}"), f"{path}.name")
+        if "polygon" in o:
+            if "center" in o or "radius" in o:
+                raise r.fail(path, "give either 'polygon' or 'center' and 'radius', not both")
+            poly = r.polygon(o["polygon"], f"{path}.polygon")
+        elif "center" in o or "radius" in o:
+            c = r.point(r.required(o, "center", path), f"{path}.center")
+            rad = r.number(r.required(o, "radius", path), f"{path}.radius", positive=True)
+            poly = shapely.normalize(Point(c).buffer(rad, quad_segs=8))
+        else:
+            raise r.fail(path, "missing required key 'polygon' (or 'center' and 'radius')")
+        if not floor_grown.contains(poly):
+            where = "extends outside" if outline.intersection(poly).area > 0 else "is outside"
+            raise r.fail(path, f"static occluder {name!r} {where} the floor")
+        out.append(StaticOccluder(name, poly))
+    return out
+
+
+def _read_model(r: RoomReader, raw: Any, path: str, base: CameraModel) -> CameraModel:
+    t = r.table(raw, path)
+    r.keys(
+        t,
+        _MODEL_KEYS
+        | ({"id", "position", "aim_at", "heading_deg"} if path.startswith("mounts") else set()),
+        path,
+    )
+    vals: dict[str, float] = {}
+    for k, v in t.items():
+        if k not in _MODEL_KEYS:
+            continue
+        fp = join_path(path, k)
+        if k == "fov_deg":
+            x = r.number(v, fp)
+            if not 0 < x < 180:
+                raise r.fail(fp, f"must be in (0, 180) degrees, got {v!r}")
+        elif k == "image_width_px":
+            x = r.number(v, fp, positive=True)
+        elif k == "p_detect":
+            x = r.number(v, fp)
+            if not 0 < x <= 1:
+                raise r.fail(fp, f"must be in (0, 1], got {v!r}")
+        else:
+            x = r.number(v, fp, minimum=0.0)
+        vals[k] = x
+    return replace(base, **vals)
+
+
+def _read_simple(r: RoomReader, raw: Any, path: str, base: Any, allowed: set[str]) -> Any:
+    t = r.table(raw, path)
+    r.keys(t, allowed, path)
+    vals: dict[str, float] = {}
+    for k, v in t.items():
+        fp = join_path(path, k)
+        if k == "count":
+            vals[k] = int(r.number(v, fp, minimum=0.0, integer=True, limit=MAX_CROWD))
+        elif k == "diameter":
+            vals[k] = r.number(v, fp, positive=True)
+        else:
+            vals[k] = r.number(v, fp, minimum=0.0)
+    return replace(base, **vals)

@@ -1,0 +1,213 @@
+"""The room's schema (format occplan-room/1): floor plan, static occluders, candidate camera mounts,
+crowd, target motion and costs, as immutable dataclasses holding shapely geometry.
+
+`occplan.model.room_loader` reads and validates a file into a `Room`; `Room.to_dict` writes it back.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field, fields, replace
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from occplan.model.costs import Costs
+
+FORMAT = "occplan-room/1"
+UNITS = ("m", "cm", "mm", "ft", "in", "unit")
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Per-camera optics and noise (paper eqs. 1-2, section 5 values by default)."""
+
+    fov_deg: float = 90.0
+    image_width_px: float = 640.0
+    sigma_pos: float = 1.0
+    sigma_theta: float = 0.01
+    sigma_read_px: float = 2.0
+    max_range: float = 0.0  # 0 = unlimited
+    cost: float = 1.0
+    p_detect: float = 1.0  # beyond the paper (end of 4.3): P(detect | clear view)
+
+    @property
+    def focal_px(self) -> float:
+        """f = (image_width_px / 2) / tan(fov / 2), in pixels."""
+        return (self.image_width_px / 2.0) / math.tan(math.radians(self.fov_deg) / 2.0)
+
+
+@dataclass(frozen=True)
+class Mount:
+    """A candidate camera position: where it is, where it looks (radians, CCW from +x) and its model."""
+
+    id: str
+    position: tuple[float, float]
+    heading: float
+    model: CameraModel
+
+
+@dataclass(frozen=True)
+class StaticOccluder:
+    name: str
+    polygon: Polygon
+
+
+@dataclass(frozen=True)
+class Crowd:
+    """The moving occluders (people): design count M, cylinder diameter D, speed and motion noise.
+
+    `speed` is the distance moved per time step: the room file states it per second and the loader
+    multiplies by `time_step_s`. `motion_noise` is the noise std per step, as in the file.
+    """
+
+    count: int = 40
+    diameter: float = 3.33
+    speed: float = 1.0
+    motion_noise: float = 0.33
+
+
+@dataclass(frozen=True)
+class TargetMotion:
+    """The tracked object's random-waypoint motion: distance per time step (the file's per-second
+    speed times `time_step_s`) and noise std per step."""
+
+    speed: float = 1.0
+    motion_noise: float = 0.33
+
+
+@dataclass(frozen=True)
+class Room:
+    """Everything a facility engineer states about a room. Geometry in the room's own units."""
+
+    name: str
+    outline: Polygon
+    static_occluders: tuple[StaticOccluder, ...]
+    mounts: tuple[Mount, ...]
+    camera_model: CameraModel = CameraModel()
+    camera_sets: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    crowd: Crowd = Crowd()
+    target: TargetMotion = TargetMotion()
+    costs: Costs = Costs()
+    units: str = "unit"
+    time_step_s: float = 1.0
+    source: str = "<dict>"
+
+    def __hash__(self) -> int:  # geometry is not hashable by value; the content hash is
+        return hash(self.content_hash)
+
+    @cached_property
+    def occluder_union(self) -> shapely.Geometry:
+        """Union of the static occluders, clipped to the floor (overlapping occluders merged)."""
+        if not self.static_occluders:
+            return Polygon()
+        merged = shapely.union_all([o.polygon for o in self.static_occluders])
+        return shapely.intersection(merged, self.outline)
+
+    @cached_property
+    def free_floor(self) -> shapely.Geometry:
+        """The floor where people can stand: outline minus static occluders."""
+        return (
+            shapely.difference(self.outline, self.occluder_union)
+            if self.static_occluders
+            else self.outline
+        )
+
+    @cached_property
+    def free_centroid(self) -> np.ndarray:
+        """Centroid of the free floor (the 'room centre' of RMSE_max on non-convex floors)."""
+        c = self.free_floor.centroid
+        return np.array([c.x, c.y])
+
+    @property
+    def mount_ids(self) -> tuple[str, ...]:
+        return tuple(m.id for m in self.mounts)
+
+    def mount(self, mount_id: str) -> Mount:
+        for m in self.mounts:
+            if m.id == mount_id:
+                return m
+        raise KeyError(mount_id)
+
+    @cached_property
+    def content_hash(self) -> str:
+        """SHA-256 of everything that determines a simulation in this room (not its name or file path)."""
+        return hashlib.sha256(
+            json.dumps(self.to_dict(include_meta=False), sort_keys=True).encode()
+        ).hexdigest()
+
+    def to_dict(self, include_meta: bool = True) -> dict[str, Any]:
+        """The room as a plain dict in the file format (round-trips through `room_from_dict`)."""
+
+        def model_dict(m: CameraModel) -> dict[str, float]:
+            return {f.name: getattr(m, f.name) for f in fields(CameraModel)}
+
+        base = model_dict(self.camera_model)
+        d: dict[str, Any] = {
+            "format": FORMAT,
+            "units": self.units,
+            "time_step_s": self.time_step_s,
+            "floor": {"outline": _coords(self.outline)},
+            "static_occluders": [
+                {"name": o.name, "polygon": _coords(o.polygon)} for o in self.static_occluders
+            ],
+            "camera_model": base,
+            "mounts": [],
+            "camera_sets": [{"id": k, "mounts": list(v)} for k, v in self.camera_sets.items()],
+            "crowd": {f.name: getattr(self.crowd, f.name) for f in fields(Crowd)},
+            "target": {f.name: getattr(self.target, f.name) for f in fields(TargetMotion)},
+        }
+        for part in ("crowd", "target"):  # the file states speeds per second
+            d[part]["speed"] = _per_second(d[part]["speed"], self.time_step_s)
+        for m in self.mounts:
+            md: dict[str, Any] = {
+                "id": m.id,
+                "position": list(m.position),
+                "heading_deg": math.degrees(m.heading),
+            }
+            for k, v in model_dict(m.model).items():
+                if v != base[k]:
+                    md[k] = v
+            d["mounts"].append(md)
+        if include_meta:
+            d["name"] = self.name
+            d["costs"] = {
+                "currency": self.costs.currency,
+                "prior_modes": [p.to_dict() for p in self.costs.prior_modes],
+            }
+        return d
+
+    def with_crowd(self, **changes: Any) -> Room:
+        return replace(self, crowd=replace(self.crowd, **changes))
+
+
+def _per_second(step_speed: float, time_step_s: float) -> float:
+    """Inverse of the loader's per-second -> per-step conversion, rounded so files round-trip."""
+    return float(f"{step_speed / time_step_s:.12g}")
+
+
+def _coords(poly: Polygon) -> list[list[float]]:
+    return [[float(x), float(y)] for x, y in list(poly.exterior.coords)[:-1]]
+
+
+def room_summary(room: Room) -> str:
+    """One line about a room: name, floor area (free area when occluders take part), mounts,
+    static occluders and camera sets."""
+    u = "unit" if room.units == "unit" else room.units
+    area = f"{room.outline.area:.6g} {u}²"
+    if room.static_occluders:
+        area += f" ({room.free_floor.area:.6g} free)"
+    n_occ = len(room.static_occluders)
+    parts = [
+        f"{room.name!r}",
+        f"floor {area}",
+        f"{len(room.mounts)} mounts",
+        f"{n_occ} static occluder{'s' if n_occ != 1 else ''}",
+        f"{len(room.camera_sets)} camera set{'s' if len(room.camera_sets) != 1 else ''}",
+    ]
+    return ", ".join(parts)
