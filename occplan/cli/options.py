@@ -66,6 +66,12 @@ PARAMETER_FLAGS: dict[str, str] = {
     "scheduler": "--scheduler",
     "executor": "--executor",
     "sigma_v": "--sigma-v",
+    "units": "--units",
+    "wall_thickness": "--wall-thickness",
+    "height": "--height",
+    "up": "--up",
+    "mount_spacing": "--mount-spacing",
+    "fov_deg": "--fov",
 }
 
 

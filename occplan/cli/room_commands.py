@@ -115,10 +115,6 @@ def import_room_command(
         mount_spacing=mount_spacing,
         fov_deg=fov,
     )
-    if wall_thickness is not None and not wall_thickness > 0:
-        from occplan.errors import InputError
-
-        raise InputError(f"--wall-thickness: must be positive, got {wall_thickness:g}")
     plan = read_floor_plan(file, opts)
     doc = room_document(plan, opts)
     given = " ".join(

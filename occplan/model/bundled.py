@@ -24,8 +24,11 @@ def rooms_dir() -> Path:
 def bundled_rooms() -> dict[str, Path]:
     """Name (the file's stem, e.g. `paper-sim`) -> room file, sorted by name."""
     d = rooms_dir()
-    files = sorted(d.glob("*.toml")) + sorted(d.glob("*.json")) if d.is_dir() else []
-    return {p.stem: p for p in files}
+    files = [*d.glob("*.toml"), *d.glob("*.json")] if d.is_dir() else []
+    rooms: dict[str, Path] = {}
+    for p in sorted(files, key=lambda p: (p.stem, p.suffix != ".toml")):
+        rooms.setdefault(p.stem, p)  # a TOML file wins over a JSON file of the same name
+    return rooms
 
 
 def resolve_room_path(room: str | Path) -> Path:

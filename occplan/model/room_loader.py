@@ -18,6 +18,7 @@ import shapely
 from shapely.geometry import Point, Polygon
 
 from occplan.errors import RoomError
+from occplan.model.bundled import resolve_room_path
 from occplan.model.costs import read_costs
 from occplan.model.room_reader import (
     MAX_CROWD,
@@ -62,13 +63,18 @@ def _canonical_heading(radians: float) -> float:
 
 
 def load_room(path: str | Path) -> Room:
-    """Read a room file (TOML, or JSON by extension or content) and validate it."""
+    """Read a room file (TOML, or JSON by extension or content) and validate it.
+
+    `path` is a file, or the name of a bundled room (`paper-sim`; an existing file of that name
+    wins). Anything else missing is an InputError naming it and the bundled names."""
     p = Path(path)
     source = str(path)
     try:
         raw = p.read_bytes()
     except FileNotFoundError:
-        raise RoomError(source, "", "file not found") from None
+        p = resolve_room_path(path)  # the bundled room of that name, or an InputError
+        source = str(p)
+        raw = p.read_bytes()
     except IsADirectoryError:
         raise RoomError(source, "", "is a directory, not a room file") from None
     except OSError as exc:

@@ -1,0 +1,194 @@
+"""The floor plan every importer produces, and its repair (`clean_plan`): a floor polygon and named
+occluder polygons inside it, in the file's units (docs/import.md).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import warnings
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
+from shapely.geometry.polygon import orient
+
+from occplan.errors import InputError
+
+METRES_PER_UNIT = {"m": 1.0, "cm": 0.01, "mm": 0.001, "ft": 0.3048, "in": 0.0254}
+
+
+@dataclass(frozen=True)
+class ImportOptions:
+    """What `occplan import` takes besides the file (None = the documented default)."""
+
+    name: str | None = None
+    units: str | None = None  # units of the file's coordinates; overrides what the file states
+    outline_layer: str | None = None  # DXF
+    occluder_layers: tuple[str, ...] = ()  # DXF; () = every layer
+    wall_thickness: float | None = None  # DXF, in the file's units
+    height: float = 1.5  # mesh: cut height above the mesh's lowest point, metres
+    up: str = "auto"  # mesh: "z", "y" or "auto" (y for glTF/GLB, z otherwise)
+    mount_spacing: float | None = None  # room units; None = mounts at the outline's corners
+    fov_deg: float = 90.0
+
+
+@dataclass(frozen=True)
+class FloorPlan:
+    """A cleaned plan: the floor polygon and named occluders inside it, in `units`."""
+
+    floor: Polygon
+    occluders: tuple[tuple[str, Polygon], ...]
+    units: str
+    source: str
+    kind: str  # "dxf", "mesh" or "geojson"
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def free_floor(self) -> BaseGeometry:
+        if not self.occluders:
+            return self.floor
+        return shapely.difference(self.floor, shapely.union_all([p for _, p in self.occluders]))
+
+
+def polygons(geom: BaseGeometry | None) -> list[Polygon]:
+    """The polygonal parts of any geometry (collections flattened, lines and points dropped)."""
+    if geom is None or geom.is_empty:
+        return []
+    if isinstance(geom, Polygon):
+        return [geom]
+    out: list[Polygon] = []
+    for g in shapely.get_parts(geom):
+        if isinstance(g, Polygon):
+            out += [g] if not g.is_empty else []
+        elif g.geom_type in ("MultiPolygon", "GeometryCollection"):
+            out += polygons(g)
+    return out
+
+
+def fill(poly: Polygon) -> Polygon:
+    return Polygon(poly.exterior)
+
+
+def clean_plan(
+    floor: BaseGeometry,
+    occluders: Sequence[tuple[str, BaseGeometry]],
+    source: str,
+    *,
+    rename: str | None = None,
+) -> tuple[Polygon, list[tuple[str, Polygon]], list[str]]:
+    """Repair a raw plan: the floor as one simple polygon (its holes become occluders) and the
+    occluders valid, hole-free, merged where they touch or overlap, clipped to the floor, with
+    tiny segments simplified away and slivers dropped. Returns (floor, occluders, notes)."""
+    notes: list[str] = []
+    parts = polygons(shapely.make_valid(floor))
+    if not parts:
+        raise InputError(f"{source}: the floor outline has no area")
+    main = max(parts, key=lambda g: g.area)
+    if len(parts) > 1:
+        notes.append(f"the floor has {len(parts)} separate parts; kept the largest")
+    scale = math.sqrt(main.area)
+    grid = 10.0 ** math.floor(math.log10(scale * 1e-6))  # snaps float32 noise (4.19999981 -> 4.2)
+    length_tol = 1e-4 * scale  # segments shorter than this are simplified away
+    width_tol = 1e-3 * scale  # occluders thinner than this (2 area / perimeter) are slivers
+    min_area = 1e-6 * main.area
+
+    main = max(polygons(shapely.make_valid(shapely.set_precision(main, grid))), key=area)
+    items: list[tuple[str, BaseGeometry]] = list(occluders)
+    items += [(f"hole {i + 1}", Polygon(r)) for i, r in enumerate(main.interiors)]
+    outline = fill(main).simplify(length_tol, preserve_topology=True)
+    outline = max(polygons(shapely.make_valid(outline)), key=area)
+    outline = _start_low_left(orient(fill(outline), sign=1.0))
+
+    named: list[tuple[str, Polygon]] = []
+    for name, geom in items:
+        geom = shapely.set_precision(shapely.make_valid(geom), grid)
+        named += [(name, fill(g)) for g in polygons(shapely.make_valid(geom))]
+    result: list[tuple[str, Polygon]] = []
+    if named:
+        merged = shapely.intersection(shapely.union_all([g for _, g in named]), outline)
+        cands: list[Polygon] = []
+        for g in polygons(merged):
+            g = fill(g).simplify(length_tol, preserve_topology=True)
+            cands += polygons(shapely.intersection(shapely.make_valid(g), outline))
+        inputs = np.array([g for _, g in named], dtype=object)
+        dropped = 0
+        for g in cands:
+            g = fill(g)
+            if g.area < min_area or 2 * g.area / g.length < width_tol:
+                dropped += 1
+                continue
+            overlap = shapely.area(shapely.intersection(inputs, g)) > 0
+            names = list(
+                dict.fromkeys(n for (n, _), hit in zip(named, overlap, strict=True) if hit)
+            )
+            result.append((_merged_name(names), shapely.normalize(g)))
+        if dropped:
+            notes.append(f"dropped {dropped} sliver occluder(s) (thinner than {width_tol:.3g})")
+    result.sort(key=lambda it: (it[1].bounds[1], it[1].bounds[0]))
+    if rename:
+        result = [(f"{rename} {i + 1}", g) for i, (_, g) in enumerate(result)]
+    else:
+        result = _unique_names(result)
+    if result:
+        covered = shapely.union_all([g for _, g in result]).area
+        if covered >= outline.area * (1 - 1e-9):
+            raise InputError(f"{source}: the occluders cover the whole floor")
+    return outline, result, notes
+
+
+def _start_low_left(poly: Polygon) -> Polygon:
+    """The same ring, starting at its lowest (then leftmost) vertex, so mount m1 is there."""
+    xy = np.asarray(poly.exterior.coords)[:-1]
+    k = int(np.lexsort((xy[:, 0], xy[:, 1]))[0])
+    return Polygon(np.roll(xy, -k, axis=0))
+
+
+def area(g: BaseGeometry) -> float:
+    return g.area
+
+
+def _merged_name(names: list[str]) -> str:
+    if not names:
+        return "occluder"
+    if len(names) <= 3:
+        return " + ".join(names)
+    return f"{names[0]} + {len(names) - 1} more"
+
+
+def _unique_names(items: list[tuple[str, Polygon]]) -> list[tuple[str, Polygon]]:
+    counts: dict[str, int] = {}
+    for n, _ in items:
+        counts[n] = counts.get(n, 0) + 1
+    seen: dict[str, int] = {}
+    out = []
+    for n, g in items:
+        if counts[n] > 1:
+            seen[n] = seen.get(n, 0) + 1
+            n = f"{n} ({seen[n]})"
+        out.append((n, g))
+    return out
+
+
+@contextlib.contextmanager
+def quiet_trimesh() -> Iterator[None]:
+    """trimesh logs (and numpy warns) about odd files; the import reports its own errors instead."""
+    log = logging.getLogger("trimesh")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            yield
+    finally:
+        log.setLevel(level)
+
+
+def why(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    msg = f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+    return msg if len(msg) <= 120 else msg[:117] + "..."

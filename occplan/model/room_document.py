@@ -1,0 +1,242 @@
+"""The room document of an imported plan (candidate mounts along the walls, the documented
+camera, crowd and cost defaults) and its TOML text (tomllib only reads).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
+
+from occplan.errors import InputError, ParameterError, RoomError
+from occplan.model.costs import DEFAULT_PRIOR_MODE_COSTS
+from occplan.model.floor_plan import METRES_PER_UNIT, FloorPlan, ImportOptions, area, polygons
+from occplan.model.room_loader import room_from_dict
+from occplan.model.room_schema import FORMAT
+
+# Defaults of an imported room (docs/import.md, "Defaults"). In physical units: the camera and
+# people model of the project's facility rooms (docs/room-format.md, "The facility rooms"), per
+# second for speeds and per time step for motion noise, as the format counts them, and one person per 10 m² of free floor. In abstract units
+# ("unit"): the paper's simulation (section 5), with its crowd density (40 people in 100 x 100).
+_SITE = {
+    "image_width_px": 1920.0,
+    "sigma_pos_m": 0.05,
+    "sigma_theta": 0.005,
+    "diameter_m": 0.5,
+    "time_step_s": 0.25,
+    "speed_m": 1.2,  # per second (walking); the room file states speeds per second
+    "motion_noise_m": 0.1,  # per step: a third of the speed, as in the paper
+    "area_per_person_m2": 10.0,
+}
+_PAPER = {
+    "image_width_px": 640.0,
+    "sigma_pos": 1.0,
+    "sigma_theta": 0.01,
+    "diameter": 3.33,
+    "time_step_s": 1.0,
+    "speed": 1.0,
+    "motion_noise": 0.33,
+    "area_per_person": 100.0**2 / 40,
+}
+_CORNER_TURN_DEG = 30.0
+
+
+def candidate_mounts(
+    floor: Polygon, free_floor: BaseGeometry, spacing: float | None
+) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """(position, aim_at) of candidate mounts: every `spacing` along the outline (the spacing
+    shrunk so the ring divides evenly) or, without a spacing, at its corners (turns of 30° or
+    more); each moved slightly inside the floor and aimed at the free floor's centroid. Mounts
+    that land inside an occluder are left out."""
+    ring = floor.exterior
+    if spacing is not None:
+        n = max(1, math.ceil(ring.length / spacing - 1e-9))
+        pts = shapely.line_interpolate_point(ring, np.arange(n) * (ring.length / n))
+    else:
+        xy = np.asarray(ring.coords)[:-1]
+        prev = xy - np.roll(xy, 1, axis=0)
+        nxt = np.roll(xy, -1, axis=0) - xy
+        turn = np.degrees(
+            np.abs(
+                np.arctan2(
+                    prev[:, 0] * nxt[:, 1] - prev[:, 1] * nxt[:, 0], (prev * nxt).sum(axis=1)
+                )
+            )
+        )
+        corners = xy[turn >= _CORNER_TURN_DEG]
+        if len(corners) < 3:  # a round or smooth outline: fall back to 8 evenly spaced mounts
+            return candidate_mounts(floor, free_floor, ring.length / 8)
+        pts = shapely.points(corners)
+    inset = 1e-3 * math.sqrt(floor.area)
+    inner = polygons(floor.buffer(-inset, join_style="mitre"))
+    if inner:
+        inner_ring = max(inner, key=area).exterior
+        moved = shapely.line_interpolate_point(
+            inner_ring, shapely.line_locate_point(inner_ring, pts)
+        )
+    else:
+        moved = pts
+    blocked = shapely.difference(floor, free_floor)
+    centroid = free_floor.centroid
+    aim = (float(centroid.x), float(centroid.y))
+    out = []
+    for p in moved:
+        if not blocked.is_empty and shapely.contains(blocked, p):
+            continue
+        pos = (float(p.x), float(p.y))
+        if math.hypot(pos[0] - aim[0], pos[1] - aim[1]) <= inset:
+            continue
+        out.append((pos, aim))
+    return out
+
+
+def room_document(plan: FloorPlan, options: ImportOptions | None = None) -> dict[str, Any]:
+    """The occplan-room/1 document of a cleaned plan: mounts m1, m2, ... along the walls, the
+    camera model with the options' field of view, crowd and target from the defaults in docs/import.md. Validated
+    with `room_from_dict`."""
+    opts = options or ImportOptions()
+    if not 0 < opts.fov_deg < 180:
+        raise ParameterError("fov_deg", f"must be in (0, 180) degrees, got {opts.fov_deg:g}")
+    if opts.mount_spacing is not None and not (
+        opts.mount_spacing > 0 and math.isfinite(opts.mount_spacing)
+    ):
+        raise ParameterError(
+            "mount_spacing", f"must be a positive number, got {opts.mount_spacing!r}"
+        )
+    free = plan.free_floor
+    mounts = candidate_mounts(plan.floor, free, opts.mount_spacing)
+    if not mounts:
+        raise InputError(f"{plan.source}: no candidate mount outside the occluders along the walls")
+    metres = METRES_PER_UNIT.get(plan.units)
+    if metres is None:  # abstract units: the paper's simulation values (section 5)
+        d = dict(_PAPER)
+    else:  # physical units: the facility rooms' model, converted to the room's units
+        d = {
+            "image_width_px": _SITE["image_width_px"],
+            "sigma_pos": _SITE["sigma_pos_m"] / metres,
+            "sigma_theta": _SITE["sigma_theta"],
+            "diameter": _SITE["diameter_m"] / metres,
+            "time_step_s": _SITE["time_step_s"],
+            "speed": _SITE["speed_m"] / metres,
+            "motion_noise": _SITE["motion_noise_m"] / metres,
+            "area_per_person": _SITE["area_per_person_m2"] / metres**2,
+        }
+    count = max(1, round(free.area / d["area_per_person"]))
+    stem = Path(plan.source).name
+    doc: dict[str, Any] = {
+        "format": FORMAT,
+        "name": opts.name or f"Imported from {stem}",
+        "units": plan.units,
+        "time_step_s": d["time_step_s"],
+        "floor": {"outline": _ring(plan.floor)},
+        "static_occluders": [{"name": n, "polygon": _ring(g)} for n, g in plan.occluders],
+        "camera_model": {
+            "fov_deg": float(opts.fov_deg),
+            "image_width_px": d["image_width_px"],
+            "sigma_pos": d["sigma_pos"],
+            "sigma_theta": d["sigma_theta"],
+            "sigma_read_px": 2.0,
+            "max_range": 0.0,
+            "cost": 1.0,
+        },
+        "mounts": [
+            {"id": f"m{i + 1}", "position": list(pos), "aim_at": list(aim)}
+            for i, (pos, aim) in enumerate(mounts)
+        ],
+        "crowd": {
+            "count": int(count),
+            "diameter": d["diameter"],
+            "speed": d["speed"],
+            "motion_noise": d["motion_noise"],
+        },
+        "target": {"speed": d["speed"], "motion_noise": d["motion_noise"]},
+        "costs": {
+            "currency": "unit",
+            "prior_modes": [p.to_dict() for p in DEFAULT_PRIOR_MODE_COSTS],
+        },
+    }
+    if not doc["static_occluders"]:
+        del doc["static_occluders"]
+    try:
+        room_from_dict(doc, source=plan.source)
+    except RoomError as exc:
+        raise InputError(
+            f"{plan.source}: the imported geometry is not a valid room ({exc.field}: {exc.reason})"
+        ) from None
+    return doc
+
+
+def _ring(poly: Polygon) -> list[list[float]]:
+    return [[float(x), float(y)] for x, y in list(poly.exterior.coords)[:-1]]
+
+
+# ---------------------------------------------------------------------------------------------
+# TOML writing (the flat occplan-room/1 structure; tomllib only reads)
+# ---------------------------------------------------------------------------------------------
+
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _key(k: str) -> str:
+    return k if _BARE_KEY.match(k) else json.dumps(k, ensure_ascii=False)
+
+
+def _value(v: Any, indent: str = "") -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(f"cannot write {v!r} to a room file")
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + " }"
+    if isinstance(v, list | tuple):
+        items = [_value(x, indent + "  ") for x in v]
+        if len(v) > 4 and all(isinstance(x, list | tuple | dict) for x in v):
+            inner = indent + "  "
+            return "[\n" + "".join(f"{inner}{s},\n" for s in items) + indent + "]"
+        return "[" + ", ".join(items) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def room_toml(doc: dict[str, Any], header: str = "") -> str:
+    """TOML text of a room document: scalars, then tables, then arrays of tables."""
+    out = [f"# {line}".rstrip() for line in header.splitlines()] if header else []
+
+    def is_tables(v: Any) -> bool:
+        return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
+    out += [
+        f"{_key(k)} = {_value(v)}"
+        for k, v in doc.items()
+        if not isinstance(v, dict) and not is_tables(v) and v != []
+    ]
+    for k, v in doc.items():
+        if isinstance(v, dict):
+            out += ["", f"[{_key(k)}]"] + [f"{_key(a)} = {_value(b)}" for a, b in v.items()]
+        elif is_tables(v):
+            for item in v:
+                out += ["", f"[[{_key(k)}]]"] + [
+                    f"{_key(a)} = {_value(b)}" for a, b in item.items()
+                ]
+    return "\n".join(out) + "\n"
+
+
+def write_room(doc: dict[str, Any], path: str | Path, header: str = "") -> None:
+    """Write a room document as TOML."""
+    p = Path(path)
+    try:
+        p.write_text(room_toml(doc, header), encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write the room file ({exc.strerror or exc})") from None
