@@ -469,3 +469,5 @@ def test_default_limits_refuse_many_cameras_in_one_line() -> None:
         vis.region_of(np.array([[50.0, 50.0]]))
     message = str(err.value)
     assert "\n" not in message and "65 cameras" in message and f"{MAX_REGION_CAMERAS}" in message
+    # The limit is about the cameras chosen; the advice names no command-line flag.
+    assert err.value.parameter == "cameras" and "--" not in message
