@@ -1,8 +1,10 @@
 """Visibility in large rooms: seconds to build the visible polygons (per camera) and the regions,
 in the very large room of the reliability tests and in a 400-vertex room with many cameras.
-`--against OLD.py` times another version of occplan/visibility.py side by side, e.g.
+`--against OLD.py` times another single-file version of the visibility module side by side (one
+whose imports resolve in this tree: the last single file, before the split into
+occplan/model/{visibility,visible_polygons,regions,visibility_query}.py, is ed05e44~1), e.g.
 
-    git show df30a4e~1:occplan/visibility.py > /tmp/visibility_old.py
+    git show ed05e44~1:occplan/model/visibility.py > /tmp/visibility_old.py
     python benchmarks/bench_visibility_large.py --against /tmp/visibility_old.py
 """
 

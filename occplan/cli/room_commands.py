@@ -1,5 +1,5 @@
-"""CLI commands on room files: validate, show, regions, import (thin layer over occplan.model.room and
-occplan.model.visibility)."""
+"""CLI commands on rooms: validate, rooms, show, regions, import (thin layer over occplan.model.room,
+occplan.model.bundled, occplan.model.visibility and occplan.model.importers)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,10 @@ import typer
 from rich.markup import escape
 
 from occplan.cli.app import app, console, err_console
+from occplan.cli.options import CamerasOpt, RoomArg
 
 # ---------------------------------------------------------------------------------------------
-# occplan validate ROOM...   (owner: room-format helper; other commands go in their own blocks)
+# occplan validate ROOM...
 # ---------------------------------------------------------------------------------------------
 
 
@@ -19,7 +20,7 @@ from occplan.cli.app import app, console, err_console
 def validate(
     rooms: list[Path] = typer.Argument(
         ...,
-        help="Room files (TOML or JSON, format occplan-room/1).",
+        help="Room files (TOML or JSON, format occplan-room/1) or bundled room names.",
         show_default=False,
         metavar="ROOM",
     ),
@@ -28,14 +29,14 @@ def validate(
 
     Exit code 0 when every file is valid, 2 when any is not.
     """
-    from occplan.errors import RoomError
+    from occplan.errors import InputError, RoomError
     from occplan.model.room import load_room, room_summary
 
     failed = 0
     for path in rooms:
         try:
             room = load_room(path)
-        except RoomError as exc:
+        except (RoomError, InputError) as exc:
             failed += 1
             err_console.print(
                 f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True
@@ -51,7 +52,58 @@ def validate(
 
 
 # ---------------------------------------------------------------------------------------------
-# occplan import FILE -o ROOM.toml   (owner: import helper; see occplan/importers.py, docs/import.md)
+# occplan rooms: the bundled rooms
+# ---------------------------------------------------------------------------------------------
+
+
+@app.command("rooms")
+def rooms_command(
+    as_json: bool = typer.Option(False, "--json", help="Print the list as JSON."),
+) -> None:
+    """List the rooms that ship with occplan: one line each (name, the room's name, floor area,
+    mounts, camera sets). Give the name wherever a command takes ROOM (`occplan show paper-lab`)."""
+    import json
+    import sys
+
+    from occplan.model.bundled import bundled_rooms
+    from occplan.model.room import load_room
+
+    entries = []
+    for name, path in bundled_rooms().items():
+        room = load_room(path)
+        entries.append(
+            {
+                "name": name,
+                "room": room.name,
+                "path": str(path),
+                "units": room.units,
+                "floor_area": float(room.outline.area),
+                "free_floor_area": float(room.free_floor.area),
+                "mounts": len(room.mounts),
+                "camera_sets": list(room.camera_sets),
+            }
+        )
+    if as_json:
+        sys.stdout.write(json.dumps({"rooms": entries}, indent=1) + "\n")
+        return
+    width = max((len(e["name"]) for e in entries), default=0)
+    for e in entries:
+        sets = ", ".join(e["camera_sets"]) or "none"
+        area = f"{e['floor_area']:.6g} {e['units']}²"
+        if e["free_floor_area"] != e["floor_area"]:
+            area += f" ({e['free_floor_area']:.6g} free)"
+        console.print(
+            escape(
+                f"{e['name']:<{width}}  {e['room']!r}, floor {area}, {e['mounts']} mounts, "
+                f"camera sets: {sets}"
+            ),
+            highlight=False,
+            soft_wrap=True,
+        )
+
+
+# ---------------------------------------------------------------------------------------------
+# occplan import FILE -o ROOM.toml   (see occplan/model/importers.py, docs/import.md)
 # ---------------------------------------------------------------------------------------------
 
 
@@ -147,19 +199,15 @@ def import_room_command(
 
 
 # ---------------------------------------------------------------------------------------------
-# occplan show ROOM / occplan regions ROOM   (owner: visibility helper; see occplan/visibility.py,
-# occplan/plot.py, docs/visibility.md)
+# occplan show ROOM / occplan regions ROOM   (see occplan/model/visibility.py,
+# occplan/output/plot.py, docs/visibility.md)
 # ---------------------------------------------------------------------------------------------
 
-_CAMERAS_HELP = (
-    "A camera-set id of the room, a count N (the room's set of that size, else N mounts spread "
-    "evenly along the outline) or a comma list of mount ids (default: all mounts)."
-)
 _PLAN_SUFFIXES = (".png", ".svg", ".pdf")
 
 
 def _visibility_for(room_path: Path, cameras: str | None):
-    """Load the room, resolve --cameras and build its visibility map."""
+    """Load the room, resolve the cameras and build their visibility map (once)."""
     from occplan.model.camera import Cameras
     from occplan.model.room import load_room, select_mounts
     from occplan.model.visibility import build_visibility
@@ -187,8 +235,8 @@ def _coverage_totals(vis) -> dict:
 
 @app.command("show")
 def show(
-    room_path: Path = typer.Argument(..., metavar="ROOM", help="Room file.", show_default=False),
-    cameras: str | None = typer.Option(None, "--cameras", help=_CAMERAS_HELP, show_default=False),
+    room_path: RoomArg,
+    cameras: CamerasOpt = None,
     output: Path = typer.Option(
         Path("plan.png"), "-o", "--output", help="Picture to write: .png, .svg or .pdf."
     ),
@@ -230,8 +278,8 @@ def show(
 
 @app.command("regions")
 def regions(
-    room_path: Path = typer.Argument(..., metavar="ROOM", help="Room file.", show_default=False),
-    cameras: str | None = typer.Option(None, "--cameras", help=_CAMERAS_HELP, show_default=False),
+    room_path: RoomArg,
+    cameras: CamerasOpt = None,
     as_json: bool = typer.Option(
         False, "--json", help="Print JSON: regions with polygons (GeoJSON ring lists) and totals."
     ),
@@ -258,7 +306,7 @@ def regions(
 
         doc = {
             "room": room.name,
-            "source": str(room_path),
+            "source": room.source,
             "units": room.units,
             "cameras": list(ids),
             "regions": [

@@ -32,13 +32,15 @@ def bundled_rooms() -> dict[str, Path]:
 
 
 def resolve_room_path(room: str | Path) -> Path:
-    """`room` itself when it is an existing file, else the bundled room of that name; a path that
-    is neither is an InputError naming it (and the bundled names)."""
+    """`room` itself when it is an existing file, else the bundled room of that name; anything else
+    is an InputError naming it (and, for a bare name, the bundled names)."""
     path = Path(room)
     if path.exists():
         return path
+    if path.suffix or len(path.parts) != 1:  # a file name, not a room name
+        raise InputError(f"{room}: file not found")
     rooms = bundled_rooms()
-    if path.suffix == "" and str(room) in rooms:
+    if str(room) in rooms:
         return rooms[str(room)]
     names = ", ".join(rooms) or "none"
-    raise InputError(f"{room}: file not found (nor a bundled room: {names})")
+    raise InputError(f"{room}: file not found, nor a bundled room ({names})")
