@@ -13,6 +13,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from occplan.cli.app import app, console
+from occplan.cli.options import CamerasOpt, OccludersOpt, RoomArg
 
 CAUSE_COLORS = {  # line-of-sight colours in the animation, by NaNCause
     0: "#2e7d32",  # seen
@@ -23,6 +24,7 @@ CAUSE_COLORS = {  # line-of-sight colours in the animation, by NaNCause
 
 
 def _load(room_path: Path):
+    """The room file, or the bundled room of that name."""
     from occplan.model.room import load_room
 
     return load_room(room_path)
@@ -30,13 +32,9 @@ def _load(room_path: Path):
 
 @app.command("simulate")
 def simulate(
-    room_path: Path = typer.Argument(..., metavar="ROOM", help="Room file.", show_default=False),
-    cameras: str = typer.Option(
-        None, "--cameras", "-c", help="Camera set id, a count N, or mount ids a,b,c [default: all]."
-    ),
-    occluders: int = typer.Option(
-        None, "--occluders", "-m", help="Moving occluders M [default: the room's crowd.count]."
-    ),
+    room_path: RoomArg,
+    cameras: CamerasOpt = None,
+    occluders: OccludersOpt = None,
     steps: int = typer.Option(4000, "--steps", "-t", help="Time steps T."),
     seed: int = typer.Option(0, "--seed", help="World seed."),
     output: Path = typer.Option(None, "-o", "--output", help="Write the trace (.npz)."),
@@ -107,10 +105,8 @@ def simulate(
 
 @app.command("priors")
 def priors(
-    room_path: Path = typer.Argument(..., metavar="ROOM", help="Room file.", show_default=False),
-    occluders: int = typer.Option(
-        None, "--occluders", "-m", help="Moving occluders M [default: the room's crowd.count]."
-    ),
+    room_path: RoomArg,
+    occluders: OccludersOpt = None,
     sigma_v: float = typer.Option(
         None, "--sigma-v", help="Virtual-measurement noise σ_v of the prior KF (section 5)."
     ),
@@ -119,16 +115,16 @@ def priors(
     ),
     steps: int = typer.Option(4000, "--steps", "-t", help="Time steps T."),
     seed: int = typer.Option(0, "--seed", help="World seed."),
-    cameras: str = typer.Option(
-        None, "--cameras", "-c", help="Cameras (used by visual-hull only) [default: all]."
-    ),
+    cameras: CamerasOpt = None,
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Accuracy of occluder priors: RMSE_occ of a prior mode and RMSE_max (every person at the
-    free-floor centroid), as root mean square 2-D errors over all steps and people."""
-    from occplan.errors import InputError
+    free-floor centroid), as root mean square 2-D errors over all steps and people. The cameras
+    matter to the visual hull only."""
+    from occplan.errors import InputError, ParameterError
     from occplan.model.world import simulate_world
-    from occplan.priors.produce import PriorSpec, make_priors, parse_prior
+    from occplan.prior_spec import PriorSpec, parse_prior
+    from occplan.priors.produce import make_priors
     from occplan.seeding import streams
 
     if (sigma_v is None) == (mode is None):
@@ -136,12 +132,12 @@ def priors(
     if sigma_v is not None:
         if not (math.isfinite(sigma_v) and sigma_v > 0):
             raise InputError(f"--sigma-v: must be positive and finite, got {sigma_v:g}")
-        spec = PriorSpec("sigma-v", float(sigma_v))
+        spec = PriorSpec.sensors(float(sigma_v))
     else:
         try:
             spec = parse_prior(mode)
-        except InputError as exc:
-            raise InputError(str(exc).replace("--prior", "--mode", 1)) from None
+        except ParameterError as exc:  # the prior, given here as --mode
+            raise InputError(f"--mode: {exc.reason}") from None
     if steps < 1:
         raise InputError(f"--steps: must be at least 1, got {steps}")
     room = _load(room_path)
