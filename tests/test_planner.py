@@ -7,67 +7,35 @@ per-run noise shared across configurations (common random numbers), so the right
 from __future__ import annotations
 
 import math
-import zlib
-from functools import cache
+from dataclasses import replace
 
 import numpy as np
 import pytest
+from planner_fakes import FAST, FakeEvaluator, paper_placements, paper_room, stand_in_run
 
-from occplan.engine.sweep import canonical_prior, prior_sigma_v
-from occplan.errors import InputError
+from occplan.engine.fidelity import FIDELITIES, QUICK, PlannerEffort
+from occplan.errors import ParameterError
 from occplan.model.room import load_room, room_from_dict
-from occplan.planning import plan as planner
+from occplan.output.serialise import plan_to_dict
+from occplan.planning import placement
+from occplan.planning.candidates import PriorOption, camera_candidates, prior_options
+from occplan.planning.configuration import Configuration
+from occplan.planning.evaluate import EngineEvaluator, Samples
+from occplan.planning.plan import parse_occluders, plan
+from occplan.planning.race import Race, paired_better, prune_refined
+from occplan.planning.status import TRANSITIONS, IllegalTransition, Status
+from occplan.planning.tradeoffs import Advice, Need
+from occplan.prior_spec import PriorMode, PriorSpec, parse_prior
 
-ROOM = "rooms/paper-sim.toml"
-FAST = {"max_cameras": 5, "n_grid": 60}
-
-
-class FakeEvaluator:
-    """RMSE_tr = (1.5 + 16/N²)(1 + 1.2 RMSE_occ/RMSE_max)(1 + M/80) x (1 + 0.3 x share of wall-
-    midpoint mounts) x (1 + noise (common_r + own_r / 2)); RMSE_occ = 0.8 σ_v."""
-
-    def __init__(self, noise: float = 0.005, rmse_max: float = 21.0) -> None:
-        self.noise, self.rmse_max = noise, rmse_max
-        self.requests: list[planner.EvalRequest] = []
-        self.computed = 0
-
-    def rmse_occ(self, prior: str) -> float:
-        s = prior_sigma_v(prior)
-        if s is None:
-            return 0.5 * self.rmse_max  # visual hull
-        return self.rmse_max if math.isinf(s) else min(0.8 * s, self.rmse_max)
-
-    def true_mean(self, cams: tuple[str, ...], prior: str, m: int) -> float:
-        n = len(cams)
-        mid = sum(c[-1:] in "2468" for c in cams) / n
-        occ = self.rmse_occ(prior)
-        return (1.5 + 16 / n**2) * (1 + 1.2 * occ / self.rmse_max) * (1 + m / 80) * (1 + 0.3 * mid)
-
-    def __call__(self, room, requests):
-        out = []
-        for r in requests:
-            self.requests.append(r)
-            self.computed += r.runs
-            mu = self.true_mean(r.cameras, r.prior, r.n_occluders)
-            vals = []
-            for k in range(r.runs):
-                common = np.random.default_rng(k).normal()
-                key = zlib.crc32(repr((r.cameras, r.prior, r.n_occluders, r.steps, k)).encode())
-                own = np.random.default_rng(key).normal()
-                vals.append(mu * (1 + self.noise * (common + 0.5 * own)))
-            occ = self.rmse_occ(r.prior)
-            out.append(planner.Samples(tuple(vals), (occ,) * r.runs, self.rmse_max))
-        return out
-
-
-@cache
-def room():
-    return load_room(ROOM)
+room = paper_room
 
 
 def run_plan(target, occluders=40, noise=0.005, **kw):
+    """A FAST plan of the paper room with the fake (step 1's geometry shared by the session)."""
     ev = FakeEvaluator(noise)
-    p = planner.plan(room(), target, occluders, evaluator=ev, **{**FAST, **kw})
+    m = max(parse_occluders(occluders, room()))
+    geometry = paper_placements(m, FAST["max_cameras"], FAST["n_grid"])
+    p = plan(room(), target, occluders, evaluator=ev, placements=geometry, **{**FAST, **kw})
     return p, ev
 
 
@@ -86,7 +54,7 @@ def test_recommendation_is_the_cheapest_configuration_meeting_the_target():
     # among equally cheap ones it is the most accurate
     same = [c for c in meeting if c.cost == rec.cost]
     assert truth[rec.key] <= min(truth[c.key] for c in same) * 1.02
-    assert rec.upper(p.confidence) <= 4.55 and rec.status == "recommended"
+    assert rec.upper(p.confidence) <= 4.55 and rec.status is Status.RECOMMENDED
 
 
 def test_costs_are_cameras_plus_prior_mode_fixed_and_per_camera():
@@ -103,13 +71,18 @@ def test_costs_are_cameras_plus_prior_mode_fixed_and_per_camera():
     }
     r = room_from_dict(d)
     ev = FakeEvaluator()
-    p = planner.plan(r, 4.55, 40, evaluator=ev, **FAST)
-    assert [o.spec for o in p.priors] == ["none", "sigma-v=8", "perfect"]
+    p = plan(r, 4.55, 40, evaluator=ev, **FAST)
+    assert [o.spec for o in p.priors] == [
+        PriorSpec(PriorMode.NONE),
+        PriorSpec.sensors(8),
+        PriorSpec(PriorMode.PERFECT),
+    ]
+    prices = {"none": (0, 0), "sigma-v=8": (50, 5), "perfect": (1000, 20)}
     for c in p.configurations:
         cams = sum(100.0 + 10 * int(m[1:]) - 10 for m in c.mounts)
-        fixed, per = {"none": (0, 0), "sigma-v=8": (50, 5), "perfect": (1000, 20)}[c.prior.spec]
+        fixed, per = prices[str(c.prior.spec)]
         assert c.cost == pytest.approx(cams + fixed + per * c.n_cameras)
-    d = p.to_dict()
+    d = plan_to_dict(p)
     assert d["currency"] == "EUR"
     assert d["recommendation"]["cost"] == pytest.approx(p.recommendation.cost)
     # the recommendation is still the cheapest meeting the target with these prices
@@ -118,13 +91,12 @@ def test_costs_are_cameras_plus_prior_mode_fixed_and_per_camera():
     assert p.recommendation.cost == pytest.approx(min(c.cost for c in ok))
 
 
-def test_visual_hull_is_offered_only_when_available():
-    specs = [o.spec for o in planner.prior_options(room(), visual_hull=False)]
-    assert "visual-hull" not in specs
+def test_prior_options_are_the_costs_table_as_specs():
+    specs = [str(o.spec) for o in prior_options(room(), visual_hull=False)]
     assert specs == ["none", "sigma-v=16", "sigma-v=8", "sigma-v=4", "perfect"]
-    assert "visual-hull" in [o.spec for o in planner.prior_options(room(), visual_hull=True)]
-    for s in specs:
-        assert canonical_prior(s) == s  # spelled as --prior takes it
+    assert "visual-hull" in [str(o.spec) for o in prior_options(room())]
+    for o in prior_options(room()):
+        assert parse_prior(str(o.spec)) == o.spec  # the costs table's `sensors` = `sigma-v=S`
 
 
 def test_worst_crowd_size_governs_a_range():
@@ -146,31 +118,40 @@ def test_worst_crowd_size_governs_a_range():
     assert set(sens[rec.prior.spec].refined) == {10, 40, 70}
 
 
-def test_infeasible_target_reports_best_achievable_and_needs():
+def test_infeasible_target_reports_best_achievable_and_structured_advice():
     p, ev = run_plan(1.0)
     assert not p.feasible and p.recommendation is None
     best = p.best_achievable
-    assert best is not None and best.status == "best achievable"
+    assert best is not None and best.status is Status.BEST_ACHIEVABLE
     lowest = min(p.configurations, key=lambda c: worst_true(ev, c, p.crowd_levels))
     assert worst_true(ev, best, p.crowd_levels) <= worst_true(ev, lowest, p.crowd_levels) * 1.02
-    assert p.needed and any("target of at least" in s for s in p.needed)
-    assert any("--max-cameras" in s for s in p.needed)  # FAST limits to 5 of 8 mounts
-    d = p.to_dict()
+    by_need = {a.need: a for a in p.advice}
+    assert all(isinstance(a, Advice) for a in p.advice)
+    assert by_need[Need.LOOSER_TARGET].target == pytest.approx(best.upper(p.confidence))
+    assert by_need[Need.LOOSER_TARGET].target > 1.0
+    # FAST considers 5 of the 8 mounts: more cameras, with both numbers
+    assert by_need[Need.MORE_CAMERAS] == Advice(Need.MORE_CAMERAS, max_cameras=5, mounts=8)
+    assert Need.MORE_MOUNTS not in by_need
+    assert Need.BETTER_PRIORS not in by_need  # the costs table lists perfect priors
+    d = plan_to_dict(p)
     assert d["feasible"] is False and d["recommendation"] is None
     assert d["best_achievable"]["mounts"] == list(best.mounts)
+    assert len(d["needed"]) == len(p.advice)
+    assert any("more than 5 cameras" in text for text in d["needed"])  # worded by the output
 
 
 def test_racing_screens_refines_few_and_drops_only_clear_losers():
     p, ev = run_plan(4.55)
-    fid = p.fidelity
+    fid = p.fidelity.planner
     screens = [r for r in ev.requests if r.steps == fid.screen_steps]
     screened = [c for c in p.configurations if c.screen]
     assert len(screens) == len(screened)  # each screened once
+    assert all(isinstance(r.prior, PriorSpec) for r in ev.requests)
     # A configuration is left out of screening only when (a) it costs more than one clearly meeting
     # the target at screening, (b) another camera set of its size is better at both extremes, or
     # (c) its own extremes decide it: perfect clearly misses, or none clearly meets the target.
     cut = min(c.cost for c in screened if c.screen[40].bounds(p.confidence)[1] <= 4.55)
-    by_key = {c.key: c for c in p.configurations}
+    by_key = {(c.mounts, str(c.prior.spec)): c for c in p.configurations}
 
     def extremes_mean(mounts, n):
         sets = {c.mounts for c in screened if c.n_cameras == n}
@@ -188,11 +169,11 @@ def test_racing_screens_refines_few_and_drops_only_clear_losers():
     for c in p.configurations:
         if c.screen:
             continue
-        assert c.status == "not screened"
+        assert c.status is Status.NOT_SCREENED
         if c.cost > cut:
             reasons.add("cost")
             continue
-        assert c.prior.spec not in ("none", "perfect")
+        assert c.prior.spec.mode not in (PriorMode.NONE, PriorMode.PERFECT)
         if c.note.startswith("camera set"):
             reasons.add("other set")
             better = tuple(c.note.split()[2].split(","))
@@ -203,17 +184,17 @@ def test_racing_screens_refines_few_and_drops_only_clear_losers():
     assert reasons == {"cost", "other set", "extremes"}
     # every N has a camera set screened with both extremes
     for n in range(2, 6):
-        kinds = {c.prior.spec for c in screened if c.n_cameras == n}
+        kinds = {str(c.prior.spec) for c in screened if c.n_cameras == n}
         assert {"none", "perfect"} <= kinds
     refined = [c for c in p.configurations if c.refined]
     assert 0 < len(refined) < len(p.configurations) / 2
     for c in p.configurations:
         t = worst_true(ev, c, p.crowd_levels)
-        if c.status == "infeasible":
+        if c.status is Status.INFEASIBLE:
             assert t > 4.55  # never drops one that actually meets the target
             lcb = c.screen[40].bounds(p.confidence)[0]
             assert lcb > 4.55 * (1 + fid.screen_slack)
-        if c.status == "dominated":
+        if c.status is Status.DOMINATED:
             assert "costs no more" in c.note
     for c in refined:
         for s in c.refined.values():
@@ -224,52 +205,50 @@ def test_undecided_configurations_get_more_runs():
     # noisy runs and a target right at a configuration's mean: its CI straddles the target
     ev = FakeEvaluator(noise=0.08)
     target = ev.true_mean(("c1", "c3", "c5", "c7"), "sigma-v=8", 40) * 1.005
-    p = planner.plan(room(), target, 40, evaluator=ev, **FAST)
+    p = plan(room(), target, 40, evaluator=ev, placements=paper_placements(), **FAST)
+    effort = p.fidelity.planner
     runs = [s.runs for c in p.configurations for s in c.refined.values()]
-    assert max(runs) > p.fidelity.min_runs
-    race_ok = planner._Race(room(), ev, p.fidelity, p.confidence, target, p.crowd_levels, print)
+    assert max(runs) > effort.min_runs
+    race = Race(room(), ev, effort, p.confidence, target, p.crowd_levels)
     for c in p.configurations:
-        if c.refined and c.status != "sensitivity":
-            assert (
-                race_ok.decided(c) or max(s.runs for s in c.refined.values()) == p.fidelity.max_runs
-            )
+        if c.refined:
+            assert race.decided(c) or max(s.runs for s in c.refined.values()) == effort.max_runs
 
 
 def test_paired_comparison_uses_common_random_numbers():
     rng = np.random.default_rng(0)
     common = rng.normal(size=5)
-    a = planner.Samples(tuple(5.0 * (1 + 0.2 * common)))
-    b = planner.Samples(tuple(5.1 * (1 + 0.2 * common)))
+    a = Samples(tuple(5.0 * (1 + 0.2 * common)))
+    b = Samples(tuple(5.1 * (1 + 0.2 * common)))
     # independent confidence intervals overlap, the paired difference is clear
     assert a.bounds(0.95)[1] > b.bounds(0.95)[0]
-    assert planner.paired_better(a, b, 0.95)
-    assert not planner.paired_better(b, a, 0.95)
-    assert not planner.paired_better(planner.Samples((1.0,)), b, 0.95)  # one run decides nothing
+    assert paired_better(a, b, 0.95)
+    assert not paired_better(b, a, 0.95)
+    assert not paired_better(Samples((1.0,)), b, 0.95)  # one run decides nothing
 
 
 def test_refined_configurations_beaten_on_the_same_seeds_stop_getting_runs():
-    cands = planner.camera_candidates(
-        room(), planner.placement.information_model(room(), 40, n_grid=40), [4]
-    )
-    cam = cands[0]
+    model = placement.information_model(room(), 40, n_grid=40)
+    cam = camera_candidates(room(), model, [4], {4: placement.select_cameras(model, 4)})[0]
     none, vh, perfect = (
-        planner.PriorOption("none", "none", 0, 0),
-        planner.PriorOption("visual-hull", "visual-hull", 0, 0.05),
-        planner.PriorOption("perfect", "perfect", 20, 0),
+        PriorOption(PriorSpec(PriorMode.NONE), 0, 0),
+        PriorOption(PriorSpec(PriorMode.VISUAL_HULL), 0, 0.05),
+        PriorOption(PriorSpec(PriorMode.PERFECT), 20, 0),
     )
     common = np.random.default_rng(1).normal(size=4)
-    a = planner.Configuration(
-        cam, none, refined={40: planner.Samples(tuple(3.0 * (1 + 0.3 * common)))}
-    )
-    b = planner.Configuration(
-        cam, vh, refined={40: planner.Samples(tuple(3.5 * (1 + 0.3 * common)))}
-    )
-    c = planner.Configuration(
-        cam, perfect, refined={40: planner.Samples(tuple(2.0 * (1 + 0.3 * common)))}
-    )
-    planner.prune_refined([a, b, c], 0.95)
-    assert b.status == "dominated" and "costs no more" in b.note  # dearer and worse
-    assert a.status != "dominated" and c.status != "dominated"  # c is dearer but better
+
+    def refined(prior, mean):
+        return Configuration(
+            cam,
+            prior,
+            refined={40: Samples(tuple(mean * (1 + 0.3 * common)))},
+            status=Status.REFINED,
+        )
+
+    a, b, c = refined(none, 3.0), refined(vh, 3.5), refined(perfect, 2.0)
+    prune_refined([a, b, c], 0.95)
+    assert b.status is Status.DOMINATED and "costs no more" in b.note  # dearer and worse
+    assert a.status is Status.REFINED and c.status is Status.REFINED  # c is dearer but better
 
 
 def test_pareto_front_is_non_dominated():
@@ -287,9 +266,6 @@ def test_pareto_front_is_non_dominated():
 
 
 def test_required_rmse_occ_interpolates_the_curve():
-    assert planner._largest_meeting([(0, 2.0), (10, 4.0), (20, 6.0)], 3.0) == pytest.approx(5.0)
-    assert planner._largest_meeting([(0, 4.0), (10, 5.0)], 3.0) is None
-    assert planner._largest_meeting([(0, 1.0), (21, 2.0)], 3.0) == 21
     p, ev = run_plan(4.55)
     by_n = {r.n_cameras: r for r in p.required}
     assert set(by_n) == set(range(2, 6))
@@ -315,7 +291,7 @@ def test_required_rmse_occ_interpolates_the_curve():
 def test_one_camera_more_and_less_keep_the_prior_mode():
     p, _ = run_plan(4.55)
     rec = p.recommendation
-    less, more = p.neighbours["one_less"], p.neighbours["one_more"]
+    less, more = p.neighbours.one_less, p.neighbours.one_more
     assert less.n_cameras == rec.n_cameras - 1 and more.n_cameras == rec.n_cameras + 1
     assert less.prior.spec == more.prior.spec == rec.prior.spec
     assert less.refined and more.refined
@@ -324,14 +300,14 @@ def test_one_camera_more_and_less_keep_the_prior_mode():
 
 def test_json_shape_and_track_arguments():
     p, _ = run_plan(4.55)
-    d = p.to_dict()
+    d = plan_to_dict(p)
     for key in ("recommendation", "configurations", "pareto", "target_rmse", "fidelity", "room"):
         assert key in d
     r = d["recommendation"]
     for key in ("cameras", "mounts", "prior_mode", "cost", "rmse_tr", "rmse_tr_ci95", "occluders"):
         assert key in r
     assert r["cameras"] == len(r["mounts"]) and set(r["mounts"]) <= set(room().mount_ids)
-    assert canonical_prior(r["prior_mode"]) == r["prior_mode"]
+    assert parse_prior(r["prior_mode"]) == p.recommendation.prior.spec  # as --prior takes it
     lo, hi = r["rmse_tr_ci95"]
     assert lo <= r["rmse_tr"] <= hi
     assert d["fidelity"] == "standard" and d["target_rmse"] == 4.55
@@ -341,38 +317,97 @@ def test_json_shape_and_track_arguments():
 def test_same_evaluations_give_the_same_plan():
     a, _ = run_plan(4.55)
     b, _ = run_plan(4.55)
-    da, db = a.to_dict(), b.to_dict()
+    da, db = plan_to_dict(a), plan_to_dict(b)
     for d in (da, db):
         d.pop("seconds")
     assert da == db
 
 
-def test_input_errors():
-    with pytest.raises(InputError, match="--target-rmse"):
-        planner.plan(room(), -1, 40, evaluator=FakeEvaluator(), **FAST)
-    with pytest.raises(InputError, match="--fidelity"):
-        planner.fidelity_of("ultra")
-    with pytest.raises(InputError, match="--occluders"):
-        planner.parse_occluders("40:20", room())
-    with pytest.raises(InputError, match="--occluders"):
-        planner.parse_occluders("many", room())
-    assert planner.parse_occluders("20:60", room()) == (20, 40, 60)
-    assert planner.parse_occluders(None, room()) == (room().crowd.count,)
+@pytest.mark.parametrize(
+    ("kwargs", "parameter"),
+    [
+        ({"target_rmse": -1}, "target_rmse"),
+        ({"target_rmse": math.nan}, "target_rmse"),
+        ({"confidence": 1.0}, "confidence"),
+        ({"occluders": "40:20"}, "occluders"),
+        ({"occluders": [-1]}, "occluders"),
+        ({"max_cameras": 0}, "max_cameras"),
+        ({"fidelity": "ultra"}, "fidelity"),
+    ],
+)
+def test_bad_input_names_the_parameter_not_a_flag(kwargs, parameter):
+    args = {"target_rmse": 4.0, "occluders": 40, **kwargs}
+    with pytest.raises(ParameterError) as err:
+        plan(
+            room(),
+            args.pop("target_rmse"),
+            args.pop("occluders"),
+            evaluator=FakeEvaluator(),
+            **args,
+        )
+    assert err.value.parameter == parameter and "--" not in str(err.value)
+
+
+def test_parse_occluders():
+    assert parse_occluders("20:60", room()) == (20, 40, 60)
+    assert parse_occluders(" 40 ", room()) == (40,)
+    assert parse_occluders(None, room()) == (room().crowd.count,)
+    with pytest.raises(ParameterError, match="not a number"):
+        parse_occluders("many", room())
+
+
+def test_a_plan_is_refused_placements_made_for_another_question():
+    with pytest.raises(ParameterError, match="placements"):
+        plan(room(), 4.0, 60, evaluator=FakeEvaluator(), placements=paper_placements(40), **FAST)
+    with pytest.raises(ParameterError, match="placements"):
+        plan(room(), 4.0, 40, evaluator=FakeEvaluator(), placements=paper_placements(40, 4), **FAST)
+
+
+def test_passing_step_one_changes_nothing():
+    fresh = plan(room(), 4.55, 40, evaluator=FakeEvaluator(), **FAST)
+    reused, _ = run_plan(4.55)
+    a, b = plan_to_dict(fresh), plan_to_dict(reused)
+    a.pop("seconds"), b.pop("seconds")
+    assert a == b
+
+
+def test_status_moves_only_along_the_transition_table():
+    c = Configuration(paper_placements().candidates[0], prior_options(room())[0])
+    assert c.status is Status.PENDING
+    with pytest.raises(IllegalTransition):
+        c.advance(Status.RECOMMENDED)  # never recommended without being screened and refined
+    assert c.status is Status.PENDING
+    for step in (Status.SCREENED, Status.FINALIST, Status.REFINED, Status.MEETS_TARGET):
+        c.advance(step)
+    c.advance(Status.RECOMMENDED, "why")
+    assert c.status is Status.RECOMMENDED and c.note == "why"
+    with pytest.raises(IllegalTransition):
+        c.advance(Status.DOMINATED)  # final
+    # every state is reachable from `pending` (or is the sensitivity copies' own)
+    seen, todo = {Status.PENDING}, [Status.PENDING]
+    while todo:
+        for nxt in TRANSITIONS[todo.pop()] - seen:
+            seen.add(nxt)
+            todo.append(nxt)
+    assert seen | {Status.SENSITIVITY} == set(Status)
+
+
+def test_every_status_a_plan_ends_in_was_reached_legally():
+    """The plans of this module end in states the table allows (any illegal move would raise)."""
+    for target in (4.55, 1.0):
+        p, _ = run_plan(target)
+        final = {c.status for c in p.configurations}
+        assert Status.PENDING not in final and Status.SCREENED not in final
+        assert Status.FINALIST not in final and Status.REFINED not in final
+        assert {c.status for c in p.sensitivity} == {Status.SENSITIVITY}
 
 
 def test_paper_fidelity_is_the_papers_protocol():
-    f = planner.FIDELITIES["paper"]
+    f = FIDELITIES["paper"].planner
     assert (f.particles, f.steps) == (1000, 4000) and f.min_runs >= 5
-    for f in planner.FIDELITIES.values():
+    for fid in FIDELITIES.values():
+        f = fid.planner
         assert f.screen_steps < f.steps and f.min_runs <= f.max_runs
-
-
-def stand_in_run(room, mounts, n_occluders, prior, steps, seed, settings):
-    """A run function for the engine: the fake's mean with seed-dependent noise."""
-    ev = FakeEvaluator()
-    mu = ev.true_mean(tuple(m.id for m in mounts), prior, n_occluders)
-    noise = np.random.default_rng(seed).normal()
-    return {"rmse_tr": mu * (1 + 0.01 * noise), "rmse_occ": ev.rmse_occ(prior), "rmse_max": 21.0}
 
 
 def test_a_repeated_plan_reuses_the_results_store(tmp_path):
@@ -382,8 +417,8 @@ def test_a_repeated_plan_reuses_the_results_store(tmp_path):
     results = []
     for _ in range(2):
         with open_store(tmp_path / "r.sqlite") as st, LocalExecutor(1) as ex:
-            ev = planner.EngineEvaluator(store=st, executor=ex, run_fn=stand_in_run)
-            p = planner.plan(room(), 4.55, 40, evaluator=ev, max_cameras=4, n_grid=60)
+            ev = EngineEvaluator(store=st, executor=ex, run_fn=stand_in_run)
+            p = plan(room(), 4.55, 40, evaluator=ev, max_cameras=4, n_grid=60)
             results.append((p, ev.computed, ev.cached))
     (p1, computed1, cached1), (p2, computed2, cached2) = results
     assert computed1 > 0 and computed2 == 0 and cached2 == computed1 + cached1
@@ -404,8 +439,8 @@ def test_plans_every_sample_room(path):
     r = load_room(path)
     ev = FakeEvaluator()
     # a target between the best and worst the fake gives with three cameras
-    p = planner.plan(r, 8.0, None, evaluator=ev, max_cameras=3, n_grid=40)
-    d = p.to_dict()
+    p = plan(r, 8.0, None, evaluator=ev, max_cameras=3, n_grid=40)
+    d = plan_to_dict(p)
     chosen = d["recommendation"] or d["best_achievable"]
     assert chosen is not None and set(chosen["mounts"]) <= set(r.mount_ids)
     assert d["occluders"] == [r.crowd.count]
@@ -421,13 +456,14 @@ def test_plans_with_the_real_simulation(tmp_path):
     d = load_room("rooms/paper-sim-open.toml").to_dict()
     d["costs"]["prior_modes"] = [{"mode": "none"}, {"mode": "perfect", "cost": 5}]
     r = room_from_dict(d)
-    tiny = planner.Fidelity("tiny", 60, 40, 3, 80, 60, 3, 3, 0.5, 0.3, False)
+    effort = PlannerEffort(60, 40, 3, 80, 60, 3, 3, 0.5, 0.3, False)
+    tiny = replace(QUICK, name="tiny", planner=effort)
     with open_store(tmp_path / "s.sqlite") as st, LocalExecutor(1) as ex:
-        ev = planner.EngineEvaluator(store=st, executor=ex)
-        p = planner.plan(r, 50.0, 10, evaluator=ev, max_cameras=2, fidelity=tiny, n_grid=40)
+        ev = EngineEvaluator(store=st, executor=ex)
+        p = plan(r, 50.0, 10, evaluator=ev, max_cameras=2, fidelity=tiny, n_grid=40)
     assert p.feasible  # 50 units is within reach of anything
     rec = p.recommendation
-    assert rec.n_cameras == 2 and rec.prior.spec == "none"  # the cheapest
+    assert rec.n_cameras == 2 and rec.prior.spec == PriorSpec(PriorMode.NONE)  # the cheapest
     s = rec.refined[10]
     assert s.runs == 3 and all(math.isfinite(x) and x > 0 for x in s.rmse_tr)
     assert math.isfinite(s.rmse_max) and s.rmse_max > 0
@@ -439,7 +475,7 @@ def test_odd_rooms_one_mount_and_only_sensor_priors():
     d["camera_sets"] = []
     d["costs"]["prior_modes"] = [{"mode": "sensors", "sigma_v": 4, "cost": 1}]
     r = room_from_dict(d)
-    p = planner.plan(r, 100.0, 10, evaluator=FakeEvaluator(), n_grid=40)
+    p = plan(r, 100.0, 10, evaluator=FakeEvaluator(), n_grid=40)
     assert p.feasible and p.recommendation.mounts == ("c1",)
-    assert p.recommendation.prior.spec == "sigma-v=4"
-    assert p.neighbours == {"one_less": None, "one_more": None}
+    assert p.recommendation.prior.spec == PriorSpec.sensors(4)
+    assert p.neighbours.one_less is None and p.neighbours.one_more is None

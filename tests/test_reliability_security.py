@@ -247,19 +247,15 @@ class _Page(html.parser.HTMLParser):
 def planned(tmp_path_factory):
     """`occplan plan` of the hostile room (the engine replaced by the planner tests' fake) with
     --report, run in an empty working directory: (cwd, report dir, files before, files after)."""
-    import test_planner
+    from planner_fakes import EngineStandIn
 
-    from occplan.planning import plan as planner
-
-    class Fake(test_planner.FakeEvaluator):
-        def __init__(self, **_kw):
-            super().__init__()
+    from occplan.planning import evaluate
 
     cwd = tmp_path_factory.mktemp("cwd")
     room_file = hostile_room_file(cwd / "room.json")
     before = {p.relative_to(cwd) for p in cwd.rglob("*")}
-    saved, old_dir = planner.EngineEvaluator, os.getcwd()
-    planner.EngineEvaluator = Fake
+    saved, old_dir = evaluate.EngineEvaluator, os.getcwd()
+    evaluate.EngineEvaluator = EngineStandIn
     os.chdir(cwd)
     try:
         main(
@@ -284,7 +280,7 @@ def planned(tmp_path_factory):
         assert exc.code in (0, 3), exc.code  # 3: infeasible target, the report is still written
     finally:
         os.chdir(old_dir)
-        planner.EngineEvaluator = saved
+        evaluate.EngineEvaluator = saved
     after = {p.relative_to(cwd) for p in cwd.rglob("*")}
     assert room_file.exists()
     return cwd, cwd / "out" / "rep", before, after
@@ -310,15 +306,13 @@ def assert_renders_as_text(text: str) -> None:
 def test_report_html_renders_user_strings_as_text(tmp_path) -> None:
     """The report's HTML of a plan of the hostile room (fake evaluator, figures left out: they
     are PNG bytes; the full `occplan plan --report` run is the slow test below)."""
-    import test_planner
+    from planner_fakes import FakeEvaluator
 
     from occplan.output import report
-    from occplan.planning import plan as planner
+    from occplan.planning.plan import plan
 
     room = load_room(hostile_room_file(tmp_path / "room.json"))
-    p = planner.plan(
-        room, 4.5, 40, evaluator=test_planner.FakeEvaluator(), max_cameras=3, n_grid=30
-    )
+    p = plan(room, 4.5, 40, evaluator=FakeEvaluator(), max_cameras=3, n_grid=30)
     assert_renders_as_text(report.render_html(report.blocks(p), {}, f"Camera plan for {room.name}"))
 
 
@@ -338,15 +332,13 @@ def test_report_markdown_renders_user_strings_as_text(tmp_path) -> None:
     """report.md of the hostile room: rendered with raw HTML allowed, it holds no tag the room
     put there, no link, and the hostile strings read back exactly, as text; a code block cannot
     be closed early by backticks in it."""
-    import test_planner
+    from planner_fakes import FakeEvaluator
 
     from occplan.output import report
-    from occplan.planning import plan as planner
+    from occplan.planning.plan import plan
 
     room = load_room(hostile_room_file(tmp_path / "room.json"))
-    p = planner.plan(
-        room, 4.5, 40, evaluator=test_planner.FakeEvaluator(), max_cameras=3, n_grid=30
-    )
+    p = plan(room, 4.5, 40, evaluator=FakeEvaluator(), max_cameras=3, n_grid=30)
     shown = markdown_as_a_viewer_shows_it(report.render_markdown(report.blocks(p)))
     assert_renders_as_text(shown)
     assert "<a " not in shown
@@ -502,7 +494,7 @@ def tls_cluster():
 def test_a_tls_scheduler_address_is_used_with_tls_and_the_given_files(tls_cluster, tmp_path):
     """`--scheduler tls://...` with --tls-ca-file/--tls-cert/--tls-key: the engine connects with
     encryption required and the results equal an in-process sweep."""
-    from test_experiments import FakeResult, comparable, fake_run, small_sweep
+    from engine_fakes import FakeResult, comparable, fake_run, small_sweep
 
     from occplan.engine.executors import DaskExecutor, tls_security
     from occplan.engine.sweep import run_sweep
@@ -528,7 +520,7 @@ def test_a_tls_scheduler_with_a_certificate_of_another_ca_is_not_trusted(tls_clu
 
     cluster, _ = tls_cluster
     other = tls_security(*_pem_files(Security.temporary(), tmp_path))
-    with pytest.raises(OccplanError, match="--scheduler"):
+    with pytest.raises(OccplanError, match="scheduler"):
         with DaskExecutor(cluster.scheduler_address, security=other):
             pass
 

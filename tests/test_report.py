@@ -8,12 +8,15 @@ import math
 import re
 
 import pytest
-from test_planner import FAST, FakeEvaluator
+from planner_fakes import FAST, EngineStandIn, FakeEvaluator
 
 from occplan.cli import main
 from occplan.model.room import load_room, room_from_dict
 from occplan.output import report
-from occplan.planning import plan as planner
+from occplan.output.format import format_cost
+from occplan.output.serialise import plan_to_dict
+from occplan.planning import evaluate
+from occplan.planning.plan import plan
 
 HOSTILE = "<script>alert('x')</script> & Co"
 FILES = ("report.html", "report.md", "report.json", "placement.csv")
@@ -35,7 +38,7 @@ def hostile_room():
 @pytest.fixture(scope="module")
 def feasible(tmp_path_factory):
     room = hostile_room()
-    p = planner.plan(room, 4.5, "20:60", evaluator=FakeEvaluator(), **FAST)
+    p = plan(room, 4.5, "20:60", evaluator=FakeEvaluator(), **FAST)
     out = tmp_path_factory.mktemp("report")
     files = report.write_report(p, out)
     return p, out, files
@@ -75,9 +78,10 @@ def test_markdown_and_json_tell_the_same_recommendation(feasible):
         assert f"figures/{fig}.png" in md
     doc = json.loads((out / "report.json").read_text(encoding="utf-8"))
     assert doc["recommendation"]["mounts"] == list(rec.mounts)
-    assert doc["recommendation"]["prior_mode"] == rec.prior.spec
+    assert doc["recommendation"]["prior_mode"] == str(rec.prior.spec)
     assert doc["occluders"] == [20, 40, 60]
     assert doc["room"] == HOSTILE
+    assert doc == json.loads(json.dumps(plan_to_dict(p)).replace("NaN", "null"))
 
 
 def test_placement_csv_lists_the_chosen_mounts(feasible):
@@ -104,19 +108,14 @@ def run_cli(args: list[str]) -> int:
 @pytest.fixture
 def fake_engine(monkeypatch):
     """Make the CLI's engine evaluator the fake one."""
-
-    class Fake(FakeEvaluator):
-        def __init__(self, **_kw):
-            super().__init__()
-
-    monkeypatch.setattr(planner, "EngineEvaluator", Fake)
+    monkeypatch.setattr(evaluate, "EngineEvaluator", EngineStandIn)
 
 
 def test_cli_json_and_exit_code_zero(fake_engine, capsys, tmp_path):
     code = run_cli(
         [
             "plan",
-            "rooms/paper-sim.toml",
+            "paper-sim",  # a bundled room by name
             "--target-rmse",
             "4.5",
             "--occluders",
@@ -130,6 +129,7 @@ def test_cli_json_and_exit_code_zero(fake_engine, capsys, tmp_path):
     )
     assert code == 0
     doc = json.loads(capsys.readouterr().out)
+    assert doc["room_file"].endswith("paper-sim.toml")
     rec = doc["recommendation"]
     assert rec["cameras"] == len(rec["mounts"]) and rec["occluders"] == 40
     assert doc["fidelity"] == "standard" and doc["target_rmse"] == 4.5
@@ -161,6 +161,8 @@ def test_cli_infeasible_exits_3_and_still_writes_the_report(fake_engine, capsys,
         assert (out / name).exists()
     md = (out / "report.md").read_text(encoding="utf-8")
     assert "No configuration meets the target" in md and "What would be needed" in md
+    assert "more than 4 cameras (--max-cameras; the room has 8 mounts)" in md  # the advice, worded
+    assert "would need: more than 4 cameras" in text
     doc = json.loads((out / "report.json").read_text(encoding="utf-8"))
     assert doc["feasible"] is False and doc["best_achievable"]["mounts"]
 
@@ -177,17 +179,17 @@ def test_cli_bad_input_is_one_line_exit_2(capsys):
 def test_costs_read_as_an_engineer_writes_them(capsys) -> None:
     """Real prices (4,350 EUR a camera) print as 17,400, not 1.74e+04, in the terminal, the
     Markdown and the HTML; small costs keep their decimals."""
-    assert report.format_cost(65250) == "65,250"
-    assert report.format_cost(1234.5) == "1,234.5"
-    assert report.format_cost(4.2) == "4.2" and report.format_cost(0.05) == "0.05"
-    assert report.format_cost(350, signed=True) == "+350"
-    assert report.format_cost(-4350, signed=True) == "-4,350"
+    assert format_cost(65250) == "65,250"
+    assert format_cost(1234.5) == "1,234.5"
+    assert format_cost(4.2) == "4.2" and format_cost(0.05) == "0.05"
+    assert format_cost(350, signed=True) == "+350"
+    assert format_cost(-4350, signed=True) == "-4,350"
 
     d = load_room("rooms/paper-sim.toml").to_dict()
     d["camera_model"]["cost"] = 4350.0
     d["costs"]["currency"] = "EUR"
     room = room_from_dict(d, source="priced.toml")
-    p = planner.plan(room, 4.5, 40, evaluator=FakeEvaluator(), **FAST)
+    p = plan(room, 4.5, 40, evaluator=FakeEvaluator(), **FAST)
     assert p.recommendation is not None
     md = report.render_markdown(report.blocks(p))
     page = report.render_html(report.blocks(p), {}, "t")
@@ -197,5 +199,5 @@ def test_costs_read_as_an_engineer_writes_them(capsys) -> None:
     terminal = capsys.readouterr().out
     for text in (md, page, terminal):
         assert not re.search(r"\d\.?\d*e\+0\d", text), re.search(r".{40}\de\+0\d.{20}", text)
-        assert f"{report.format_cost(p.recommendation.cost)} EUR" in text
-    assert "," in report.format_cost(p.recommendation.cost)  # thousands, grouped
+        assert f"{format_cost(p.recommendation.cost)} EUR" in text
+    assert "," in format_cost(p.recommendation.cost)  # thousands, grouped

@@ -6,7 +6,6 @@ Exit codes: 0 a recommendation was found, 3 nothing meets the target (the report
 
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -17,19 +16,21 @@ from rich.markup import escape
 from rich.table import Table
 
 from occplan.cli.app import app, console, err_console
+from occplan.cli.options import RoomArg, cli_executor
+from occplan.errors import InputError
+from occplan.output.format import format_cost, format_number
 
 EXIT_INFEASIBLE = 3
 
 
-def _fmt(x: float | None, digits: int = 3) -> str:
-    if x is None or not math.isfinite(x):
-        return "-"
-    return f"{x:.{digits}g}"
+def _fmt(x: float | None) -> str:
+    return format_number(x, missing="-")
 
 
 def _summary(plan: Any) -> None:
     """The rich terminal summary: recommendation, trade-offs, refined configurations."""
-    from occplan.output.report import format_cost, prior_phrase
+    from occplan.output.report import prior_phrase
+    from occplan.output.serialise import advice_text
 
     room, u, cur = plan.room, plan.room.units, plan.room.costs.currency
     conf = f"{plan.confidence:.0%}"
@@ -63,13 +64,13 @@ def _summary(plan: Any) -> None:
                 f"cost {format_cost(best.cost)} {escape(cur)}",
                 highlight=False,
             )
-        for need in plan.needed:
-            console.print(f"  would need: {escape(need)}", highlight=False)
+        for advice in plan.advice:
+            console.print(f"  would need: {escape(advice_text(advice, u))}", highlight=False)
     for key, what in (("one_less", "one camera less"), ("one_more", "one camera more")):
-        nb = plan.neighbours.get(key)
+        nb = getattr(plan.neighbours, key)
         if nb is not None and plan.chosen is not None:
             console.print(
-                f"  {what}: {escape(','.join(nb.mounts))} + {escape(nb.prior.spec)}: RMSE_tr "
+                f"  {what}: {escape(','.join(nb.mounts))} + {escape(str(nb.prior.spec))}: RMSE_tr "
                 f"{_fmt(nb.worst_mean())} ({conf} upper {_fmt(nb.upper(plan.confidence))}), "
                 f"cost {format_cost(nb.cost - plan.chosen.cost, signed=True)}",
                 highlight=False,
@@ -97,18 +98,18 @@ def _summary(plan: Any) -> None:
         t.add_row(
             str(c.n_cameras),
             escape(",".join(c.mounts)),
-            escape(c.prior.spec),
+            escape(str(c.prior.spec)),
             format_cost(c.cost),
             f"{_fmt(s.mean)} ({_fmt(lo)}-{_fmt(hi)})",
             _fmt(ub),
             str(s.runs),
-            escape(c.status),
+            escape(c.status.value),
             style=style,
         )
     console.print(t)
     total = len(plan.configurations)
     screened = sum(bool(c.screen) for c in plan.configurations)
-    dropped = sum(c.status in ("infeasible", "dominated") for c in plan.configurations)
+    dropped = sum(c.status.dropped for c in plan.configurations)
     console.print(
         f"[dim]{total} configurations, {screened} screened, {dropped} dropped by confidence "
         f"interval, "
@@ -120,7 +121,7 @@ def _summary(plan: Any) -> None:
 
 @app.command("plan")
 def plan_command(
-    room_file: Path = typer.Argument(..., metavar="ROOM", help="Room file.", show_default=False),
+    room_file: RoomArg,
     target_rmse: float = typer.Option(
         ..., "--target-rmse", help="Required tracking RMSE (room units).", show_default=False
     ),
@@ -159,18 +160,20 @@ def plan_command(
     costs table, drops the clearly infeasible or dominated, refines the rest by cost; exit code 3 when
     nothing meets the target (the report still says what would be needed).
     """
-    from occplan.cli.options import cli_executor
+    from occplan.engine.fidelity import fidelity_of
     from occplan.engine.store import open_store
-    from occplan.engine.sweep import RichProgress, SweepInterrupted
+    from occplan.engine.sweep import SweepInterrupted
+    from occplan.model.bundled import resolve_room_path
     from occplan.model.room import load_room
-    from occplan.output.report import plan_json, write_report
-    from occplan.planning.plan import EngineEvaluator, fidelity_of, parse_occluders
+    from occplan.output.progress import RichProgress
+    from occplan.output.report import write_report
+    from occplan.output.serialise import plan_json
+    from occplan.planning.evaluate import EngineEvaluator
+    from occplan.planning.plan import parse_occluders
     from occplan.planning.plan import plan as make_plan
 
-    room = load_room(room_file)
+    room = load_room(resolve_room_path(room_file))
     if report is not None:  # a bad --report fails now, not after hours of planning
-        from occplan.errors import InputError
-
         try:
             report.mkdir(parents=True, exist_ok=True)
         except OSError as exc:

@@ -14,14 +14,17 @@ from __future__ import annotations
 import base64
 import csv
 import html
-import json
 import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from occplan.planning.plan import Configuration, Plan
+from occplan.output.format import format_cost, format_number
+from occplan.output.serialise import advice_text, plan_json
+from occplan.planning.configuration import Configuration
+from occplan.planning.plan import Plan
+from occplan.prior_spec import PriorMode, PriorSpec
 
 # ---------------------------------------------------------------------------------------------
 # Blocks
@@ -60,46 +63,33 @@ class Figure:
 Block = Heading | Para | Code | Table | Figure
 
 
-def _f(x: float | None, digits: int = 3) -> str:
-    if x is None or not math.isfinite(x):
-        return "n/a"
-    return f"{x:.{digits}g}"
-
-
 def _ci(c: Configuration, plan: Plan) -> tuple[str, str, str, str]:
     m, s, ub = c.worst(plan.confidence)
     if not s.rmse_tr:
         return "n/a", "n/a", "n/a", "0"
     lo, hi = s.ci95()
-    return _f(s.mean), f"{_f(lo)} - {_f(hi)}", _f(ub), str(s.runs)
-
-
-def format_cost(x: float, signed: bool = False) -> str:
-    """A cost as a facility engineer writes it: 65,250 or 4.2 (never 6.525e+04); `signed` adds +."""
-    if not math.isfinite(x):
-        return str(x)
-    sign = "+" if signed else ""
-    if abs(x) >= 1000:
-        return f"{x:{sign},.2f}".rstrip("0").rstrip(".")
-    return f"{x:{sign}.4g}"
+    return (
+        format_number(s.mean),
+        f"{format_number(lo)} - {format_number(hi)}",
+        format_number(ub),
+        str(s.runs),
+    )
 
 
 def _money(x: float, plan: Plan) -> str:
     return f"{format_cost(x)} {plan.room.costs.currency}"
 
 
-def prior_phrase(spec: str, units: str = "") -> str:
+def prior_phrase(spec: PriorSpec, units: str = "") -> str:
     """A prior mode in words, with its `--prior` spelling."""
-    if spec == "none":
+    if spec.mode is PriorMode.NONE:
         return "no occluder priors (--prior none)"
-    if spec == "perfect":
+    if spec.mode is PriorMode.PERFECT:
         return "perfect occluder priors, the people's true positions (--prior perfect)"
-    if spec == "visual-hull":
+    if spec.mode is PriorMode.VISUAL_HULL:
         return "occluder priors from the cameras' own visual hull (--prior visual-hull)"
-    if spec.startswith("sigma-v="):
-        accuracy = " ".join(x for x in (spec.split("=", 1)[1], units) if x)
-        return f"occluder priors from position sensors of accuracy {accuracy} (--prior {spec})"
-    return f"occluder priors '{spec}'"
+    accuracy = " ".join(x for x in (f"{spec.sigma_v:g}", units) if x)
+    return f"occluder priors from position sensors of accuracy {accuracy} (--prior {spec})"
 
 
 def track_command(plan: Plan, c: Configuration) -> str:
@@ -167,8 +157,9 @@ def blocks(plan: Plan) -> list[Block]:
                 )
             )
             out.append(Code(track_command(plan, best)))
-        if plan.needed:
-            out.append(Para("What would be needed (any one of): " + "; ".join(plan.needed) + "."))
+        if plan.advice:
+            needed = "; ".join(advice_text(a, u) for a in plan.advice)
+            out.append(Para(f"What would be needed (any one of): {needed}."))
 
     chosen = plan.chosen
     out += [Figure("plan", "Floor plan: chosen cameras, their fields of view and coverage.")]
@@ -176,7 +167,7 @@ def blocks(plan: Plan) -> list[Block]:
         out.append(Heading("One camera more or less"))
         rows = []
         for key, what in (("one_less", "one camera less"), ("one_more", "one camera more")):
-            nb = plan.neighbours.get(key)
+            nb = getattr(plan.neighbours, key)
             if nb is None:
                 rows.append((what, "not possible", "", "", "", ""))
                 continue
@@ -218,11 +209,11 @@ def blocks(plan: Plan) -> list[Block]:
                 lo, hi = s.ci95()
                 rows.append(
                     (
-                        c.prior.spec,
+                        str(c.prior.spec),
                         str(m),
-                        _f(s.mean),
-                        f"{_f(lo)} - {_f(hi)}",
-                        _f(s.bounds(plan.confidence)[1]),
+                        format_number(s.mean),
+                        f"{format_number(lo)} - {format_number(hi)}",
+                        format_number(s.bounds(plan.confidence)[1]),
                         str(s.runs),
                     )
                 )
@@ -253,9 +244,9 @@ def blocks(plan: Plan) -> list[Block]:
         (
             str(c.n_cameras),
             ",".join(c.mounts),
-            c.prior.spec,
+            str(c.prior.spec),
             format_cost(c.cost),
-            _f(c.worst_mean()),
+            format_number(c.worst_mean()),
             c.stage,
         )
         for c in plan.pareto
@@ -273,7 +264,7 @@ def blocks(plan: Plan) -> list[Block]:
         elif r.no_priors_needed:
             need = "no priors needed"
         else:
-            need = f"RMSE_occ <= {_f(r.rmse_occ_needed)} {u}"
+            need = f"RMSE_occ <= {format_number(r.rmse_occ_needed)} {u}"
         rows.append((str(r.n_cameras), ",".join(r.mounts), need))
     out.append(Table(("N", "mounts", "needed"), tuple(rows)))
     out.append(
@@ -297,9 +288,9 @@ def blocks(plan: Plan) -> list[Block]:
     if pq:
         rows = []
         for p in plan.priors:
-            rho, ratio = pq.get(f"spearman[{p.spec}]"), pq.get(f"ratio[{p.spec}]")
-            if rho is not None:
-                rows.append((p.spec, _f(rho, 2), _f(ratio, 3)))
+            q = pq.get(p.spec)
+            if q is not None:
+                rows.append((str(p.spec), format_number(q.spearman, 2), format_number(q.ratio, 3)))
         out.append(
             Table(("priors", "rank correlation (Spearman)", "simulated / predicted"), tuple(rows))
         )
@@ -320,7 +311,7 @@ def blocks(plan: Plan) -> list[Block]:
             f"{s.bound:.4g}",
             f"{s.gap:.3g}",
             str(s.swaps),
-            _f(plan.model.predicted_rmse(s.indices)),
+            format_number(plan.model.predicted_rmse(s.indices)),
         )
         for n, s in sorted(plan.selections.items())
     )
@@ -355,14 +346,14 @@ def blocks(plan: Plan) -> list[Block]:
                 str(c.n_cameras),
                 ",".join(c.mounts),
                 "; ".join(c.cameras.sources),
-                c.prior.spec,
+                str(c.prior.spec),
                 format_cost(c.cost),
                 mean,
                 ci,
                 ub,
                 runs,
-                _f(c.cameras.predicted_rmse),
-                c.status,
+                format_number(c.cameras.predicted_rmse),
+                c.status.value,
             )
         )
     out.append(
@@ -383,7 +374,7 @@ def blocks(plan: Plan) -> list[Block]:
             tuple(rows),
         )
     )
-    f = plan.fidelity
+    f = plan.fidelity.planner
     out += [
         Heading("How this was computed"),
         Para(
@@ -520,21 +511,6 @@ def placement_rows(plan: Plan) -> list[dict[str, Any]]:
             }
         )
     return rows
-
-
-def _json_clean(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {str(k): _json_clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_clean(v) for v in obj]
-    return obj
-
-
-def plan_json(plan: Plan) -> str:
-    """The plan as JSON (non-finite numbers become null)."""
-    return json.dumps(_json_clean(plan.to_dict()), indent=2)
 
 
 def write_report(plan: Plan, out_dir: str | Path) -> dict[str, Path]:

@@ -38,7 +38,7 @@ import cvxpy as cp
 import numpy as np
 import shapely
 
-from occplan.errors import InputError
+from occplan.errors import InputError, ParameterError
 from occplan.model.camera import Cameras, camera_frame, measurement_std
 from occplan.model.room import Mount, Room
 from occplan.model.visibility import VisibilityMap
@@ -173,10 +173,6 @@ class InformationModel:
         """RMS of the predicted error map over the floor."""
         return float(np.sqrt(np.mean(self.error_map(selection) ** 2)))
 
-    @cached_property
-    def _relaxations(self) -> dict[int, tuple[cp.Problem, cp.Variable, cp.Parameter]]:
-        return {}  # built on demand by relaxed_selection, one per scale
-
     def coverage(self, selection: Sequence[int] | np.ndarray) -> np.ndarray:
         """Number of selected cameras with a static line of sight to each grid point, (G,)."""
         idx = np.asarray(selection, dtype=int)
@@ -244,22 +240,43 @@ def _scales(model: InformationModel) -> tuple[float, ...]:
     return (1.0 / math.sqrt(p0 * med), 1.0 / med, 1.0 / p0)
 
 
+class Relaxation:
+    """The convex relaxation of one information model as cvxpy problems, compiled on first use
+    (one per scale of `_scales`) with N as a parameter: the caller keeps one to solve for several N
+    with one compilation (`select_cameras(..., relaxation=)`)."""
+
+    def __init__(self, model: InformationModel) -> None:
+        self.model = model
+        self._problems: dict[int, tuple[cp.Problem, cp.Variable, cp.Parameter]] = {}
+
+    def problem(self, i: int, scale: float) -> tuple[cp.Problem, cp.Variable, cp.Parameter]:
+        """The problem at the i-th scale (`scale`), built the first time it is asked for."""
+        if i not in self._problems:
+            self._problems[i] = _relaxation_problem(self.model, scale)
+        return self._problems[i]
+
+
 def relaxed_selection(
-    model: InformationModel, n_cameras: int, solver: str | None = None
+    model: InformationModel,
+    n_cameras: int,
+    solver: str | None = None,
+    relaxation: Relaxation | None = None,
 ) -> tuple[np.ndarray, str, float]:
     """Solve max mean_g log det(P0 + Σ z_i p_i J_i(g)), Σ z = N, 0 <= z <= 1 with cvxpy.
 
-    Returns (z, solver name, seconds). Each problem is built once per model and scale with N as a
-    parameter (`_relaxation_problem`), so solving for several N compiles once. CLARABEL is tried at
-    each scale of `_scales`, then SCS (slower); the first optimal solution is returned."""
+    Returns (z, solver name, seconds). The problems come from `relaxation` (a fresh one when None),
+    which compiles each scale once with N as a parameter. CLARABEL is tried at each scale of
+    `_scales`, then SCS (slower); the first optimal solution is returned."""
+    if relaxation is None:
+        relaxation = Relaxation(model)
+    elif relaxation.model is not model:
+        raise ValueError("relaxed_selection: the relaxation belongs to another information model")
     names = [solver] if solver else [s for s in ("CLARABEL", "SCS") if s in cp.installed_solvers()]
     t0 = time.perf_counter()
     last: Exception | str = "no solver installed"
     for name in names:
         for i, scale in enumerate(_scales(model)):
-            if i not in model._relaxations:
-                model._relaxations[i] = _relaxation_problem(model, scale)
-            problem, z, n_param = model._relaxations[i]
+            problem, z, n_param = relaxation.problem(i, scale)
             n_param.value = float(n_cameras)
             try:
                 with warnings.catch_warnings():  # "may be inaccurate": the bound covers it
@@ -357,16 +374,23 @@ def improve_by_swaps(
     return sel, swaps
 
 
-def select_cameras(model: InformationModel, n_cameras: int, solver: str | None = None) -> Selection:
-    """The optimised N-camera set: convex relaxation, top-N rounding, 1-swaps, certified bound."""
+def select_cameras(
+    model: InformationModel,
+    n_cameras: int,
+    solver: str | None = None,
+    relaxation: Relaxation | None = None,
+) -> Selection:
+    """The optimised N-camera set: convex relaxation, top-N rounding, 1-swaps, certified bound.
+
+    Pass one `Relaxation(model)` to several calls to compile the relaxation once for all N."""
     k = len(model.mounts)
     if not 1 <= n_cameras <= k:
-        raise InputError(f"placement: {n_cameras} cameras asked for, the room has {k} mounts")
+        raise ParameterError("n_cameras", f"{n_cameras} cameras asked for, the room has {k} mounts")
     if n_cameras == k:
         z = np.ones(k)
         name, seconds = "", 0.0
     else:
-        z, name, seconds = relaxed_selection(model, n_cameras, solver)
+        z, name, seconds = relaxed_selection(model, n_cameras, solver, relaxation)
     order = np.lexsort((np.arange(k), -z))  # largest z first, ties by file order
     rounded = np.sort(order[:n_cameras])
     rounded_value = model.objective(rounded)

@@ -1,0 +1,215 @@
+"""The plan as JSON: the document of `occplan plan --json` and of report.json (docs/planner.md,
+"JSON"), and the words of the planner's advice, which the JSON, the report and the terminal share.
+
+Prior modes print as `str(spec)` (`sigma-v=8`), as the track command takes them; non-finite
+numbers become null.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from occplan.planning.configuration import Configuration
+from occplan.planning.plan import Plan
+from occplan.planning.tradeoffs import Advice, Need
+
+__all__ = ["advice_text", "config_dict", "plan_json", "plan_to_dict"]
+
+
+def advice_text(a: Advice, units: str) -> str:
+    """One piece of advice in words (the CLI user's: it names the max-cameras option)."""
+    if a.need is Need.LOOSER_TARGET:
+        return (
+            f"a target of at least {a.target:.3g} {units} "
+            "(the best configuration's upper confidence bound)"
+        )
+    if a.need is Need.SMALLER_CROWD:
+        if a.crowd is None:
+            return "a smaller crowd than any evaluated"
+        return f"a crowd of at most about {a.crowd} people (meets the target there)"
+    if a.need is Need.MORE_CAMERAS:
+        return f"more than {a.max_cameras} cameras (--max-cameras; the room has {a.mounts} mounts)"
+    if a.need is Need.MORE_MOUNTS:
+        return f"more camera mounts than the room's {a.mounts}, or better-placed ones"
+    return "more accurate occluder priors than the room's costs list"
+
+
+def _finite(x: float | None) -> float | None:
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def _pair(p: tuple[float, float]) -> list[float | None]:
+    return [_finite(p[0]), _finite(p[1])]
+
+
+def config_dict(plan: Plan, c: Configuration) -> dict[str, Any]:
+    """One configuration: cost, status, and its results at the worst crowd size and by crowd."""
+    m, s, ub = c.worst(plan.confidence)
+    return {
+        "cameras": c.n_cameras,
+        "mounts": list(c.mounts),
+        "camera_sources": list(c.cameras.sources),
+        "prior_mode": str(c.prior.spec),
+        "cost": c.cost,
+        "camera_cost": c.cameras.camera_cost,
+        "prior_cost": c.prior.cost(c.n_cameras),
+        "stage": c.stage,
+        "status": c.status.value,
+        "note": c.note,
+        "occluders": m,
+        "rmse_tr": s.mean if s.rmse_tr else None,
+        "rmse_tr_ci95": _pair(s.ci95()) if s.rmse_tr else None,
+        "rmse_tr_upper": _finite(ub),
+        "rmse_occ": _finite(s.mean_occ),
+        "runs": s.runs,
+        "predicted_rmse": c.cameras.predicted_rmse,
+        "by_crowd": [
+            {
+                "occluders": k,
+                "runs": v.runs,
+                "rmse_tr": v.mean,
+                "rmse_tr_ci95": _pair(v.ci95()),
+                "rmse_tr_upper": _finite(v.bounds(plan.confidence)[1]),
+                "rmse_occ": _finite(v.mean_occ),
+                "rmse_tr_runs": list(v.rmse_tr),
+            }
+            for k, v in sorted(c.results().items())
+        ],
+    }
+
+
+_SUMMARY_KEYS = (
+    "cameras",
+    "mounts",
+    "prior_mode",
+    "cost",
+    "rmse_tr",
+    "rmse_tr_ci95",
+    "rmse_tr_upper",
+    "occluders",
+    "runs",
+    "predicted_rmse",
+    "by_crowd",
+)
+
+
+def _summary(plan: Plan, c: Configuration | None) -> dict[str, Any] | None:
+    """The recommendation's (or a neighbour's) fields."""
+    if c is None:
+        return None
+    d = config_dict(plan, c)
+    return {k: d[k] for k in _SUMMARY_KEYS}
+
+
+def _fidelity_settings(plan: Plan) -> dict[str, Any]:
+    f = plan.fidelity.planner
+    return {
+        "screen": {"particles": f.screen_particles, "steps": f.screen_steps, "runs": f.screen_runs},
+        "refine": {
+            "particles": f.particles,
+            "steps": f.steps,
+            "min_runs": f.min_runs,
+            "max_runs": f.max_runs,
+            "tight": f.tight,
+        },
+    }
+
+
+def _pareto(plan: Plan) -> list[dict[str, Any]]:
+    return [
+        {
+            "cameras": c.n_cameras,
+            "mounts": list(c.mounts),
+            "prior_mode": str(c.prior.spec),
+            "cost": c.cost,
+            "rmse_tr": c.worst_mean(),
+            "stage": c.stage,
+        }
+        for c in plan.pareto
+    ]
+
+
+def _required(plan: Plan) -> list[dict[str, Any]]:
+    return [
+        {
+            "cameras": r.n_cameras,
+            "mounts": list(r.mounts),
+            "rmse_occ_needed": r.rmse_occ_needed,
+            "no_priors_needed": r.no_priors_needed,
+            "rmse_max": _finite(r.rmse_max),
+            "curve": [list(p) for p in r.curve],
+        }
+        for r in plan.required
+    ]
+
+
+def _placement(plan: Plan) -> list[dict[str, Any]]:
+    return [
+        {
+            "cameras": n,
+            "mounts": list(s.mount_ids),
+            "objective": s.value,
+            "bound": s.bound,
+            "gap": s.gap,
+            "rounded_objective": s.rounded_value,
+            "swaps": s.swaps,
+            "predicted_rmse": plan.model.predicted_rmse(s.indices),
+        }
+        for n, s in sorted(plan.selections.items())
+    ]
+
+
+def _prediction(plan: Plan) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for spec, q in plan.prediction.items():
+        out[f"spearman[{spec}]"] = q.spearman
+        out[f"ratio[{spec}]"] = q.ratio
+    return out
+
+
+def plan_to_dict(plan: Plan) -> dict[str, Any]:
+    """The plan as the plain dict of `occplan plan --json` (docs/planner.md, "JSON")."""
+    room = plan.room
+    return {
+        "room": room.name,
+        "room_file": room.source,
+        "units": room.units,
+        "currency": room.costs.currency,
+        "target_rmse": plan.target_rmse,
+        "occluders": list(plan.crowd_levels),
+        "confidence": plan.confidence,
+        "fidelity": plan.fidelity.name,
+        "fidelity_settings": _fidelity_settings(plan),
+        "feasible": plan.feasible,
+        "recommendation": _summary(plan, plan.recommendation),
+        "best_achievable": _summary(plan, plan.best_achievable),
+        "needed": [advice_text(a, room.units) for a in plan.advice],
+        "one_camera_less": _summary(plan, plan.neighbours.one_less),
+        "one_camera_more": _summary(plan, plan.neighbours.one_more),
+        "configurations": [config_dict(plan, c) for c in plan.configurations],
+        "pareto": _pareto(plan),
+        "sensitivity": [config_dict(plan, c) for c in plan.sensitivity],
+        "required_rmse_occ": _required(plan),
+        "placement": _placement(plan),
+        "prediction": _prediction(plan),
+        "seconds": plan.seconds,
+        "runs_computed": plan.runs_computed,
+        "runs_cached": plan.runs_cached,
+    }
+
+
+def _json_clean(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): _json_clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_clean(v) for v in obj]
+    return obj
+
+
+def plan_json(plan: Plan) -> str:
+    """The plan as JSON text (non-finite numbers become null)."""
+    return json.dumps(_json_clean(plan_to_dict(plan)), indent=2)

@@ -1,0 +1,144 @@
+"""How the planner asks for simulations: requests, per-run samples, the evaluator protocol and the
+default evaluator (the experiment engine with its results store).
+
+Run r of every request uses the world seed `run_seed(base_seed, r)`: common random numbers, so two
+configurations compared on the same runs differ only by what they are (docs/planner.md, step 3).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from occplan.engine.run import RunResult
+from occplan.engine.stats import t_interval
+from occplan.engine.sweep import Sweep, run_sweep
+from occplan.model.room import Room
+from occplan.prior_spec import PriorSpec
+
+__all__ = ["EngineEvaluator", "EvalRequest", "Evaluator", "Samples"]
+
+
+@dataclass(frozen=True)
+class EvalRequest:
+    """Runs 0 .. runs-1 of one configuration at one crowd size and one fidelity."""
+
+    cameras: tuple[str, ...]
+    prior: PriorSpec
+    n_occluders: int
+    particles: int
+    steps: int
+    runs: int
+
+
+@dataclass(frozen=True)
+class Samples:
+    """Per-run results of an `EvalRequest` (run r of every configuration shares its world seed)."""
+
+    rmse_tr: tuple[float, ...]
+    rmse_occ: tuple[float, ...] = ()
+    rmse_max: float = math.nan
+
+    @property
+    def runs(self) -> int:
+        return len(self.rmse_tr)
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.rmse_tr)) if self.rmse_tr else math.nan
+
+    @property
+    def mean_occ(self) -> float:
+        x = [v for v in self.rmse_occ if v is not None and math.isfinite(v)]
+        return float(np.mean(x)) if x else math.nan
+
+    def bounds(self, confidence: float) -> tuple[float, float]:
+        """One-sided (lower, upper) confidence bounds of the mean at level `confidence` (Student t;
+        infinite with fewer than two runs)."""
+        return t_interval(self.rmse_tr, confidence, two_sided=False).bounds
+
+    def ci95(self) -> tuple[float, float]:
+        """Two-sided 95% confidence interval of the mean."""
+        return t_interval(self.rmse_tr, 0.95).bounds
+
+
+class Evaluator(Protocol):
+    """Maps (room, [EvalRequest]) to one `Samples` per request, in order, and counts its runs:
+    `computed` simulated, `cached` read back from a results store (both 0 for a pure function)."""
+
+    computed: int
+    cached: int
+
+    def __call__(self, room: Room, requests: Sequence[EvalRequest]) -> list[Samples]: ...
+
+
+class EngineEvaluator:
+    """Runs requests through `occplan.engine.sweep.run_sweep` (results store, executor, progress).
+
+    Run r of every request uses the world seed `run_seed(base_seed, r)` (common random numbers).
+    `run_fn` (signature of `occplan.engine.run.run_once`) must return a `RunResult`."""
+
+    def __init__(
+        self,
+        store: Any = None,
+        executor: Any = None,
+        workers: int | None = None,
+        progress: Any = False,
+        base_seed: int = 0,
+        run_fn: Any = None,
+    ) -> None:
+        self.store, self.executor, self.workers = store, executor, workers
+        self.progress, self.base_seed, self.run_fn = progress, base_seed, run_fn
+        self.computed = 0
+        self.cached = 0
+
+    def __call__(self, room: Room, requests: Sequence[EvalRequest]) -> list[Samples]:
+        configs = []
+        spans = []
+        for req in requests:
+            c = Sweep(
+                room,
+                (req.cameras,),
+                (req.prior,),
+                (req.n_occluders,),
+                runs=req.runs,
+                steps=req.steps,
+                particles=req.particles,
+                base_seed=self.base_seed,
+            ).configs()
+            spans.append((len(configs), len(configs) + len(c)))
+            configs.extend(c)
+        result = run_sweep(
+            room,
+            configs,
+            store=self.store,
+            executor=self.executor,
+            workers=self.workers,
+            run_fn=self.run_fn,
+            result_type=RunResult,
+            progress=self.progress,
+        )
+        self.computed += result.computed
+        self.cached += result.cached
+        return [_samples(result.records[a:b]) for a, b in spans]
+
+
+def _samples(records: Sequence[Any]) -> Samples:
+    """The `Samples` of one request's run records (sorted by run index)."""
+    runs: list[RunResult] = [r.result for r in sorted(records, key=lambda r: r.config.run)]
+    return Samples(
+        rmse_tr=tuple(float(r.rmse_tr) for r in runs),
+        rmse_occ=tuple(_nan_if_missing(r.rmse_occ) for r in runs),
+        rmse_max=float(np.nanmean([_nan_if_missing(r.rmse_max) for r in runs]))
+        if runs
+        else math.nan,
+    )
+
+
+def _nan_if_missing(x: float | None) -> float:
+    """A result field as a float; NaN when the store gave it back as null (non-finite on write)."""
+    return math.nan if x is None else float(x)

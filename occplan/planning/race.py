@@ -1,0 +1,419 @@
+"""Step 3 of docs/planner.md, racing: screen every configuration with short runs, drop the clearly
+infeasible and the dominated, refine the rest in order of cost, tighten the recommendation.
+
+Every comparison is paired on common random numbers (run r of every configuration sees the same
+world): `paired_better` tests the mean of the per-run differences, which removes the run-to-run
+variation that two configurations share.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from occplan.engine.fidelity import PlannerEffort
+from occplan.engine.stats import t_interval
+from occplan.model.room import Room
+from occplan.planning.configuration import Configuration
+from occplan.planning.evaluate import EvalRequest, Evaluator, Samples
+from occplan.planning.status import Status
+from occplan.prior_spec import PriorMode, PriorSpec
+
+__all__ = [
+    "Race",
+    "best_achievable",
+    "cheapest_meeting",
+    "paired_better",
+    "prune_refined",
+    "prune_screened",
+    "race_by_cost",
+    "judge_neighbour",
+    "run_race",
+    "screen_by_camera_count",
+]
+
+_EXTREMES = (PriorMode.NONE, PriorMode.PERFECT)
+Say = Callable[[str], None]
+
+
+@dataclass
+class Race:
+    """One planning race: the room, the evaluator, the effort, and the question (target RMSE_tr,
+    confidence, crowd sizes). `screen` and `refine` never ask for the same runs twice."""
+
+    room: Room
+    evaluator: Evaluator
+    effort: PlannerEffort
+    confidence: float
+    target: float
+    levels: tuple[int, ...]
+
+    def screen(self, configs: Sequence[Configuration]) -> None:
+        """Screening runs at the largest crowd size for the configurations that have none yet."""
+        f, m = self.effort, max(self.levels)
+        todo = [c for c in configs if m not in c.screen]
+        reqs = [
+            EvalRequest(
+                c.mounts, c.prior.spec, m, f.screen_particles, f.screen_steps, f.screen_runs
+            )
+            for c in todo
+        ]
+        for c, s in zip(todo, self._eval(reqs), strict=True):
+            c.screen[m] = s
+            if c.status is Status.PENDING:
+                c.advance(Status.SCREENED)
+
+    def refine(
+        self, configs: Sequence[Configuration], runs: int, levels: Sequence[int] | None = None
+    ) -> None:
+        """Make sure each configuration has at least `runs` refined runs at every level."""
+        f = self.effort
+        items = [
+            (c, m)
+            for c in configs
+            for m in (levels or self.levels)
+            if m not in c.refined or c.refined[m].runs < runs
+        ]
+        reqs = [
+            EvalRequest(c.mounts, c.prior.spec, m, f.particles, f.steps, runs) for c, m in items
+        ]
+        for (c, m), s in zip(items, self._eval(reqs), strict=True):
+            c.refined[m] = s
+            if c.status is Status.FINALIST:
+                c.advance(Status.REFINED)
+
+    def _eval(self, reqs: list[EvalRequest]) -> list[Samples]:
+        if not reqs:
+            return []
+        out = self.evaluator(self.room, reqs)
+        if len(out) != len(reqs):
+            raise RuntimeError("evaluator returned a wrong number of results")
+        return out
+
+    def decided(self, c: Configuration) -> bool:
+        """True when every crowd level's interval lies on one side of the target (or max runs)."""
+        for s in c.refined.values():
+            lo, hi = s.bounds(self.confidence)
+            if lo <= self.target < hi and s.runs < self.effort.max_runs:
+                return False
+        return True
+
+    def more_runs(self, configs: Sequence[Configuration]) -> int:
+        """Two runs more than the most any of `configs` has, capped at the maximum."""
+        most = max(s.runs for c in configs for s in c.refined.values())
+        return min(self.effort.max_runs, most + 2)
+
+
+def paired_better(a: Samples, b: Samples, confidence: float) -> bool:
+    """True when `a` has clearly lower RMSE_tr than `b` on the same seeds: the one-sided upper
+    confidence bound of mean(a_r - b_r) over common runs is below 0."""
+    n = min(a.runs, b.runs)
+    if n < 2:
+        return False
+    d = np.asarray(a.rmse_tr[:n]) - np.asarray(b.rmse_tr[:n])
+    return t_interval(d, confidence, two_sided=False).upper < 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Screening
+# ---------------------------------------------------------------------------------------------
+
+
+def best_camera_set(screened: Sequence[Configuration], m: int) -> tuple[str, ...]:
+    """The camera set with the lowest mean screened RMSE_tr over the prior modes screened for every
+    camera set of the group (the predicted RMSE breaks ties and decides when none is common)."""
+    modes: dict[tuple[str, ...], dict[PriorSpec, float]] = {}
+    pred: dict[tuple[str, ...], float] = {}
+    for c in screened:
+        modes.setdefault(c.mounts, {})[c.prior.spec] = c.screen[m].mean
+        pred[c.mounts] = c.cameras.predicted_rmse
+    common = set.intersection(*(set(v) for v in modes.values()))
+
+    def score(k: tuple[str, ...]) -> tuple[float, float, tuple[str, ...]]:
+        s = float(np.mean([modes[k][p] for p in sorted(common, key=str)])) if common else 0.0
+        return (s, pred[k], k)
+
+    return min(modes, key=score)
+
+
+def extremes_leave_open(
+    extremes: Sequence[Configuration], mounts: tuple[str, ...], race: Race, m: int
+) -> bool:
+    """False when the extremes decide every prior mode of this camera set: perfect priors clearly
+    miss the target (lower bound above target x (1 + slack): no mode can meet it), or no priors
+    clearly meet it (upper bound at or below the target: dearer modes cannot be recommended)."""
+    for c in extremes:
+        if c.mounts != mounts or m not in c.screen:
+            continue
+        lo, hi = c.screen[m].bounds(race.confidence)
+        if c.mode is PriorMode.PERFECT and lo > race.target * (1.0 + race.effort.screen_slack):
+            return False
+        if c.mode is PriorMode.NONE and hi <= race.target:
+            return False
+    return True
+
+
+def _screen_message(n: int, count: int, what: str, f: PlannerEffort) -> str:
+    return (
+        f"screening N = {n}: {count} configurations with {what} "
+        f"({f.screen_runs} runs x {f.screen_steps} steps, L = {f.screen_particles})"
+    )
+
+
+def _modes_between(
+    race: Race, group: Sequence[Configuration], allowed: Sequence[Configuration], m: int
+) -> list[Configuration]:
+    """Screen the extremes of `allowed`; return the other modes worth screening (for the best camera
+    set and any cheaper one, unless the extremes decide them); mark the rest not screened."""
+    extremes = [c for c in allowed if c.mode in _EXTREMES]
+    race.screen(extremes)
+    best = best_camera_set(extremes, m)
+    best_cost = next(c.cameras.camera_cost for c in group if c.mounts == best)
+    rest = []
+    for c in allowed:
+        if c.mode in _EXTREMES:
+            continue
+        if not (c.mounts == best or c.cameras.camera_cost < best_cost):
+            note = f"camera set {','.join(best)} is better with none and perfect priors"
+            c.advance(Status.NOT_SCREENED, note)
+        elif extremes_leave_open(extremes, c.mounts, race, m):
+            rest.append(c)
+        else:
+            c.advance(
+                Status.NOT_SCREENED,
+                "not needed: perfect priors clearly miss the target with these cameras, "
+                "or no priors already clearly meet it",
+            )
+    return rest
+
+
+def screen_by_camera_count(
+    race: Race, configs: list[Configuration], n_values: Sequence[int], say: Say
+) -> None:
+    """Screen N = 2, 3, ... in turn, in two passes per N.
+
+    1. Every camera set of size N with the two extremes, `none` and `perfect` (the cheapest runs).
+    2. The other prior modes (sensor levels, visual hull) for the best camera set of size N (lowest
+       mean RMSE_tr over the extremes) and any cheaper one, unless the extremes already decide them
+       (`extremes_leave_open`). RMSE_tr falls as the priors get more accurate, so a camera set
+       beaten at both extremes is not simulated with the modes in between.
+
+    Once some configuration is clearly feasible at screening (upper bound at or below the target),
+    configurations costing more cannot be recommended: of those only the camera set with the best
+    predicted RMSE for each N is screened, which keeps the trade-off figures complete."""
+    m = max(race.levels)
+    cut = math.inf
+    for n in n_values:
+        group = [c for c in configs if c.n_cameras == n]
+        if not group:
+            continue
+        best_pred = min(group, key=lambda c: (c.cameras.predicted_rmse, c.mounts)).mounts
+        allowed = [c for c in group if c.cost <= cut or c.mounts == best_pred]
+        for c in group:
+            if c not in allowed:
+                c.advance(
+                    Status.NOT_SCREENED,
+                    "costs more than a configuration already meeting the target",
+                )
+        n_extremes = sum(c.mode in _EXTREMES for c in allowed)
+        if n_extremes:
+            say(_screen_message(n, n_extremes, "none/perfect priors", race.effort))
+            rest = _modes_between(race, group, allowed, m)
+        else:
+            rest = allowed
+        if rest:
+            say(_screen_message(n, len(rest), "the other prior modes", race.effort))
+            race.screen(rest)
+        for c in group:
+            if c.screen and c.screen[m].bounds(race.confidence)[1] <= race.target:
+                cut = min(cut, c.cost)
+
+
+# ---------------------------------------------------------------------------------------------
+# Dropping
+# ---------------------------------------------------------------------------------------------
+
+
+def prune_screened(
+    configs: Sequence[Configuration], target: float, confidence: float, slack: float = 0.0
+) -> None:
+    """Mark configurations clearly infeasible (lower bound above target x (1 + slack)) or dominated
+    (one costing no more is clearly better on the same seeds)."""
+    live = [c for c in configs if c.screen]
+    for c in live:
+        s = next(iter(c.screen.values()))
+        if s.bounds(confidence)[0] > target * (1.0 + slack):
+            c.advance(Status.INFEASIBLE, "screening: lower confidence bound above the target")
+    by_cost = sorted(live, key=lambda c: (c.cost, c.worst_mean()))
+    for b in by_cost:
+        if b.status is not Status.SCREENED:
+            continue
+        sb = next(iter(b.screen.values()))
+        for a in by_cost:
+            if a is b or a.cost > b.cost:
+                continue
+            sa = next(iter(a.screen.values()))
+            if paired_better(sa, sb, confidence):
+                b.advance(Status.DOMINATED, f"screening: {a.label} costs no more and is better")
+                break
+
+
+def prune_refined(configs: Sequence[Configuration], confidence: float) -> None:
+    """Mark a refined configuration dominated when another refined one costing no more is clearly
+    better on the same seeds at every crowd size (paired upper bound of the difference below 0): if
+    it met the target, so would the other, at no more cost, so it needs no more runs."""
+    refined = [c for c in configs if c.refined and c.status is not Status.DOMINATED]
+    for b in refined:
+        for a in refined:
+            if a is b or a.cost > b.cost or a.status is Status.DOMINATED:
+                continue
+            if all(
+                m in a.refined and paired_better(a.refined[m], s, confidence)
+                for m, s in b.refined.items()
+            ):
+                b.advance(Status.DOMINATED, f"refined: {a.label} costs no more and is better")
+                break
+
+
+# ---------------------------------------------------------------------------------------------
+# Refining by cost
+# ---------------------------------------------------------------------------------------------
+
+
+def cheapest_meeting(
+    configs: Sequence[Configuration], target: float, confidence: float
+) -> Configuration | None:
+    """The cheapest refined configuration meeting the target (ties: the lower worst-case mean)."""
+    ok = [c for c in configs if c.meets(target, confidence)]
+    return min(ok, key=lambda c: (c.cost, c.worst_mean(), c.mounts)) if ok else None
+
+
+def _refine_round(race: Race, chunk: Sequence[Configuration], say: Say) -> None:
+    """New configurations get `min_runs` runs, undecided ones two more; at least one run is added."""
+    f = race.effort
+    before = sum(s.runs for c in chunk for s in c.refined.values())
+    new = [c for c in chunk if not c.refined]
+    more = [c for c in chunk if c.refined]
+    if new:
+        say(
+            f"refining {len(new)} configurations from cost {new[0].cost:g} "
+            f"({f.min_runs} runs x {f.steps} steps, L = {f.particles}, "
+            f"M = {', '.join(map(str, race.levels))})"
+        )
+        race.refine(new, f.min_runs)
+    if more:
+        runs = race.more_runs(more)
+        say(f"{len(more)} configurations undecided: {runs} runs each")
+        race.refine(more, runs)
+    if sum(s.runs for c in chunk for s in c.refined.values()) == before:
+        raise RuntimeError("planner: the evaluator returned no new runs")
+
+
+def race_by_cost(
+    race: Race,
+    configs: Sequence[Configuration],
+    pool: Sequence[Configuration],
+    batch: int,
+    say: Say,
+) -> Configuration | None:
+    """Refine the pool in order of cost, at most `batch` configurations at a time: each round takes
+    the cheapest configurations still open (not refined yet, or refined with an interval that
+    straddles the target and runs to spare) that could beat the best one found so far. When nothing
+    cheaper is open, the best one is tightened (`tighten`); if it then misses the target the race
+    goes on. Returns the cheapest configuration meeting the target, or None."""
+    best: Configuration | None = None
+    while True:
+        prune_refined(pool, race.confidence)
+        open_ = [
+            c
+            for c in pool
+            if (best is None or (c.cost, c.worst_mean()) <= (best.cost, best.worst_mean()))
+            and c is not best
+            and c.status is not Status.DOMINATED
+            and not (c.refined and race.decided(c))
+        ]
+        if not open_:
+            if best is None:
+                return None
+            tight = tighten(race, configs, best)
+            if tight is best:
+                return best
+            best = tight
+            continue
+        _refine_round(race, open_[:batch], say)
+        best = cheapest_meeting(configs, race.target, race.confidence)
+
+
+def tighten(
+    race: Race, configs: Sequence[Configuration], best: Configuration
+) -> Configuration | None:
+    """Add runs to the recommendation until its 95% interval is tight (half-width <= tight x mean)
+    or max runs; return the cheapest meeting configuration afterwards (None if it no longer does)."""
+    f = race.effort
+    while True:
+        _, s, _ = best.worst(race.confidence)
+        lo, hi = s.ci95()
+        if s.runs >= f.max_runs or (hi - lo) / 2 <= f.tight * s.mean:
+            break
+        race.refine([best], min(f.max_runs, s.runs + 2))
+    return cheapest_meeting(configs, race.target, race.confidence)
+
+
+# ---------------------------------------------------------------------------------------------
+# The whole race, and the best achievable when nothing meets the target
+# ---------------------------------------------------------------------------------------------
+
+
+def run_race(
+    race: Race, configs: list[Configuration], n_values: Sequence[int], batch: int, say: Say
+) -> Configuration | None:
+    """Screen, drop, refine by cost and tighten (docs/planner.md, step 3); every refined
+    configuration ends as meeting or missing the target. Returns the cheapest meeting it, or None."""
+    screen_by_camera_count(race, configs, n_values, say)
+    prune_screened(configs, race.target, race.confidence, race.effort.screen_slack)
+    pool = sorted(
+        (c for c in configs if c.status is Status.SCREENED),
+        key=lambda c: (c.cost, c.worst_mean()),
+    )
+    for c in pool:
+        c.advance(Status.FINALIST)
+    best = race_by_cost(race, configs, pool, max(1, int(batch)), say)
+    for c in pool:
+        if c.status is Status.FINALIST:
+            c.advance(Status.NOT_REFINED, "costs more than the recommendation")
+    for c in configs:
+        if c.refined and c.status is Status.REFINED:
+            c.advance(_judged(c, race))
+    return best
+
+
+def _judged(c: Configuration, race: Race) -> Status:
+    return Status.MEETS_TARGET if c.meets(race.target, race.confidence) else Status.MISSES_TARGET
+
+
+def best_achievable(race: Race, configs: Sequence[Configuration]) -> Configuration | None:
+    """Refine the three configurations with the lowest screened RMSE_tr; return the lowest."""
+    screened = sorted((c for c in configs if c.screen), key=lambda c: c.worst_mean())[:3]
+    if not screened:
+        return None
+    race.refine(screened, race.effort.min_runs)
+    for c in screened:
+        if c.status in (Status.INFEASIBLE, Status.DOMINATED, Status.NOT_REFINED):
+            c.advance(Status.MISSES_TARGET)
+    best = min(screened, key=lambda c: (c.worst_mean(), c.cost))
+    best.advance(Status.BEST_ACHIEVABLE)
+    return best
+
+
+def judge_neighbour(race: Race, nb: Configuration, note: str) -> None:
+    """A neighbour of the recommendation refined after the race: judged against the target unless
+    the race already judged it."""
+    if nb.status in _REJUDGED:
+        nb.add_note(note)
+        nb.advance(_judged(nb, race))
+
+
+_REJUDGED = (Status.NOT_REFINED, Status.DOMINATED, Status.INFEASIBLE, Status.NOT_SCREENED)

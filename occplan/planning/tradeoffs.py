@@ -1,0 +1,348 @@
+"""Step 4 of docs/planner.md, beside the recommendation: one camera more and less, the crowd
+sensitivity (the paper's Fig. 12 question), the RMSE_occ needed per N (Fig. 11), the Pareto front,
+how well the predicted RMSE ranks the camera sets, and, when nothing meets the target, what would
+be needed (structured `Advice`, worded by the output layer)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+from scipy import stats
+
+from occplan.engine.stats import largest_meeting
+from occplan.model.room import Room
+from occplan.planning.candidates import PriorOption
+from occplan.planning.configuration import Configuration
+from occplan.planning.race import Race, Say, judge_neighbour
+from occplan.prior_spec import PriorMode, PriorSpec
+
+__all__ = [
+    "Advice",
+    "Need",
+    "Neighbours",
+    "PredictionQuality",
+    "RequiredPrior",
+    "TradeOffs",
+    "crowd_sensitivity",
+    "neighbours",
+    "pareto_front",
+    "prediction_quality",
+    "required_prior",
+    "trade_offs",
+    "what_is_needed",
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# One camera more and less, the crowd sensitivity
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Neighbours:
+    """The configurations with one camera less and one more and the same prior mode (None: none)."""
+
+    one_less: Configuration | None = None
+    one_more: Configuration | None = None
+
+
+def _neighbour(
+    configs: Sequence[Configuration], chosen: Configuration, dn: int
+) -> Configuration | None:
+    """The configuration with `dn` cameras more and the same prior mode: the refined one with the
+    lowest RMSE if any, else the screened one with the lowest RMSE."""
+    n = chosen.n_cameras + dn
+    same = [c for c in configs if c.n_cameras == n and c.prior.spec == chosen.prior.spec]
+    if not same:
+        return None
+
+    def rank(c: Configuration) -> tuple:
+        m = c.worst_mean()
+        return (not c.refined, not c.screen, m if math.isfinite(m) else math.inf, c.cost, c.mounts)
+
+    return min(same, key=rank)
+
+
+def neighbours(
+    race: Race, configs: Sequence[Configuration], chosen: Configuration | None
+) -> Neighbours:
+    """One camera less and one more with the chosen prior mode, refined at the same fidelity."""
+    if chosen is None:
+        return Neighbours()
+    found: dict[str, Configuration | None] = {}
+    for side, dn in (("less", -1), ("more", 1)):
+        nb = _neighbour(configs, chosen, dn)
+        if nb is not None:
+            race.refine([nb], race.effort.min_runs)
+            judge_neighbour(race, nb, f"refined as one camera {side}")
+        found[side] = nb
+    return Neighbours(found["less"], found["more"])
+
+
+def sensitivity_levels(levels: Sequence[int]) -> list[int]:
+    """The crowd sizes of the sensitivity runs: the range's, or M/2, M, 3M/2 for a single M."""
+    if len(levels) != 1:
+        return list(levels)
+    m = levels[0]
+    return sorted({max(0, round(m / 2)), m, round(1.5 * m) if m else 10})
+
+
+def crowd_sensitivity(
+    race: Race,
+    configs: Sequence[Configuration],
+    chosen: Configuration | None,
+    extremes: bool,
+    say: Say,
+) -> list[Configuration]:
+    """The chosen configuration (with `extremes`, also its cameras with `none` and `perfect`
+    priors) refined at every crowd size of `sensitivity_levels`: copies, the race's are kept."""
+    if chosen is None:
+        return []
+    levels = sensitivity_levels(race.levels)
+    say(f"crowd sensitivity at M = {', '.join(map(str, levels))}")
+    group = [chosen]
+    if extremes:
+        for mode in (PriorMode.NONE, PriorMode.PERFECT):
+            ex = next((c for c in configs if c.mounts == chosen.mounts and c.mode is mode), None)
+            if ex is not None and ex is not chosen:
+                group.append(ex)
+    sens = [c.sensitivity_copy() for c in group]
+    race.refine(sens, race.effort.min_runs, levels)
+    return sens
+
+
+# ---------------------------------------------------------------------------------------------
+# The Pareto front, the RMSE_occ needed (Fig. 11), the predicted RMSE's quality
+# ---------------------------------------------------------------------------------------------
+
+
+def pareto_front(configs: Sequence[Configuration]) -> list[Configuration]:
+    """Configurations no other beats on both cost and (worst-case mean) RMSE_tr, by cost."""
+    pts = [c for c in configs if c.results()]
+    pts.sort(key=lambda c: (c.cost, c.worst_mean()))
+    front: list[Configuration] = []
+    best = math.inf
+    for c in pts:
+        if c.worst_mean() < best - 1e-12:
+            front.append(c)
+            best = c.worst_mean()
+    return front
+
+
+@dataclass(frozen=True)
+class RequiredPrior:
+    """Fig. 11 for this room: the RMSE_occ needed with N cameras to reach the target.
+
+    `rmse_occ_needed` is None when even perfect priors miss the target; it equals `rmse_max` when
+    no priors are needed. `curve` holds (RMSE_occ, RMSE_tr) points of the camera set used."""
+
+    n_cameras: int
+    mounts: tuple[str, ...]
+    rmse_occ_needed: float | None
+    rmse_max: float
+    curve: tuple[tuple[float, float], ...]
+    no_priors_needed: bool
+
+
+_ON_THE_AXIS = (PriorMode.NONE, PriorMode.SIGMA_V, PriorMode.PERFECT)
+
+
+def _occ_curve(cs: Sequence[Configuration]) -> tuple[list[tuple[float, float]], float]:
+    """(RMSE_occ, RMSE_tr) screening points of one camera set's modes, sorted, and RMSE_max:
+    perfect at RMSE_occ = 0, each sensor level at its simulated RMSE_occ, none at RMSE_max."""
+    pts = []
+    rmse_max = math.nan
+    for c in cs:
+        s = next(iter(c.screen.values()))
+        if c.mode is PriorMode.PERFECT:
+            x = 0.0
+        elif c.mode is PriorMode.NONE:
+            x = s.rmse_max if math.isfinite(s.rmse_max) else s.mean_occ
+            rmse_max = x
+        else:
+            x = s.mean_occ
+        if math.isfinite(s.rmse_max):
+            rmse_max = s.rmse_max
+        if math.isfinite(x):
+            pts.append((float(x), s.mean))
+    pts.sort()
+    return pts, rmse_max
+
+
+def _required_for(
+    n: int, mounts: tuple[str, ...], cs: Sequence[Configuration], target: float
+) -> RequiredPrior | None:
+    pts, rmse_max = _occ_curve(cs)
+    if not pts or (pts[0][0] > 0.0 and pts[0][1] > target):
+        return None  # without a perfect-priors point a miss says nothing about reachability
+    needed = largest_meeting(pts, target)
+    return RequiredPrior(
+        n_cameras=n,
+        mounts=mounts,
+        rmse_occ_needed=needed,
+        rmse_max=rmse_max,
+        curve=tuple(pts),
+        no_priors_needed=needed is not None
+        and any(c.mode is PriorMode.NONE for c in cs)
+        and pts[-1][1] <= target,
+    )
+
+
+def required_prior(
+    configs: Sequence[Configuration], target: float, n_values: Sequence[int]
+) -> list[RequiredPrior]:
+    """For each N, the largest RMSE_occ at which the interpolated RMSE_tr(RMSE_occ) curve of the best
+    camera set of that size still meets the target (from the screening runs: one fidelity for
+    every point; perfect is RMSE_occ = 0, none is RMSE_max)."""
+    out = []
+    for n in n_values:
+        best: RequiredPrior | None = None
+        by_cams: dict[tuple[str, ...], list[Configuration]] = {}
+        for c in configs:
+            if c.n_cameras == n and c.mode in _ON_THE_AXIS and c.screen:
+                by_cams.setdefault(c.mounts, []).append(c)
+        for mounts, cs in by_cams.items():
+            r = _required_for(n, mounts, cs, target)
+            if r is not None and (best is None or _rank_needed(r) > _rank_needed(best)):
+                best = r
+        if best is not None:
+            out.append(best)
+    return out
+
+
+def _rank_needed(r: RequiredPrior) -> float:
+    return -1.0 if r.rmse_occ_needed is None else r.rmse_occ_needed
+
+
+@dataclass(frozen=True)
+class PredictionQuality:
+    """How well the predicted RMSE ranks and scales the simulated RMSE_tr of the camera sets with
+    one prior mode: Spearman's rank correlation and the geometric-mean ratio simulated / predicted."""
+
+    spearman: float
+    ratio: float
+
+
+def prediction_quality(configs: Sequence[Configuration]) -> dict[PriorSpec, PredictionQuality]:
+    """Per prior mode with at least three screened camera sets (screening runs, so every camera
+    set is compared at one fidelity), in the order the modes are first met."""
+    out: dict[PriorSpec, PredictionQuality] = {}
+    by_prior: dict[PriorSpec, list[tuple[float, float]]] = {}
+    for c in configs:
+        if c.screen:
+            s = next(iter(c.screen.values()))
+            by_prior.setdefault(c.prior.spec, []).append((c.cameras.predicted_rmse, s.mean))
+    for spec, pts in by_prior.items():
+        if len(pts) >= 3:
+            pred, sim = np.array(pts).T
+            rho = stats.spearmanr(pred, sim).statistic
+            out[spec] = PredictionQuality(
+                spearman=float(rho) if math.isfinite(rho) else math.nan,
+                ratio=float(np.exp(np.mean(np.log(sim / pred)))),
+            )
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# What would be needed when nothing meets the target
+# ---------------------------------------------------------------------------------------------
+
+
+class Need(StrEnum):
+    """One way the target could be reached (each `Advice` is one of them)."""
+
+    LOOSER_TARGET = "looser target"  # `target`: the best configuration's upper bound
+    SMALLER_CROWD = "smaller crowd"  # `crowd`: the largest evaluated M meeting it (None: none did)
+    MORE_CAMERAS = "more cameras"  # `max_cameras` was below the room's `mounts`
+    MORE_MOUNTS = "more mounts"  # every mount was considered: the room's `mounts` are too few
+    BETTER_PRIORS = "better priors"  # the costs table lists no perfect priors
+
+
+@dataclass(frozen=True)
+class Advice:
+    """What would make the target reachable, with its numbers; the output layer words it."""
+
+    need: Need
+    target: float | None = None
+    crowd: int | None = None
+    max_cameras: int | None = None
+    mounts: int | None = None
+
+
+def what_is_needed(
+    room: Room,
+    best: Configuration,
+    sensitivity: Sequence[Configuration],
+    race: Race,
+    max_cameras: int,
+    priors: Sequence[PriorOption],
+) -> list[Advice]:
+    """What would make the target reachable: a looser target, a smaller crowd (from the sensitivity
+    runs below the design crowd), more cameras or mounts, better priors."""
+    out = [Advice(Need.LOOSER_TARGET, target=best.upper(race.confidence))]
+    base = next((c for c in sensitivity if c.key == best.key), None)
+    if base is not None:
+        smallest = min(race.levels)
+        ok = [
+            m
+            for m, s in sorted(base.refined.items())
+            if m < smallest and s.bounds(race.confidence)[1] <= race.target
+        ]
+        out.append(Advice(Need.SMALLER_CROWD, crowd=max(ok) if ok else None))
+    n_mounts = len(room.mounts)
+    if max_cameras < n_mounts:
+        out.append(Advice(Need.MORE_CAMERAS, max_cameras=max_cameras, mounts=n_mounts))
+    else:
+        out.append(Advice(Need.MORE_MOUNTS, mounts=n_mounts))
+    if not any(p.spec.mode is PriorMode.PERFECT for p in priors):
+        out.append(Advice(Need.BETTER_PRIORS))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# All of them
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TradeOffs:
+    """Everything the plan gives beside its recommendation (docs/planner.md, step 4)."""
+
+    neighbours: Neighbours
+    sensitivity: list[Configuration]
+    required: list[RequiredPrior]
+    pareto: list[Configuration]
+    prediction: dict[PriorSpec, PredictionQuality]
+    advice: list[Advice]  # empty when a configuration meets the target
+
+
+def trade_offs(
+    race: Race,
+    configs: Sequence[Configuration],
+    recommendation: Configuration | None,
+    chosen: Configuration | None,
+    priors: Sequence[PriorOption],
+    n_values: Sequence[int],
+    max_cameras: int,
+    extremes: bool,
+    say: Say,
+) -> TradeOffs:
+    """The trade-offs around `chosen` (the recommendation, else the best achievable); the advice
+    only when there is no recommendation."""
+    nbs = neighbours(race, configs, chosen)
+    sens = crowd_sensitivity(race, configs, chosen, extremes, say)
+    advice: list[Advice] = []
+    if recommendation is None and chosen is not None:
+        advice = what_is_needed(race.room, chosen, sens, race, max_cameras, priors)
+    return TradeOffs(
+        neighbours=nbs,
+        sensitivity=sens,
+        required=required_prior(configs, race.target, n_values),
+        pareto=pareto_front(configs),
+        prediction=prediction_quality(configs),
+        advice=advice,
+    )
