@@ -32,11 +32,16 @@ sys.path.insert(0, str(ROOT / "tests"))
 import reference_likelihood as ref  # noqa: E402
 
 from occplan.model.room import load_room  # noqa: E402
-from occplan.model.visibility import build_visibility  # noqa: E402
-from occplan.model.world import resolve_cameras, simulate_world  # noqa: E402
-from occplan.priors.produce import make_priors, parse_prior  # noqa: E402
+from occplan.model.scene import Scene  # noqa: E402
+from occplan.model.world import simulate_world  # noqa: E402
+from occplan.prior_spec import PriorMode  # noqa: E402
+from occplan.priors.produce import make_priors  # noqa: E402
 from occplan.seeding import stream  # noqa: E402
-from occplan.tracking.filter import Tracker, TrackerSettings, _kind  # noqa: E402
+from occplan.tracking.filter import Tracker, TrackerSettings  # noqa: E402
+from occplan.tracking.likelihood import occlusion_model_for  # noqa: E402
+
+# the reference's names of the occlusion model of each prior mode
+REF_KIND = {PriorMode.NONE: "none", PriorMode.PERFECT: "perfect"}
 
 
 def cpu() -> float:
@@ -44,24 +49,27 @@ def cpu() -> float:
 
 
 def run(room, camset: str, prior: str, steps: int, warm: int, seed: int, ref_reps: int):
-    cams = resolve_cameras(room, camset)
-    vis = build_visibility(room, cams)
+    scene = Scene(room, camset)
+    cams, vis = scene.cameras, scene.visibility
     M = 40
     T = warm + steps
-    trace = simulate_world(room, cams, M, T, seed, visibility=vis)
-    pri = make_priors(trace, parse_prior(prior), room, stream(seed, "priors"))
-    kind = _kind(pri.kind)
+    trace = simulate_world(room, cams, M, T, seed, scene=scene)
+    pri = make_priors(trace, prior, room, stream(seed, "priors"), scene=scene)
+    kind = REF_KIND.get(pri.spec.mode, "gaussian")
+    model = occlusion_model_for(pri.spec)
     settings = TrackerSettings()
-    tr = Tracker(room, cams, settings, stream(seed, "tracker"), vis, diameter=trace.diameter)
-    step_prior = [tr.step_priors(kind, *pri.at(t), trace.diameter) for t in range(T)]
+    tr = Tracker(
+        room, cams, settings, stream(seed, "tracker"), diameter=trace.diameter, scene=scene
+    )
+    step_prior = [tr.like.occlusion(model, *pri.at(t)) for t in range(T)]
     for t in range(warm):
-        tr.step(trace.measurements[t], kind, step_prior[t])
+        tr.step(trace.measurements[t], step_prior[t])
     clouds = []
     c0 = cpu()
     for t in range(warm, T):
         if len(clouds) < 8 and t % max(steps // 8, 1) == 0:
             clouds.append((tr.predicted(), trace.measurements[t], t))
-        tr.step(trace.measurements[t], kind, step_prior[t])
+        tr.step(trace.measurements[t], step_prior[t])
     ms_step = 1000.0 * (cpu() - c0) / steps
     # likelihood alone, fast and reference, on the same recorded clouds
     like = tr.like
@@ -69,7 +77,7 @@ def run(room, camset: str, prior: str, steps: int, warm: int, seed: int, ref_rep
     c0 = cpu()
     for _ in range(reps):
         for pts, z, t in clouds:
-            like.log_likelihood(pts, z, kind, step_prior[t])
+            like.log_likelihood(pts, z, step_prior[t])
     lik_ms = 1000.0 * (cpu() - c0) / (reps * len(clouds))
     c0 = cpu()
     n_ref = 0
@@ -82,7 +90,7 @@ def run(room, camset: str, prior: str, steps: int, warm: int, seed: int, ref_rep
                 pts, z, cams, kind, means, covs, trace.diameter, visible, erf=ref.erf_fast_np
             )
             n_ref += 1
-            a = like.log_likelihood(pts, z, kind, step_prior[t])
+            a = like.log_likelihood(pts, z, step_prior[t])
             top = np.max(b)
             if np.isfinite(top):
                 fa, fb = np.exp(a - top), np.exp(b - top)

@@ -1,13 +1,14 @@
 """Plain NumPy reference of the tracker's likelihood, written straight from the paper (oracle).
 
-Independent of occplan.tracking.kernels: eq. 4 in the paper's own eigen-decomposition form (σ_m², α, θ_ms,
-v1, v1', v2, φ), eq. 5 as a product over occluders, eq. 6 as the explicit inclusion-exclusion sum
-over every subset T of the cameras that do not see the object (masked by the partitioning of 4.3),
-the measurement density from occplan.model.camera (eqs. 1-2). Broadcasting over (L, N, K); exponential in
-the number of unseen cameras, as the paper's recursion is. Slow by design.
+Independent of occplan.tracking.kernels and .erf: eq. 4 in the paper's own eigen-decomposition
+form (σ_m², α, θ_ms, v1, v1', v2, φ), eq. 5 as a product over occluders, eq. 6 as the explicit
+inclusion-exclusion sum over every subset T of the cameras that do not see the object (masked by
+the partitioning of 4.3), the measurement density from occplan.model.camera (eqs. 1-2).
+Broadcasting over (L, N, K); exponential in the number of unseen cameras, as the paper's recursion
+is. Slow by design.
 
 `erf` is either scipy.special.erf (compare with the kernels' exact mode) or `erf_fast_np`, the same
-polynomial as kernels.erf_fast written in NumPy (compare with the fast mode): with a consistent erf
+polynomial as occplan.tracking.erf.erf_fast written in NumPy (compare with the fast mode): with a consistent erf
 the two implementations must agree to 1e-9 relative.
 """
 
@@ -25,7 +26,7 @@ _A = (0.0705230784, 0.0422820123, 0.0092705272, 0.0001520143, 0.0002765672, 0.00
 
 
 def erf_fast_np(x: np.ndarray) -> np.ndarray:
-    """Abramowitz & Stegun 7.1.28 with |x| clipped at 4 (as kernels.erf_fast)."""
+    """Abramowitz & Stegun 7.1.28 with |x| clipped at 4 (as occplan.tracking.erf.erf_fast)."""
     ax = np.minimum(np.abs(x), 4.0)
     p = 1.0 + ax * (_A[0] + ax * (_A[1] + ax * (_A[2] + ax * (_A[3] + ax * (_A[4] + ax * _A[5])))))
     return np.where(x >= 0, 1.0, -1.0) * (1.0 - 1.0 / p**16)

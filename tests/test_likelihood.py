@@ -17,21 +17,28 @@ from reference_likelihood import (
 from scipy.special import erf
 from scipy.stats import norm
 
-from occplan.errors import InputError
+from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, in_field_of_view, measurement_std, project
 from occplan.model.room import Mount, load_room, select_mounts
 from occplan.model.visibility import build_visibility
+from occplan.prior_spec import PriorMode, PriorSpec
 from occplan.tracking import kernels
+from occplan.tracking.erf import ERF_FAST_MAX_ERROR, erf_fast_array
 from occplan.tracking.likelihood import (
-    GaussianPriors,
+    GaussianOccluders,
+    KnownPositions,
     Likelihood,
+    NoInformation,
     all_clear_probability,
     measurement_log_likelihood,
+    occlusion_model_for,
     occlusion_probability,
     pattern_probability,
 )
 
 D = 3.33
+# the reference's names for the three kinds of occlusion model
+MODELS = {"gaussian": GaussianOccluders, "perfect": KnownPositions, "none": NoInformation}
 
 
 @pytest.fixture(scope="module")
@@ -73,9 +80,9 @@ def _mc_rectangle(rng, cam, x, mu, cov, diameter, n=400_000):
 
 def test_fast_erf_error_bound_odd_and_monotone():
     x = np.linspace(-8, 8, 400_001)
-    f = kernels.erf_fast_array(x)
-    assert np.max(np.abs(f - erf(x))) <= kernels.ERF_FAST_MAX_ERROR
-    assert np.array_equal(f, -kernels.erf_fast_array(-x))
+    f = erf_fast_array(x)
+    assert np.max(np.abs(f - erf(x))) <= ERF_FAST_MAX_ERROR
+    assert np.array_equal(f, -erf_fast_array(-x))
     assert np.all(np.diff(f) >= 0)
     assert np.allclose(f, erf_fast_np(x), rtol=0, atol=1e-14)  # the reference has the same function
 
@@ -219,7 +226,7 @@ def test_kernels_match_reference(request, room_name, camset, seed=0):
         for kind in ("gaussian", "perfect", "none"):
             for erf_mode, ref_erf in (("fast", erf_fast_np), ("exact", scipy_erf)):
                 like = Likelihood(c, D, visibility=vis, erf=erf_mode)
-                got = like.log_likelihood(pts, zz, kind, GaussianPriors.build(mu, covs, D))
+                got = like.log_likelihood(pts, zz, like.occlusion(MODELS[kind], mu, covs))
                 want, scale = log_likelihood(
                     pts, zz, c, kind, mu, covs, D, visible, erf=ref_erf, return_scale=True
                 )
@@ -235,9 +242,10 @@ def test_cloud_skipping_changes_nothing(open_room):
     covs = np.eye(2)[None] * rng.uniform(0.5, 4, (40, 1, 1))
     z = project(cams, np.array([[50.0, 40.0]]))[0]
     z[[1, 3]] = np.nan
-    pri = GaussianPriors.build(mu, covs, D)
-    a = Likelihood(cams, D).log_likelihood(pts, z, "gaussian", pri)
-    b = Likelihood(cams, D, zcut=None).log_likelihood(pts, z, "gaussian", pri)
+    skip, keep = Likelihood(cams, D), Likelihood(cams, D, zcut=None)
+    a = skip.log_likelihood(pts, z, skip.occlusion(GaussianOccluders, mu, covs))
+    b = keep.log_likelihood(pts, z, keep.occlusion(GaussianOccluders, mu, covs))
+    assert skip.zcut == kernels.ZCUT
     _assert_agree(a, b, rtol=1e-12, floor=0.0)
 
 
@@ -370,12 +378,12 @@ def test_perfect_and_none_extremes(open_room):
     pts = rng.uniform(0, 100, (300, 2))
     for _ in range(5):
         eta = rng.random(4) < 0.6
-        p = pattern_probability(pts, eta, cams, occ, None, D, kind="perfect")
+        p = pattern_probability(pts, eta, cams, occ, None, D, occlusion=KnownPositions)
         fov = in_field_of_view(cams, pts)
         d = segment_distance(occ[None, None], cams.positions[None, :, None], pts[:, None, None])
         clear = fov & ~np.any(d < D / 2, axis=2)
         assert np.array_equal(p, np.all(clear == eta, axis=1).astype(float))
-        pn = pattern_probability(pts, eta, cams, kind="none")
+        pn = pattern_probability(pts, eta, cams, occlusion=NoInformation)
         assert np.array_equal(pn, np.all(fov[:, eta], axis=1).astype(float))
 
 
@@ -397,13 +405,21 @@ def test_measurement_log_likelihood(open_room):
 def test_bad_inputs(open_room):
     cams = _cams(open_room, "n4")
     pts = np.zeros((3, 2)) + 50
-    with pytest.raises(InputError):
-        pattern_probability(pts, np.array([True, False]), cams, kind="none")
-    with pytest.raises(InputError):
+    with pytest.raises(ParameterError, match="^seen: "):
+        pattern_probability(pts, np.array([True, False]), cams, occlusion=NoInformation)
+    with pytest.raises(ParameterError, match="^prior_covs: "):
         occlusion_probability(pts, cams, np.zeros((2, 2)), np.zeros((3, 2, 2)), D)
-    with pytest.raises(InputError):
+    with pytest.raises(ParameterError, match="^prior_means: .*finite"):
         occlusion_probability(pts, cams, np.full((1, 2), np.nan), np.zeros((1, 2, 2)), D)
-    with pytest.raises(InputError):
+    with pytest.raises(ParameterError, match="^erf: "):
         Likelihood(cams, D, erf="bogus")
-    with pytest.raises(InputError):
-        pattern_probability(pts, np.ones(4, bool), cams, kind="bogus")
+    with pytest.raises(ParameterError, match="^occlusion: "):
+        pattern_probability(pts, np.ones(4, bool), cams, occlusion="bogus")
+
+
+def test_each_prior_mode_has_its_occlusion_model():
+    """The prior mode picks the occlusion model once: sensors and the visual hull are Gaussian."""
+    assert occlusion_model_for(PriorSpec(PriorMode.NONE)) is NoInformation
+    assert occlusion_model_for(PriorSpec(PriorMode.PERFECT)) is KnownPositions
+    assert occlusion_model_for(PriorSpec.sensors(8.0)) is GaussianOccluders
+    assert occlusion_model_for(PriorSpec(PriorMode.VISUAL_HULL)) is GaussianOccluders

@@ -1,5 +1,5 @@
-"""Occluder priors (occplan.priors.produce): spellings, the extremes, the KF against a textbook oracle, NEES
-consistency, the mode registry and the `priors` command."""
+"""Occluder priors (occplan.priors: produce, occluder_priors, kalman): spellings, the extremes, the KF
+against a textbook oracle, NEES consistency, one spec per mode from every edge, the `priors` command."""
 
 from __future__ import annotations
 
@@ -9,20 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from occplan.errors import InputError
+from occplan.errors import ParameterError
+from occplan.model.motion import FreeSpace
 from occplan.model.room import load_room
+from occplan.model.scene import Scene
 from occplan.model.world import WorldTrace, simulate_motion
-from occplan.priors.produce import (
-    PRIOR_PRODUCERS,
-    OccluderPriors,
-    PriorSpec,
-    kalman_track,
-    make_priors,
-    matched_process_noise,
-    parse_prior,
-    register_prior_mode,
-    rmse_max,
-)
+from occplan.prior_spec import PriorMode, PriorSpec, parse_prior
+from occplan.priors.kalman import kalman_track, matched_process_noise
+from occplan.priors.occluder_priors import rmse_max
+from occplan.priors.produce import make_priors
 
 ROOMS = Path(__file__).resolve().parents[1] / "rooms"
 
@@ -56,18 +51,20 @@ def test_prior_spelling_round_trips(text):
 
 @pytest.mark.parametrize("text", ["sigma-v=0", "sigma-v=-1", "sigma-v=x", "sigma-v=inf", "gauss"])
 def test_bad_prior_spellings_fail_in_one_line(text):
-    with pytest.raises(InputError, match="--prior"):
+    with pytest.raises(ParameterError, match="^prior: ") as exc:
         parse_prior(text)
+    assert exc.value.parameter == "prior" and "\n" not in str(exc.value)
 
 
 def test_perfect_and_none_extremes(trace, room):
     rng = np.random.default_rng(0)
     perfect = make_priors(trace, "perfect", room, rng)
-    assert perfect.kind == "perfect" and perfect.rmse_occ == 0.0
+    assert perfect.spec == PriorSpec(PriorMode.PERFECT) and perfect.rmse_occ == 0.0
     np.testing.assert_array_equal(perfect.means, trace.occluder_positions)
     assert not perfect.covs.any() and perfect.valid.all()
     none = make_priors(trace, "none", room, rng)
-    assert none.kind == "none" and none.rmse_occ == none.rmse_max == perfect.rmse_max
+    assert none.spec.mode is PriorMode.NONE
+    assert none.rmse_occ == none.rmse_max == perfect.rmse_max
     np.testing.assert_allclose(none.means[5, 3], room.free_centroid)
 
 
@@ -113,7 +110,7 @@ def test_vectorised_kf_matches_a_textbook_kf(trace):
 def test_kf_priors_are_consistent_nees_near_two(trace, room):
     """Normalised estimation error squared of the 2-D position, averaged over steps and people."""
     for s in (2.0, 8.0):
-        p = make_priors(trace, PriorSpec("sigma-v", s), room, np.random.default_rng(4))
+        p = make_priors(trace, PriorSpec.sensors(s), room, np.random.default_rng(4))
         e = p.means - trace.occluder_positions
         nees = np.einsum("tki,tkij,tkj->tk", e, np.linalg.inv(p.covs), e)
         assert 1.7 < nees.mean() < 2.4, (s, nees.mean())
@@ -123,14 +120,14 @@ def test_kf_filters_the_virtual_measurements(trace, room):
     rmse = {}
     for s in (1.0, 4.0, 8.0, 16.0):
         p = make_priors(trace, f"sigma-v={s:g}", room, np.random.default_rng(5))
-        assert p.kind == "gaussian" and p.valid.all() and p.means.shape == (1500, 40, 2)
+        assert p.spec == PriorSpec.sensors(s) and p.valid.all() and p.means.shape == (1500, 40, 2)
         rmse[s] = p.rmse_occ
         assert p.rmse_occ < s * np.sqrt(2)  # better than the raw measurements (2-D RMS = s √2)
     assert rmse[1.0] < rmse[4.0] < rmse[8.0] < rmse[16.0] < rmse_max(trace, room)
 
 
 def test_matched_process_noise_follows_the_motion(room):
-    q_pos, q_vel = matched_process_noise(room, 3.33 / 2)
+    q_pos, q_vel = matched_process_noise(room.crowd, FreeSpace(room, 3.33 / 2))
     assert q_pos == pytest.approx(room.crowd.motion_noise**2)
     # q_vel = s³ / L̄: a mean leg in a 100 x 100 room is about half its side
     assert 1 / 70 < q_vel < 1 / 35
@@ -142,26 +139,21 @@ def test_priors_are_deterministic_per_rng(trace, room):
     np.testing.assert_array_equal(a.means, b.means)
 
 
-def test_a_new_mode_plugs_in_beside_the_others(trace, room):
-    @register_prior_mode("test-mode")
-    def _producer(tr, spec, rm, rng):
-        T = tr.steps
-        return OccluderPriors(
-            "test",
-            np.zeros((T, 1, 2)),
-            np.eye(2)[None, None].repeat(T, 0),
-            np.ones((T, 1), bool),
-            1.0,
-            2.0,
-        )
-
-    try:
-        p = make_priors(trace, PriorSpec("test-mode"), room, np.random.default_rng(0))
-        assert p.kind == "test" and p.n_priors == 1
-    finally:
-        del PRIOR_PRODUCERS["test-mode"]
-    with pytest.raises(InputError, match="not available"):
-        make_priors(trace, PriorSpec("test-mode"), room, np.random.default_rng(0))
+def test_every_spelling_of_a_mode_gives_the_same_priors(trace, room):
+    """The command line's `sigma-v=8`, the room file's `sensors` mode and a spec in code are one
+    value, and give the same priors for the same stream; with or without a shared scene."""
+    by_text = make_priors(trace, "sigma-v=8", room, np.random.default_rng(2))
+    by_spec = make_priors(trace, PriorSpec.sensors(8.0), room, np.random.default_rng(2))
+    scene = Scene(room, [])
+    by_scene = make_priors(trace, "Sigma_V = 8", room, np.random.default_rng(2), scene=scene)
+    assert by_text.spec == by_spec.spec == by_scene.spec
+    assert by_text.spec in [c.spec for c in room.costs.prior_modes]  # `sensors`, sigma_v = 8
+    np.testing.assert_array_equal(by_text.means, by_spec.means)
+    np.testing.assert_array_equal(by_text.means, by_scene.means)
+    assert by_text.rmse_occ == by_scene.rmse_occ
+    other = load_room(ROOMS / "paper-sim.toml")
+    with pytest.raises(ParameterError, match="scene"):
+        make_priors(trace, "none", other, np.random.default_rng(2), scene=scene)
 
 
 def test_priors_command_json(capsys):

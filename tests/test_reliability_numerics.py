@@ -21,13 +21,18 @@ from occplan.model.visibility import build_visibility
 from occplan.seeding import stream
 from occplan.tracking.filter import Tracker, TrackerSettings, track
 from occplan.tracking.likelihood import (
+    GaussianOccluders,
     GaussianPriors,
+    KnownPositions,
     Likelihood,
+    NoInformation,
     all_clear_probability,
     measurement_log_likelihood,
     occlusion_probability,
     pattern_probability,
 )
+
+MODELS = {"gaussian": GaussianOccluders, "perfect": KnownPositions, "none": NoInformation}
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 FUZZ = int(os.environ.get("OCCPLAN_FUZZ_SCALE", "1"))
@@ -153,7 +158,7 @@ def test_pattern_probability_lies_in_0_1(data, diameter, kind, erf, with_map) ->
     seen = np.array(data.draw(st.lists(st.booleans(), min_size=len(cams), max_size=len(cams))))
     vis = paper_visibility() if with_map else None
     p = pattern_probability(
-        pts, seen, cams, means, covs, diameter, kind=kind, visibility=vis, erf=erf
+        pts, seen, cams, means, covs, diameter, occlusion=MODELS[kind], visibility=vis, erf=erf
     )
     assert p.shape == (len(pts),)
     assert np.all(np.isfinite(p)) and np.all((p >= 0) & (p <= 1)), p
@@ -172,8 +177,7 @@ def test_log_likelihood_is_finite_or_minus_inf_never_nan(data, diameter, kind, e
     cams = paper_cameras()
     z = np.array(data.draw(st.lists(z_value, min_size=len(cams), max_size=len(cams))))
     like = Likelihood(cams, diameter, paper_visibility(), erf=erf)
-    pri = Tracker.step_priors(kind, means, covs, diameter)
-    ll = like.log_likelihood(pts, z, kind, pri)
+    ll = like.log_likelihood(pts, z, like.occlusion(MODELS[kind], means, covs))
     assert ll.shape == (len(pts),)
     assert not np.any(np.isnan(ll)), ll
     assert not np.any(ll == np.inf), ll
@@ -239,8 +243,7 @@ def test_occluder_on_top_of_the_camera_and_of_the_object() -> None:
     ll = Likelihood(cams, 3.33, paper_visibility()).log_likelihood(
         pts,
         project(cams, pts[:1])[0],
-        "gaussian",
-        GaussianPriors.build(means, np.zeros((3, 2, 2)), 3.33),
+        GaussianOccluders(GaussianPriors.build(means, np.zeros((3, 2, 2)), 3.33), 3.33),
     )
     assert not np.any(np.isnan(ll))
 
@@ -295,7 +298,7 @@ def test_tracker_weights_stay_normalised_under_any_measurements(steps, seed) -> 
     for z, kind in steps:
         means = rng.uniform(0, 100, (5, 2))
         covs = np.repeat(np.eye(2)[None] * rng.uniform(0, 50), 5, axis=0)
-        tr.step(np.array(z), kind, Tracker.step_priors(kind, means, covs, 3.33))
+        tr.step(np.array(z), tr.like.occlusion(MODELS[kind], means, covs))
         _check_weights(tr)
 
 
@@ -306,19 +309,19 @@ def test_object_seen_where_no_particle_is_recovers() -> None:
     tr = _tracker()
     here = np.array([15.0, 15.0])
     for _ in range(5):
-        tr.step(_z_of(tr, here), "none", None)
+        tr.step(_z_of(tr, here), NoInformation())
         _check_weights(tr)
     assert np.hypot(*(tr.estimate() - here)) < 5
     there = np.array([85.0, 85.0])
     before = tr.recoveries
     z = _z_of(tr, there)
-    ll = tr.log_likelihood(tr.predicted(), z, "none", None)
+    ll = tr.log_likelihood(tr.predicted(), z, NoInformation())
     assert np.all(ll == -np.inf)  # the scene really forces all-zero likelihoods
-    tr.step(z, "none", None)
+    tr.step(z, NoInformation())
     _check_weights(tr)
     assert tr.recoveries == before + 1 or tr.sir_fallbacks > 0
     for _ in range(3):
-        tr.step(z, "none", None)
+        tr.step(z, NoInformation())
         _check_weights(tr)
     assert np.hypot(*(tr.estimate() - there)) < 5
 
@@ -341,17 +344,17 @@ def test_impossible_pattern_everywhere_keeps_a_finite_cloud() -> None:
     cams = Cameras.from_mounts(room.mounts)
     tr = Tracker(room, cams, TrackerSettings(n_particles=200), stream(3, "tracker"))
     west = np.array([20.0, 20.0])
-    tr.step(np.array([0.0, np.nan]), "none", None)
-    tr.step(np.array([0.0, np.nan]), "none", None)
+    tr.step(np.array([0.0, np.nan]), NoInformation())
+    tr.step(np.array([0.0, np.nan]), NoInformation())
     _check_weights(tr)
     both = np.array([0.0, 0.0])  # seen on both optical axes at once: impossible anywhere
-    assert np.all(tr.log_likelihood(tr.x, both, "none", None) == -np.inf)
+    assert np.all(tr.log_likelihood(tr.x, both, NoInformation()) == -np.inf)
     for _ in range(3):
-        tr.step(both, "none", None)
+        tr.step(both, NoInformation())
         _check_weights(tr)
     z = project(cams, west[None])[0]
     for _ in range(4):
-        tr.step(np.array([z[0], np.nan]), "none", None)
+        tr.step(np.array([z[0], np.nan]), NoInformation())
         _check_weights(tr)
     assert abs(tr.estimate()[1] - west[1]) < 5  # back on the west camera's axis
 
@@ -365,7 +368,8 @@ def test_tracking_with_degenerate_priors_is_finite(cov: np.ndarray) -> None:
     """A short run with occluder priors that are singular, tiny or huge, one of them on a camera,
     gives finite estimates and RMSE."""
     from occplan.model.world import simulate_world
-    from occplan.priors.produce import OccluderPriors
+    from occplan.prior_spec import PriorSpec
+    from occplan.priors.occluder_priors import OccluderPriors
 
     room = paper_room()
     cams = paper_cameras().subset([0, 2, 4, 6])
@@ -374,7 +378,7 @@ def test_tracking_with_degenerate_priors_is_finite(cov: np.ndarray) -> None:
     means = trace.occluder_positions.copy()
     means[:, 0] = cams.positions[0]  # one prior sits on a camera
     pri = OccluderPriors(
-        kind="gaussian",
+        spec=PriorSpec.sensors(1.0),
         means=means,
         covs=np.broadcast_to(cov, (T, M, 2, 2)).copy(),
         valid=np.ones((T, M), dtype=bool),

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from occplan.errors import InputError
+from occplan.errors import ParameterError
 from occplan.tracking.resampling import RESAMPLERS, get_resampler, residual, systematic
 
 SCHEMES = sorted(RESAMPLERS)
@@ -83,7 +83,7 @@ def test_same_generator_state_same_indices():
 
 
 def test_bad_inputs():
-    with pytest.raises(InputError, match="unknown scheme 'bogus'"):
+    with pytest.raises(ParameterError, match="^resampler: unknown scheme 'bogus'"):
         get_resampler("bogus")
     with pytest.raises(ValueError):
         systematic(np.zeros(5), np.random.default_rng(0))

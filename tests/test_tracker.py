@@ -10,14 +10,16 @@ import shapely
 
 from occplan.cli import main
 from occplan.engine.run import RunResult, run_detailed, run_once
-from occplan.errors import InputError
+from occplan.errors import ParameterError
 from occplan.model.camera import in_field_of_view, measurement_std, project
 from occplan.model.motion import MotionParams
 from occplan.model.room import load_room
+from occplan.model.scene import Scene
 from occplan.model.world import NaNCause, WorldTrace, resolve_cameras
 from occplan.priors.produce import make_priors
 from occplan.seeding import stream
 from occplan.tracking.filter import Tracker, TrackerSettings, track
+from occplan.tracking.likelihood import NoInformation
 
 ROOM = "rooms/paper-sim-open.toml"
 
@@ -164,23 +166,45 @@ def test_starts_from_the_first_measurements(room):
     path = np.array([[37.0, 61.0]])
     trace = _scripted_trace(room, cams, path)
     tr = _tracker(room, cams, TrackerSettings(n_particles=500))
-    est = tr.step(trace.measurements[0], "none", None)
+    est = tr.step(trace.measurements[0], NoInformation())
     assert np.linalg.norm(est - path[0]) < 2.5
     assert tr.recoveries == 0
 
 
 def test_settings_and_inputs_are_checked(room):
-    with pytest.raises(InputError, match="--particles"):
+    """Bad values name the API parameter (the CLI prints its own flag for it)."""
+    with pytest.raises(ParameterError, match="^n_particles: must be at least 1") as exc:
         TrackerSettings(n_particles=0)
-    with pytest.raises(InputError, match="--resampler"):
+    assert exc.value.parameter == "n_particles"
+    with pytest.raises(ParameterError, match="^resampler: unknown scheme 'nope'"):
         TrackerSettings(resampler="nope")
     s = TrackerSettings(n_particles=10)
     assert TrackerSettings.from_dict(json.loads(json.dumps(s.to_dict()))) == s
     d = run_detailed(room, "n4", 5, "none", 10, 1, s)
-    with pytest.raises(InputError, match="other cameras"):
+    with pytest.raises(ParameterError, match="other cameras"):
         track(room, resolve_cameras(room, "n4-mid"), d.trace, d.priors, s, stream(1, "tracker"))
-    with pytest.raises(InputError, match="Generator"):
+    with pytest.raises(ParameterError, match="^rng: .*Generator"):
         track(room, d.cameras, d.trace, d.priors, s, None)
+    with pytest.raises(ParameterError, match="^steps: must be at least 1"):
+        run_once(room, "n4", 5, "none", 0, 1, s)
+
+
+def test_one_scene_serves_the_whole_run_and_changes_no_number(room):
+    """The room's geometry for a camera set is derived once (a `Scene`) and handed to the world,
+    the priors and the tracker; a run given a scene gives the same numbers as one that builds its
+    own, and its visibility map and free floor are the scene's. A scene of other cameras is refused."""
+    s = TrackerSettings(n_particles=100)
+    scene = Scene(room, "n4")
+    a = run_detailed(room, "n4", 10, "sigma-v=8", 40, 4, s, scene=scene)
+    b = run_detailed(room, "n4", 10, "sigma-v=8", 40, 4, s)
+    np.testing.assert_array_equal(a.track.estimates, b.track.estimates)
+    np.testing.assert_array_equal(a.priors.means, b.priors.means)
+    assert a.result.rmse_tr == b.result.rmse_tr
+    tracker = Tracker(room, scene.cameras, s, stream(4, "tracker"), scene=scene)
+    assert tracker.visibility is scene.visibility and tracker.space is scene.object_space
+    assert scene.free_space(room.crowd.diameter / 2.0) is scene.free_space(room.crowd.diameter / 2)
+    with pytest.raises(ParameterError, match="^scene: "):
+        run_once(room, "n2", 10, "none", 20, 4, s, scene=scene)
 
 
 def test_run_result_round_trips_and_run_once_is_picklable(room):
@@ -190,7 +214,7 @@ def test_run_result_round_trips_and_run_once_is_picklable(room):
     assert set(r.visibility) == {"c1", "c3"}
     assert set(r.visibility["c1"]) == {"seen", "fov", "static", "people", "missed"}
     assert pickle.loads(pickle.dumps(run_once)) is run_once
-    with pytest.raises(InputError, match="unknown world option"):
+    with pytest.raises(ParameterError, match="unknown world option"):
         run_once(room, "n2", 10, "none", 30, 2, bogus=1)
 
 

@@ -6,22 +6,22 @@ import numpy as np
 import pytest
 import shapely
 
+from occplan.errors import ParameterError
 from occplan.model.camera import Cameras
 from occplan.model.room import load_room
+from occplan.model.scene import Scene
 from occplan.model.world import resolve_cameras, simulate_world
-from occplan.priors.produce import make_priors
-from occplan.priors.scanline import render_scan_lines, scan_geometry, simulate_scan_lines
-from occplan.priors.visual_hull import (
-    HullSettings,
-    hull_grid,
-    hull_occupancy,
-    hull_parts,
+from occplan.prior_spec import PriorMode, PriorSpec
+from occplan.priors.hull_polygons import (
     occlusion_probability_cells,
     occlusion_probability_uniform,
     polygon_moments,
     visual_hull_polygons,
-    visual_hull_priors,
 )
+from occplan.priors.hull_priors import visual_hull_mode, visual_hull_priors
+from occplan.priors.produce import make_priors
+from occplan.priors.scanline import render_scan_lines, scan_geometry, simulate_scan_lines
+from occplan.priors.visual_hull import HullSettings, hull_grid, hull_occupancy, hull_parts
 
 D = 3.33
 EXACT = HullSettings(margin_sigmas=0.0, support="none")
@@ -229,7 +229,7 @@ def test_visual_hull_prior_mode_through_make_priors(room):
     trace = simulate_world(room, "n4", 15, 40, seed=9)
     a = make_priors(trace, "visual-hull", room, np.random.default_rng(0))
     b = make_priors(trace, "visual-hull", room, np.random.default_rng(99))
-    assert a.kind == "gaussian" and a.spec == "visual-hull"
+    assert a.spec == PriorSpec(PriorMode.VISUAL_HULL)
     T, K = a.valid.shape
     assert T == 40 and a.means.shape == (T, K, 2) and a.covs.shape == (T, K, 2, 2)
     np.testing.assert_array_equal(a.means, b.means)  # scan-line noise has its own stream
@@ -242,6 +242,25 @@ def test_visual_hull_prior_mode_through_make_priors(room):
     wide = np.linalg.eigvalsh(c).min(axis=1) > 100.0
     assert wide.sum() == 1 and np.linalg.norm(m[wide][0] - room.free_centroid) < 1.0
     assert {"phantoms_per_step", "missed_share", "ms_per_step"} <= set(a.stats)
+
+
+def test_a_hull_grid_built_by_the_caller_is_reused_and_checked(room):
+    """No hidden cache: a caller running many worlds in one room passes its own grid; the priors
+    are those of a grid built per call, and a grid or scene of other cameras is refused."""
+    trace = simulate_world(room, "n4", 10, 20, seed=3)
+    scene = Scene(room, "n4")
+    grid = hull_grid(room, scene.cameras, trace.diameter, HullSettings())
+    a = visual_hull_mode(trace, scene, grid=grid)
+    b = make_priors(trace, "visual-hull", room, np.random.default_rng(0), scene=scene)
+    np.testing.assert_array_equal(a.means, b.means)
+    np.testing.assert_array_equal(a.valid, b.valid)
+    other = hull_grid(room, resolve_cameras(room, "n2"), trace.diameter, HullSettings())
+    with pytest.raises(ParameterError, match="^grid: "):
+        visual_hull_mode(trace, scene, grid=other)
+    with pytest.raises(ParameterError, match="^scene: "):
+        visual_hull_mode(trace, Scene(room, "n2"))
+    with pytest.raises(ParameterError, match="^support: "):
+        HullSettings(support="sometimes")
 
 
 # --- polygon moments and the uniform prior's q_s^m(x) ------------------------------------------

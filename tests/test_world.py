@@ -196,3 +196,26 @@ def test_simulate_command_json_and_plot(tmp_path, capsys):
     assert set(doc["visibility"]) == {"c1", "c3"}
     assert sum(doc["visibility"]["c1"].values()) == pytest.approx(1.0)
     assert png.stat().st_size > 10000
+
+
+def test_a_shared_scene_changes_no_trace_and_must_fit(paper):
+    """A run's world reuses the scene's visibility map and free floor (built once, kept by the
+    scene): the trace is bit-identical to one that derives them itself; a scene of another room or
+    camera set is refused, and bad sizes name the API parameter."""
+    from occplan.errors import ParameterError
+    from occplan.model.scene import Scene
+
+    shared = Scene(paper, "n4")
+    a = simulate_world(paper, "n4", 8, 60, seed=11, scene=shared)
+    b = simulate_world(paper, "n4", 8, 60, seed=11)
+    np.testing.assert_array_equal(a.occluder_positions, b.occluder_positions)
+    np.testing.assert_array_equal(a.measurements, b.measurements)
+    assert shared.free_space(paper.crowd.diameter / 2.0) is shared.free_space(
+        paper.crowd.diameter / 2.0
+    )
+    with pytest.raises(ParameterError, match="^scene: "):
+        simulate_world(paper, "n2", 8, 60, seed=11, scene=shared)
+    with pytest.raises(ParameterError, match="^scene: "):
+        simulate_motion(scene(), 1, 10, 0, scene=shared)
+    with pytest.raises(ParameterError, match="^n_occluders: must not be negative"):
+        simulate_motion(paper, -1, 10, 0)

@@ -11,18 +11,21 @@ changing the tracker's settings changes neither.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
 
-from occplan.errors import InputError
+from occplan.errors import ParameterError
 from occplan.model.camera import Cameras
-from occplan.model.room import Mount, Room
-from occplan.model.visibility import VisibilityMap, build_visibility
-from occplan.model.world import WorldTrace, resolve_cameras, simulate_world
-from occplan.priors.produce import OccluderPriors, PriorSpec, make_priors, parse_prior
+from occplan.model.room import Room
+from occplan.model.scene import CameraChoice, Scene
+from occplan.model.visibility import VisibilityMap
+from occplan.model.world import WorldTrace, simulate_world
+from occplan.prior_spec import PriorSpec
+from occplan.priors.occluder_priors import OccluderPriors
+from occplan.priors.produce import make_priors
 from occplan.seeding import stream
 from occplan.tracking.filter import TrackerSettings, TrackResult, track
 
@@ -79,30 +82,35 @@ class RunDetail:
 
 def run_detailed(
     room: Room,
-    cameras: Cameras | Sequence[Mount] | str | int | None,
+    cameras: CameraChoice,
     n_occluders: int,
-    prior: str | PriorSpec,
+    prior: PriorSpec | str,
     steps: int,
     seed: int,
     settings: TrackerSettings | None = None,
     *,
+    scene: Scene | None = None,
     visibility: VisibilityMap | None = None,
-    progress=None,
+    progress: Callable[[int], None] | None = None,
     object_path: Any = None,
 ) -> RunDetail:
-    """`run_once` keeping the trace, the priors and the estimates."""
+    """`run_once` keeping the trace, the priors and the estimates.
+
+    The room's geometry for these cameras (visibility map, free floor) is derived once, in one
+    `Scene` handed to the world, the priors and the tracker: `scene` when given, else one built
+    here (from `visibility` too, when given)."""
     t0 = time.perf_counter()
     settings = TrackerSettings() if settings is None else settings
     if isinstance(settings, dict):
         settings = TrackerSettings.from_dict(settings)
-    spec = parse_prior(prior) if isinstance(prior, str) else prior
+    spec = PriorSpec.of(prior)
     if steps < 1:
-        raise InputError(f"--steps: must be at least 1, got {steps}")
-    cams = resolve_cameras(room, cameras)
-    vis = build_visibility(room, cams) if visibility is None else visibility
+        raise ParameterError("steps", f"must be at least 1, got {steps}")
+    scene = Scene.of(room, cameras, scene=scene, visibility=visibility)
+    cams = scene.cameras
     path = None if object_path is None else np.asarray(object_path, dtype=float)
-    trace = simulate_world(room, cams, n_occluders, steps, seed, visibility=vis, object_path=path)
-    pri = make_priors(trace, spec, room, stream(seed, "priors"))
+    trace = simulate_world(room, cams, n_occluders, steps, seed, object_path=path, scene=scene)
+    pri = make_priors(trace, spec, room, stream(seed, "priors"), scene=scene)
     res = track(
         room,
         cams,
@@ -110,8 +118,8 @@ def run_detailed(
         pri,
         settings,
         stream(seed, "tracker"),
-        visibility=vis,
         progress=progress,
+        scene=scene,
     )
     result = RunResult(
         rmse_tr=res.rmse_tr,
@@ -131,9 +139,9 @@ def run_detailed(
 
 def run_once(
     room: Room,
-    cameras: Cameras | Sequence[Mount] | str | int | None,
+    cameras: CameraChoice,
     n_occluders: int,
-    prior: str | PriorSpec,
+    prior: PriorSpec | str,
     steps: int,
     seed: int,
     settings: TrackerSettings | None = None,
@@ -141,9 +149,12 @@ def run_once(
 ) -> RunResult:
     """One run: the world of `seed` (M = n_occluders people, `steps` steps) seen by `cameras`, the
     priors of mode `prior`, the ASIR tracker with `settings`. World options: `object_path` (a
-    scripted path for the object, section 6)."""
-    unknown = set(world_options) - {"object_path", "visibility", "progress"}
+    scripted path for the object, section 6), `scene`, `visibility`, `progress` (as in
+    `run_detailed`)."""
+    unknown = set(world_options) - {"object_path", "scene", "visibility", "progress"}
     if unknown:
-        raise InputError(f"run_once: unknown world option(s) {', '.join(sorted(unknown))}")
+        raise ParameterError(
+            "world_options", f"unknown world option(s) {', '.join(sorted(unknown))}"
+        )
     detail = run_detailed(room, cameras, n_occluders, prior, steps, seed, settings, **world_options)
     return detail.result

@@ -12,7 +12,10 @@ Two things live here:
   a target behind a wall, so a walk toward the target never runs into a wall by construction.
 
 The world's crowd kernel (`walk`) moves the object and the people by the world's deterministic
-rules of section 5 (no Wait regime); see docs/world.md.
+rules of section 5 (no Wait regime); see docs/world.md. The tracker's compiled propagation by the
+regime model is in `occplan.model.motion_kernels`; it walks the free floor with this module's leaf
+kernels `step_free` and `draw_target`. A `FreeSpace` per (room, clearance) is built once per run
+and kept by the run's `occplan.model.scene.Scene`.
 
 Geometry kernels are numba-compiled (cache=True). A `FreeSpace` keeps the boundary edges of the
 free floor (eroded by a clearance, e.g. a person's radius D/2) in a uniform grid; a segment test
@@ -24,7 +27,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
-from functools import lru_cache
 
 import numba
 import numpy as np
@@ -37,8 +39,9 @@ __all__ = [
     "FreeSpace",
     "MotionParams",
     "Regime",
-    "free_space",
+    "draw_target",
     "sample_free_points",
+    "step_free",
     "walk",
 ]
 
@@ -235,7 +238,7 @@ def _segment_free(space, ax, ay, bx, by):
 
 
 @_leaf
-def _step_free(space, ax, ay, bx, by):
+def step_free(space, ax, ay, bx, by):
     """Segment test for a walker already in the free space: only boundary crossings matter."""
     if not _in_bbox(space, bx, by):
         return False
@@ -255,7 +258,7 @@ def _uniform_point(space, rng, max_tries):
 
 
 @_leaf
-def _draw_target(space, rng, ox, oy, max_tries):
+def draw_target(space, rng, ox, oy, max_tries):
     """A target uniform over the free floor in straight line of sight from (ox, oy).
 
     Rejection: uniform in the bounding box, kept when inside and the segment is free. When nothing is
@@ -291,7 +294,7 @@ def _segments_free_many(space, a, b):
 def _draw_targets_many(space, rng, origins, max_tries):
     out = np.empty_like(origins)
     for k in range(origins.shape[0]):
-        out[k, 0], out[k, 1] = _draw_target(space, rng, origins[k, 0], origins[k, 1], max_tries)
+        out[k, 0], out[k, 1] = draw_target(space, rng, origins[k, 0], origins[k, 1], max_tries)
     return out
 
 
@@ -400,12 +403,6 @@ def _boundary_edges(geom: shapely.Geometry) -> np.ndarray:
     return np.vstack(out)
 
 
-@lru_cache(maxsize=32)
-def free_space(room: Room, clearance: float = 0.0) -> FreeSpace:
-    """A cached `FreeSpace` per (room, clearance): built once, queried many times."""
-    return FreeSpace(room, clearance)
-
-
 # ---------------------------------------------------------------------------------------------
 # The world's walkers (section 5): deterministic regimes, people go around each other
 # ---------------------------------------------------------------------------------------------
@@ -473,7 +470,7 @@ def _walk_kernel(pos0, radius, speed, noise, space_of, space0, space1, steps, rn
     for a in range(n):
         sp = space0 if space_of[a] == 0 else space1
         rng = rng0 if a == 0 else rng1
-        target[a, 0], target[a, 1] = _draw_target(sp, rng, pos[a, 0], pos[a, 1], _TARGET_TRIES)
+        target[a, 0], target[a, 1] = draw_target(sp, rng, pos[a, 0], pos[a, 1], _TARGET_TRIES)
     for t in range(1, steps):
         for a in range(n):
             sp = space0 if space_of[a] == 0 else space1
@@ -482,7 +479,7 @@ def _walk_kernel(pos0, radius, speed, noise, space_of, space0, space1, steps, rn
             s = speed[a]
             # CT when the target is reached (closer than one step)
             if math.hypot(target[a, 0] - x, target[a, 1] - y) < s:
-                target[a, 0], target[a, 1] = _draw_target(sp, rng, x, y, _TARGET_TRIES)
+                target[a, 0], target[a, 1] = draw_target(sp, rng, x, y, _TARGET_TRIES)
                 counts[0] += 1
             nu_x = noise[a] * rng.normal()
             nu_y = noise[a] * rng.normal()
@@ -496,10 +493,10 @@ def _walk_kernel(pos0, radius, speed, noise, space_of, space0, space1, steps, rn
                     vx, vy = s * dx / dist + nu_x, s * dy / dist + nu_y
                 else:
                     vx, vy = nu_x, nu_y
-                if _step_free(sp, x, y, x + vx, y + vy):
+                if step_free(sp, x, y, x + vx, y + vy):
                     ok = True
                     break
-                target[a, 0], target[a, 1] = _draw_target(sp, rng, x, y, _TARGET_TRIES)
+                target[a, 0], target[a, 1] = draw_target(sp, rng, x, y, _TARGET_TRIES)
                 counts[0] += 1
             moved = False
             if ok:
@@ -508,7 +505,7 @@ def _walk_kernel(pos0, radius, speed, noise, space_of, space0, space1, steps, rn
                     wx = cd[k] * vx - sd[k] * vy
                     wy = sd[k] * vx + cd[k] * vy
                     bx, by = x + wx, y + wy
-                    if k > 0 and not _step_free(sp, x, y, bx, by):
+                    if k > 0 and not step_free(sp, x, y, bx, by):
                         continue
                     if _clear_of_others(pos, radius, a, x, y, bx, by):
                         pos[a, 0], pos[a, 1] = bx, by
@@ -522,7 +519,7 @@ def _walk_kernel(pos0, radius, speed, noise, space_of, space0, space1, steps, rn
                 counts[2] += 1
                 stuck[a] += 1
                 if stuck[a] >= STUCK_STEPS:
-                    target[a, 0], target[a, 1] = _draw_target(sp, rng, x, y, _TARGET_TRIES)
+                    target[a, 0], target[a, 1] = draw_target(sp, rng, x, y, _TARGET_TRIES)
                     counts[0] += 1
                     stuck[a] = 0
         out[t] = pos

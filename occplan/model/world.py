@@ -19,10 +19,11 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from occplan.errors import InputError
+from occplan.errors import InputError, ParameterError
 from occplan.model.camera import Cameras, in_field_of_view, measurement_std, project
-from occplan.model.motion import free_space, walk
-from occplan.model.room import Mount, Room, select_mounts
+from occplan.model.motion import FreeSpace, walk
+from occplan.model.room import Room
+from occplan.model.scene import CameraChoice, Scene, resolve_cameras
 from occplan.model.visibility import VisibilityMap, build_visibility
 from occplan.seeding import camera_streams, streams
 
@@ -144,19 +145,28 @@ class Motion:
     events: dict[str, int]
 
 
-def simulate_motion(room: Room, n_occluders: int, steps: int, seed: int) -> Motion:
+def simulate_motion(
+    room: Room, n_occluders: int, steps: int, seed: int, *, scene: Scene | None = None
+) -> Motion:
     """The object and `n_occluders` people walking `steps` steps (section 5 rules, see motion.walk).
 
     People keep their cylinder (diameter D = room.crowd.diameter) inside the free floor and apart from
-    each other; the object is a point that keeps out of every cylinder."""
+    each other; the object is a point that keeps out of every cylinder. `scene`: the room's scene,
+    whose free spaces are used (and kept); without one they are built here."""
     if n_occluders < 0:
-        raise InputError(f"--occluders: must not be negative, got {n_occluders}")
+        raise ParameterError("n_occluders", f"must not be negative, got {n_occluders}")
     if steps < 0:
-        raise InputError(f"--steps: must not be negative, got {steps}")
+        raise ParameterError("steps", f"must not be negative, got {steps}")
+    if scene is not None and not scene.belongs_to(room):
+        raise ParameterError("scene", "the scene was built for another room")
     rng = streams(seed)
     D = room.crowd.diameter
-    obj_space = free_space(room, 0.0)
-    people_space = free_space(room, D / 2.0) if n_occluders else obj_space
+
+    def space(clearance: float) -> FreeSpace:
+        return FreeSpace(room, clearance) if scene is None else scene.free_space(clearance)
+
+    obj_space = space(0.0)
+    people_space = space(D / 2.0) if n_occluders else obj_space
     A = n_occluders + 1
     space_of = np.ones(A, dtype=np.int64)
     space_of[0] = 0
@@ -182,15 +192,6 @@ def simulate_motion(room: Room, n_occluders: int, steps: int, seed: int) -> Moti
         seed=seed,
         events=events,
     )
-
-
-def resolve_cameras(room: Room, cameras: Cameras | Sequence[Mount] | str | int | None) -> Cameras:
-    """A `Cameras` from a Cameras object, a sequence of mounts, or a `--cameras` spec."""
-    if isinstance(cameras, Cameras):
-        return cameras
-    if cameras is None or isinstance(cameras, str | int):
-        return Cameras.from_mounts(select_mounts(room, cameras))
-    return Cameras.from_mounts(list(cameras))
 
 
 @numba.njit(cache=True)
@@ -243,7 +244,7 @@ def measure(
     if visibility is None:
         visibility = build_visibility(room, cameras)
     elif tuple(visibility.cameras.ids) != tuple(cameras.ids):
-        raise InputError("visibility map was built for other cameras")
+        raise ParameterError("visibility", "the visibility map was built for other cameras")
     fov = in_field_of_view(cameras, x)
     clear = visibility.sees(x) & fov
     people = _people_block(
@@ -271,26 +272,31 @@ def measure(
 
 def simulate_world(
     room: Room,
-    cameras: Cameras | Sequence[Mount] | str | int | None,
+    cameras: CameraChoice,
     n_occluders: int,
     steps: int,
     seed: int,
     visibility: VisibilityMap | None = None,
     object_path: np.ndarray | None = None,
+    *,
+    scene: Scene | None = None,
 ) -> WorldTrace:
     """One run of the world: `simulate_motion` then `measure` (a pure function of its arguments).
 
     `object_path` ((steps, 2), optional): a scripted path for the object in place of its random
     waypoints (the paper's experiment, section 6: a predefined path, virtual people walking by
-    random waypoints who do not avoid it)."""
-    cams = resolve_cameras(room, cameras)
-    motion = simulate_motion(room, n_occluders, steps, seed)
+    random waypoints who do not avoid it). `scene`: the (room, cameras) scene whose visibility map
+    and free spaces are used; built from `room`, `cameras` and `visibility` when not given."""
+    scene = Scene.of(room, cameras, scene=scene, visibility=visibility)
+    cams = scene.cameras
+    motion = simulate_motion(room, n_occluders, steps, seed, scene=scene)
     object_positions = motion.object_positions
     if object_path is not None:
         object_positions = np.ascontiguousarray(np.asarray(object_path, dtype=float))
         if object_positions.shape != (steps, 2):
-            raise InputError(
-                f"object_path: expected {steps} points (x, y), got shape {object_positions.shape}"
+            raise ParameterError(
+                "object_path",
+                f"expected {steps} points (x, y), got shape {object_positions.shape}",
             )
     z, causes = measure(
         room,
@@ -299,7 +305,7 @@ def simulate_world(
         motion.occluder_positions,
         motion.diameter,
         seed,
-        visibility,
+        scene.visibility,
     )
     return WorldTrace(
         object_positions=object_positions,

@@ -8,12 +8,13 @@ distribution over the part (then q_s^m(x) of eq. 4 is `occlusion_probability_uni
 
 Two implementations of the same hull:
 
-- `HullGrid` (the fast path used for priors): the free floor on a grid of cells (default D/6); a cell
-  is in the hull when every camera that can see the cell's centre has a people column within
-  ±`margin_sigmas` σ_v (eq. 2) of the column the centre projects to. Components by
+- `HullGrid` (this module, the fast path used for priors): the free floor on a grid of cells
+  (default D/6); a cell is in the hull when every camera that can see the cell's centre has a people
+  column within ±`margin_sigmas` σ_v (eq. 2) of the column the centre projects to. Components by
   `scipy.ndimage.label`, moments in a compiled pass.
-- `visual_hull_polygons` (exact, shapely): wedges, unions and intersections of polygons, for plots,
-  for the uniform prior and as the reference the grid is tested against.
+- `occplan.priors.hull_polygons.visual_hull_polygons` (exact, shapely): wedges, unions and
+  intersections of polygons, for plots, for the uniform prior and as the reference the grid is
+  tested against.
 
 Phantoms (parts holding nobody) and the object's own blob (paper 4.4, last paragraph):
 
@@ -25,34 +26,34 @@ Phantoms (parts holding nobody) and the object's own blob (paper 4.4, last parag
   a part is kept when it is certain now or overlaps a part kept at the previous step (persistence);
   at the first step every large part is kept.
 
-Priors: each kept part's Gaussian is repeated by its share (by area) of the expected crowd M, and one
-diffuse catch-all prior stands for the people the hull missed. docs/visual-hull.md explains each
-choice with the measurement behind it.
+Priors (`occplan.priors.hull_priors`): each kept part's Gaussian is repeated by its share (by area)
+of the expected crowd M, and one diffuse catch-all prior stands for the people the hull missed.
+docs/visual-hull.md explains each choice with the measurement behind it.
 """
 
 from __future__ import annotations
 
-import time
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import shapely
 from numba import njit
 from scipy import ndimage
 
+from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, camera_frame, measurement_std
 from occplan.model.room import Room
-from occplan.model.visibility import build_visibility
-from occplan.model.world import WorldTrace
-from occplan.priors.produce import OccluderPriors, PriorSpec, register_prior_mode, rmse_max
-from occplan.priors.scanline import (
-    ScanGeometry,
-    ScanLines,
-    find_blobs,
-    scan_geometry,
-    trace_scan_lines,
-)
+from occplan.priors.scanline import ScanGeometry, scan_geometry
+
+__all__ = [
+    "OBJECT_BLOB_MODES",
+    "HullGrid",
+    "HullParts",
+    "HullSettings",
+    "hull_grid",
+    "hull_occupancy",
+    "hull_parts",
+]
 
 # ---------------------------------------------------------------------------------------------
 # Settings
@@ -81,12 +82,15 @@ class HullSettings:
 
     def __post_init__(self) -> None:
         if self.support not in ("none", "certain", "persistent"):
-            raise ValueError(f"support must be none, certain or persistent, not {self.support!r}")
+            raise ParameterError(
+                "support", f"must be none, certain or persistent, not {self.support!r}"
+            )
         if self.count not in ("one", "area"):
-            raise ValueError(f"count must be one or area, not {self.count!r}")
+            raise ParameterError("count", f"must be one or area, not {self.count!r}")
         if self.object_blob not in OBJECT_BLOB_MODES:
-            raise ValueError(
-                f"object_blob must be one of {', '.join(OBJECT_BLOB_MODES)}, not {self.object_blob!r}"
+            raise ParameterError(
+                "object_blob",
+                f"must be one of {', '.join(OBJECT_BLOB_MODES)}, not {self.object_blob!r}",
             )
 
 
@@ -408,410 +412,3 @@ def hull_parts(
                 persisted = np.bincount(labels[previous_kept & occ], minlength=k + 1)[1:] > 0
                 kept |= big & persisted
     return HullParts(labels, area, mean, cov, big, certain, kept)
-
-
-# ---------------------------------------------------------------------------------------------
-# Priors from a world
-# ---------------------------------------------------------------------------------------------
-
-
-@dataclass
-class HullStats:
-    """What the hull got right and wrong over a run (counts summed over steps)."""
-
-    steps: int = 0
-    parts: int = 0  # parts of the raw hull
-    priors: int = 0  # kept parts
-    gaussians: int = 0  # Gaussian priors handed to the tracker (parts repeated by their count)
-    phantoms: int = 0  # kept parts holding no person's centre
-    object_parts: int = 0  # phantoms next to the tracked object (centroid within D of it)
-    missed: int = 0  # people whose centre is in no kept part
-    people: int = 0  # person-steps
-    merged: int = 0  # kept parts holding two or more people
-    seconds: float = 0.0  # hull + priors time (scan-line simulation excluded)
-    per_step: dict[str, np.ndarray] = field(default_factory=dict)
-
-    def summary(self) -> dict[str, float]:
-        s = max(self.steps, 1)
-        return {
-            "steps": self.steps,
-            "priors_per_step": self.priors / s,
-            "gaussians_per_step": self.gaussians / s,
-            "phantoms_per_step": self.phantoms / s,
-            "phantom_share": self.phantoms / max(self.priors, 1),
-            "object_parts_per_step": self.object_parts / s,
-            "missed_share": self.missed / max(self.people, 1),
-            "merged_per_step": self.merged / s,
-            "ms_per_step": 1e3 * self.seconds / s,
-        }
-
-
-@dataclass(frozen=True, eq=False)
-class HullPriors:
-    """Gaussian priors from the hull, padded to K_max per step (K need not equal M)."""
-
-    means: np.ndarray  # (T, K, 2)
-    covs: np.ndarray  # (T, K, 2, 2)
-    valid: np.ndarray  # (T, K) bool
-    stats: HullStats
-    from_hull: np.ndarray  # (T, K) bool: valid and fitted to a hull part (not a catch-all prior)
-
-
-def _count_truth(grid: HullGrid, parts: HullParts, people, obj, diameter: float, st) -> int:
-    kept_label = np.concatenate(([False], parts.kept))
-    flat = parts.labels.ravel()
-    idx = grid.cell_of(people)
-    lab = np.where(idx >= 0, flat[np.maximum(idx, 0)], 0)
-    lab = np.where(kept_label[lab], lab, 0)
-    k = len(parts)
-    holds = np.bincount(lab[lab > 0] - 1, minlength=k)
-    st.people += int(np.isfinite(people).all(axis=1).sum())
-    st.missed += int((lab == 0).sum())
-    phantom = parts.kept & (holds == 0)
-    st.phantoms += int(phantom.sum())
-    st.merged += int((parts.kept & (holds >= 2)).sum())
-    if np.isfinite(obj).all():
-        near = np.linalg.norm(parts.centroid - obj.reshape(1, 2), axis=1) < diameter
-        st.object_parts += int((phantom & near).sum())
-    return int(phantom.sum())
-
-
-def visual_hull_priors(
-    grid: HullGrid,
-    scan_lines: ScanLines,
-    diameter: float,
-    *,
-    crowd: int | None = None,
-    occluder_positions: np.ndarray | None = None,
-    object_positions: np.ndarray | None = None,
-) -> HullPriors:
-    """Gaussian priors (centroid, second moments + (size_sigma D)² I) of the kept parts, every step.
-
-    With `settings.count == "area"` and the expected crowd size `crowd` (M) given, part k stands for
-    n_k = max(1, round(M area_k / Σ area)) people (people spread evenly over the hull): its Gaussian
-    is repeated n_k times. With the true positions given, `stats` counts phantoms, missed people and
-    the object's parts."""
-    t_count = scan_lines.n_steps
-    means: list[np.ndarray] = []
-    covs: list[np.ndarray] = []
-    st = HullStats()
-    phantoms = np.zeros(t_count, dtype=np.int32)
-    n_priors = np.zeros(t_count, dtype=np.int32)
-    prev = None
-    settings = grid.settings
-    extra = (settings.size_sigma * diameter) ** 2 * np.eye(2)
-    for t in range(t_count):
-        t0 = time.perf_counter()
-        parts = hull_parts(grid, scan_lines.people(t), diameter, scan_lines.object(t), prev)
-        prev = parts.kept_mask() if settings.support == "persistent" else None
-        mk, ck = parts.centroid[parts.kept], parts.cov[parts.kept] + extra
-        if settings.count == "area" and crowd and len(mk):
-            a = parts.area[parts.kept]
-            reps = np.maximum(1, np.rint(crowd * a / a.sum())).astype(np.int64)
-            mk, ck = np.repeat(mk, reps, axis=0), np.repeat(ck, reps, axis=0)
-        if settings.catch_all:
-            mk = np.vstack([mk, np.repeat(grid.floor_mean[None], settings.catch_all, axis=0)])
-            ck = np.concatenate([ck, np.repeat(grid.floor_cov[None], settings.catch_all, axis=0)])
-        means.append(mk)
-        covs.append(ck)
-        st.gaussians += len(mk)
-        st.seconds += time.perf_counter() - t0
-        st.parts += len(parts)
-        st.priors += int(parts.kept.sum())
-        n_priors[t] = int(parts.kept.sum())
-        if occluder_positions is not None:
-            obj = (
-                object_positions[t : t + 1]
-                if object_positions is not None
-                else np.full((1, 2), np.nan)
-            )
-            phantoms[t] = _count_truth(grid, parts, occluder_positions[t], obj, diameter, st)
-    st.steps = t_count
-    st.per_step = {"priors": n_priors, "phantoms": phantoms}
-    k_max = max((len(m) for m in means), default=0)
-    out_m = np.zeros((t_count, k_max, 2))
-    out_c = np.tile(np.eye(2), (t_count, k_max, 1, 1))
-    valid = np.zeros((t_count, k_max), dtype=bool)
-    from_hull = np.zeros((t_count, k_max), dtype=bool)
-    for t, (m, c) in enumerate(zip(means, covs, strict=True)):
-        out_m[t, : len(m)] = m
-        out_c[t, : len(c)] = c
-        valid[t, : len(m)] = True
-        from_hull[t, : len(m) - settings.catch_all] = True
-    return HullPriors(out_m, out_c, valid, st, from_hull)
-
-
-def nearest_prior_rmse(
-    means: np.ndarray, valid: np.ndarray, occluder_positions: np.ndarray, fallback: np.ndarray
-) -> float:
-    """RMSE over person-steps of the distance from each person to the nearest valid prior mean
-    (to `fallback`, the room centre, at steps without any prior): RMSE_occ for priors with K != M."""
-    occ = np.asarray(occluder_positions, dtype=float)
-    d2 = ((occ[:, :, None, :] - means[:, None, :, :]) ** 2).sum(-1)  # (T, M, K)
-    d2 = np.where(valid[:, None, :], d2, np.inf)
-    best = d2.min(axis=2) if d2.shape[2] else np.full(occ.shape[:2], np.inf)
-    fb = ((occ - np.asarray(fallback)) ** 2).sum(-1)
-    best = np.where(np.isfinite(best), best, fb)
-    ok = np.isfinite(occ).all(-1)
-    return float(np.sqrt(best[ok].mean())) if ok.any() else 0.0
-
-
-# ---------------------------------------------------------------------------------------------
-# The exact hull (shapely) and polygon moments
-# ---------------------------------------------------------------------------------------------
-
-
-def fan_polygons(geometry: ScanGeometry) -> list[shapely.Geometry]:
-    """Each camera's visible floor at column resolution: the fan of its column rays (wall depths)."""
-    out = []
-    for i in range(len(geometry.cameras)):
-        w = int(geometry.widths[i])
-        c = geometry.cameras.positions[i]
-        ends = c + geometry.wall_depth[i, :w, None] * geometry.ray_dirs[i, :w]
-        out.append(shapely.make_valid(shapely.Polygon(np.vstack([c, ends]))))
-    return out
-
-
-def visual_hull_polygons(
-    room: Room,
-    geometry: ScanGeometry,
-    foreground: np.ndarray,
-    visible: Sequence[shapely.Geometry] | None = None,
-    min_area: float | None = None,
-) -> np.ndarray:
-    """The visual hull's parts as an array of shapely Polygons (exact, for one step's scan lines).
-
-    `foreground` (N, W_max) bool; `visible[i]` is the floor camera i sees (default: the visibility
-    map's visible polygons). Parts smaller than `min_area` (default 1e-6 x the free floor, slivers
-    where polygon edges nearly coincide) are left out."""
-    if visible is None:
-        visible = build_visibility(room, geometry.cameras).visible_polygons
-    cams = geometry.cameras
-    minx, miny, maxx, maxy = room.outline.bounds
-    far = 2.0 * np.hypot(maxx - minx, maxy - miny) + 1.0
-    floor = room.free_floor
-    hull = floor
-    for i in range(len(cams)):
-        w = int(geometry.widths[i])
-        blobs = find_blobs(np.asarray(foreground[i, :w], dtype=bool))
-        centre = (w - 1) / 2.0
-        f = cams.focal_px[i]
-        # column u spans z in [centre - u - 0.5, centre - u + 0.5]
-        a_left = cams.headings[i] + np.arctan((centre - blobs.start + 0.5) / f)
-        a_right = cams.headings[i] + np.arctan((centre - (blobs.stop - 1) - 0.5) / f)
-        c = cams.positions[i]
-        mid = 0.5 * (a_left + a_right)
-        pts = np.stack(
-            [
-                np.broadcast_to(c, (len(blobs), 2)),
-                c + far * np.stack([np.cos(a_right), np.sin(a_right)], axis=1),
-                c + far * np.stack([np.cos(mid), np.sin(mid)], axis=1),
-                c + far * np.stack([np.cos(a_left), np.sin(a_left)], axis=1),
-            ],
-            axis=1,
-        )
-        wedges = shapely.polygons(pts)
-        cones = shapely.intersection(shapely.union_all(wedges), visible[i])
-        hull = shapely.intersection(
-            hull, shapely.union(cones, shapely.difference(floor, visible[i]))
-        )
-    parts = shapely.get_parts(hull)
-    if not len(parts):
-        return parts
-    parts = parts[shapely.get_type_id(parts) == 3]
-    tiny = 1e-6 * floor.area if min_area is None else min_area
-    return parts[shapely.area(parts) >= tiny]
-
-
-def polygon_moments(polygons: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Area (K,), centroid (K, 2) and covariance (K, 2, 2) of uniform densities on polygons (holes
-    allowed), by the shoelace formulas over every ring."""
-    polys = shapely.orient_polygons(np.asarray(polygons, dtype=object), exterior_cw=False)
-    k = len(polys)
-    rings, owner = shapely.get_rings(polys, return_index=True)
-    coords, ring = shapely.get_coordinates(rings, return_index=True)
-    same = ring[:-1] == ring[1:]
-    p, q = coords[:-1][same], coords[1:][same]
-    who = owner[ring[:-1][same]]
-    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
-    area = np.bincount(who, cross, k) / 2.0
-    sx = np.bincount(who, (p[:, 0] + q[:, 0]) * cross, k) / 6.0
-    sy = np.bincount(who, (p[:, 1] + q[:, 1]) * cross, k) / 6.0
-    sxx = np.bincount(who, (p[:, 0] ** 2 + p[:, 0] * q[:, 0] + q[:, 0] ** 2) * cross, k) / 12.0
-    syy = np.bincount(who, (p[:, 1] ** 2 + p[:, 1] * q[:, 1] + q[:, 1] ** 2) * cross, k) / 12.0
-    sxy = (
-        np.bincount(
-            who,
-            (p[:, 0] * q[:, 1] + 2 * p[:, 0] * p[:, 1] + 2 * q[:, 0] * q[:, 1] + q[:, 0] * p[:, 1])
-            * cross,
-            k,
-        )
-        / 24.0
-    )
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cx, cy = sx / area, sy / area
-        cov = np.empty((k, 2, 2))
-        cov[:, 0, 0] = sxx / area - cx**2
-        cov[:, 1, 1] = syy / area - cy**2
-        cov[:, 0, 1] = cov[:, 1, 0] = sxy / area - cx * cy
-    return area, np.stack([cx, cy], axis=1), cov
-
-
-# ---------------------------------------------------------------------------------------------
-# q_s^m(x) for a prior uniform over a polygon (eq. 4 with the paper's suggested uniform prior)
-# ---------------------------------------------------------------------------------------------
-
-
-def occlusion_probability_uniform(
-    polygons: np.ndarray,
-    camera_positions: np.ndarray,
-    points: np.ndarray,
-    diameter: float,
-    *,
-    caps: str = "round",
-) -> np.ndarray:
-    """q_s^m(x) for centres uniform over polygon m: area(P_m ∩ A_s(x)) / area(P_m), (L, N, K).
-
-    A_s(x) is the set of centres whose disc of diameter D meets the segment camera s -> x: the segment
-    buffered by D/2 with round caps (the world's rule), or `caps="flat"` for the paper's rectangle."""
-    polys = np.asarray(polygons, dtype=object).ravel()
-    cams = np.asarray(camera_positions, dtype=float).reshape(-1, 2)
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    n_l, n_c, k = len(pts), len(cams), len(polys)
-    out = np.zeros((n_l, n_c, k))
-    if not (n_l and n_c and k):
-        return out
-    seg = np.stack(
-        [np.broadcast_to(cams[None], (n_l, n_c, 2)), np.broadcast_to(pts[:, None], (n_l, n_c, 2))],
-        axis=2,
-    ).reshape(-1, 2, 2)
-    zones = shapely.buffer(shapely.linestrings(seg), diameter / 2.0, cap_style=caps, quad_segs=16)
-    tree = shapely.STRtree(polys)
-    zi, pi = tree.query(zones, predicate="intersects")
-    if len(zi):
-        frac = shapely.area(shapely.intersection(zones[zi], polys[pi])) / shapely.area(polys[pi])
-        out.reshape(-1, k)[zi, pi] = frac
-    return out
-
-
-# ---------------------------------------------------------------------------------------------
-# The `--prior visual-hull` mode
-# ---------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class VisualHullPriors(OccluderPriors):
-    """`OccluderPriors` of the visual-hull mode, with the hull's phantom statistics."""
-
-    stats: dict[str, float] = field(default_factory=dict)
-
-
-_GRIDS: dict[tuple, tuple[ScanGeometry, HullGrid]] = {}
-
-
-def cached_grid(
-    room: Room, camera_ids: tuple[str, ...], diameter: float, settings: HullSettings
-) -> tuple[ScanGeometry, HullGrid]:
-    """Scan geometry and hull grid of (room, cameras, D, settings), built once per process."""
-    key = (room.content_hash, tuple(camera_ids), float(diameter), settings)
-    if key not in _GRIDS:
-        if len(_GRIDS) > 16:
-            _GRIDS.clear()
-        cams = Cameras.from_mounts([room.mount(c) for c in camera_ids])
-        geometry = scan_geometry(room, cams)
-        _GRIDS[key] = (geometry, hull_grid(room, cams, diameter, settings, geometry))
-    return _GRIDS[key]
-
-
-def visual_hull_mode(
-    trace: WorldTrace, room: Room, settings: HullSettings = HullSettings()
-) -> VisualHullPriors:
-    """Visual-hull priors for a world trace: its cameras' simulated scan lines (stream "scanline"
-    of the trace's seed) -> hull -> Gaussian priors. `stats` holds `HullStats.summary()` plus
-    `scan_ms_per_step` (the camera nodes' share)."""
-    geometry, grid = cached_grid(room, trace.camera_ids, trace.diameter, settings)
-    t0 = time.perf_counter()
-    lines = trace_scan_lines(trace, room, geometry)
-    scan_s = time.perf_counter() - t0
-    hp = visual_hull_priors(
-        grid,
-        lines,
-        trace.diameter,
-        crowd=trace.n_occluders,
-        occluder_positions=trace.occluder_positions,
-        object_positions=trace.object_positions,
-    )
-    stats = hp.stats.summary()
-    stats["scan_ms_per_step"] = 1e3 * scan_s / max(trace.steps, 1)
-    return VisualHullPriors(
-        kind="gaussian",
-        means=hp.means,
-        covs=hp.covs,
-        valid=hp.valid,
-        rmse_occ=nearest_prior_rmse(
-            hp.means, hp.from_hull, trace.occluder_positions, room.free_centroid
-        ),
-        rmse_max=rmse_max(trace, room),
-        spec="visual-hull",
-        stats=stats,
-    )
-
-
-@register_prior_mode("visual-hull")
-def _visual_hull(
-    trace: WorldTrace, spec: PriorSpec, room: Room, rng: np.random.Generator
-) -> OccluderPriors:
-    """Producer for `--prior visual-hull` (the rng is unused: scan-line noise has its own stream)."""
-    return visual_hull_mode(trace, room)
-
-
-@njit(cache=True)
-def _q_cells(cams, pts, centres, starts, r2):
-    n_l, n_c, k = pts.shape[0], cams.shape[0], starts.shape[0] - 1
-    out = np.zeros((n_l, n_c, k))
-    for l in range(n_l):  # noqa: E741
-        for i in range(n_c):
-            ax, ay = cams[i, 0], cams[i, 1]
-            vx, vy = pts[l, 0] - ax, pts[l, 1] - ay
-            vv = vx * vx + vy * vy
-            for m in range(k):
-                hit = 0
-                for c in range(starts[m], starts[m + 1]):
-                    wx, wy = centres[c, 0] - ax, centres[c, 1] - ay
-                    s = 0.0
-                    if vv > 0.0:
-                        s = min(max((wx * vx + wy * vy) / vv, 0.0), 1.0)
-                    dx, dy = wx - s * vx, wy - s * vy
-                    if dx * dx + dy * dy < r2:
-                        hit += 1
-                n = starts[m + 1] - starts[m]
-                out[l, i, m] = hit / n if n > 0 else 0.0
-    return out
-
-
-def occlusion_probability_cells(
-    grid: HullGrid,
-    parts: HullParts,
-    camera_positions: np.ndarray,
-    points: np.ndarray,
-    diameter: float,
-) -> np.ndarray:
-    """q_s^m(x) for centres uniform over each kept grid part: the share of its cells within D/2 of
-    the segment camera s -> x (the grid form of `occlusion_probability_uniform`), (L, N, K_kept)."""
-    lab = parts.labels.ravel()[grid.cells]
-    kept_ids = np.flatnonzero(parts.kept) + 1
-    remap = np.zeros(len(parts) + 1, dtype=np.int64)
-    remap[kept_ids] = np.arange(1, len(kept_ids) + 1)
-    m = remap[lab]
-    order = np.argsort(m, kind="stable")
-    m_sorted = m[order]
-    sel = m_sorted > 0
-    centres = np.ascontiguousarray(grid.centres[order][sel])
-    starts = np.searchsorted(m_sorted[sel], np.arange(1, len(kept_ids) + 2))
-    return _q_cells(
-        np.ascontiguousarray(camera_positions, dtype=float).reshape(-1, 2),
-        np.ascontiguousarray(points, dtype=float).reshape(-1, 2),
-        centres,
-        starts.astype(np.int64),
-        (diameter / 2.0) ** 2,
-    )

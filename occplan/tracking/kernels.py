@@ -15,10 +15,8 @@ with Var b = e⊥ᵀΣe⊥, E[a | b = 0] = eᵀ adj(Σ) μ / e⊥ᵀΣe⊥ and V
 eigenframe. Per term that is one square root, one division and four erfs, in a branch-free loop
 over occluders that LLVM vectorises.
 
-erf. `erf_fast` is Abramowitz & Stegun 7.1.28, erf x = 1 - (1 + a1 x + ... + a6 x^6)^-16 with
-|error| <= 3e-7 (2.6e-7 measured): only multiplications and one division, so the loop vectorises
-(no SVML on these machines, so libm's erf/exp would be scalar calls). It is odd, monotone and
-saturates at |x| = 4 (ERF_CLIP), so every q stays in [0, 1]. `exact=True` uses math.erf instead.
+erf. The fast rows use `occplan.tracking.erf.erf_fast` (Abramowitz & Stegun 7.1.28, error <= 3e-7,
+vectorisable); `exact=True` uses math.erf instead.
 
 Skipping. Before the loops, per camera, the wedge of rays from the camera to the particles it sees
 is bounded (bearing interval, maximum range); an occluder whose prior mean is farther from that
@@ -30,73 +28,46 @@ cloud.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from occplan.model.motion import _draw_target, _step_free  # the world's free-floor kernels
+from occplan.tracking.erf import ERF_CLIP, FASTMATH, erf_sum_parts
 
-# Abramowitz & Stegun 7.1.28
-_A1 = 0.0705230784
-_A2 = 0.0422820123
-_A3 = 0.0092705272
-_A4 = 0.0001520143
-_A5 = 0.0002765672
-_A6 = 0.0000430638
-ERF_CLIP = 4.0  # erf_fast(x) = ±(1 - 1.8e-8) for |x| >= 4 (erfc(4) = 1.5e-8: within the bound)
-ERF_FAST_MAX_ERROR = 3e-7  # A&S's bound (2.6e-7 measured over [0, 8])
 ZCUT = 8.5  # Gaussian tail of a skipped occluder: Φ̄(8.5) ≈ 1e-17
 LOG_2PI = math.log(2.0 * math.pi)
 
 # Camera table columns (one row per camera): see `camera_table` in occplan.tracking.likelihood.
 CX, CY, COS, SIN, FOCAL, SPOS, STHETA, SREAD, PDET = range(9)
 
-# No "nnan"/"ninf" (-inf log-likelihoods are real) and no "reassoc" (keeps the cancellation-safe
-# order of the erf sums). error_model="numpy": no ZeroDivisionError branch, so divisions vectorise.
-FASTMATH = {"nsz", "arcp", "contract"}
 
+class PriorTables(NamedTuple):
+    """The active occluder priors as the q rows read them (`prior_tables`): isotropic priors
+    (Σ = σ² I) first, then general ones. Per camera i and prior m: μ_m - c_i (`*_dmx`, `*_dmy`,
+    (N, A)); general priors also adj(Σ_m)(μ_m - c_i) (`gen_wx`, `gen_wy`), Σ's entries and
+    1/sqrt(det Σ) (`isd`) per prior; isotropic ones k = 1/sqrt(2 σ²) (`iso_k`)."""
 
-@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _p16(x):
-    """(1 + a1|x| + ... + a6|x|^6)^16 of A&S 7.1.28, |x| clipped at ERF_CLIP."""
-    ax = min(abs(x), ERF_CLIP)
-    p = 1.0 + ax * (_A1 + ax * (_A2 + ax * (_A3 + ax * (_A4 + ax * (_A5 + ax * _A6)))))
-    p = p * p
-    p = p * p
-    p = p * p
-    return p * p
-
-
-@njit(cache=True, inline="always")
-def _sign(x):
-    return 1.0 if x >= 0.0 else -1.0
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def erf_fast(x):
-    """erf(x) to 3e-7 (A&S 7.1.28, clipped at |x| = 4), vectorisable: no exp, one division."""
-    return _sign(x) * (1.0 - 1.0 / _p16(x))
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _erf_sum_parts(x, y):
-    """erf_fast(x) + erf_fast(y) = num / den, without a division (cancellation-safe order)."""
-    px = _p16(x)
-    py = _p16(y)
-    sx = _sign(x)
-    sy = _sign(y)
-    den = px * py
-    return (sx + sy) * den - sx * py - sy * px, den
+    iso_dmx: np.ndarray
+    iso_dmy: np.ndarray
+    iso_k: np.ndarray
+    gen_dmx: np.ndarray
+    gen_dmy: np.ndarray
+    gen_wx: np.ndarray
+    gen_wy: np.ndarray
+    sxx: np.ndarray
+    sxy: np.ndarray
+    syy: np.ndarray
+    isd: np.ndarray
 
 
 @njit(cache=True)
-def erf_fast_array(x):
-    """erf_fast over an array (for tests and the reference)."""
-    out = np.empty_like(x)
-    flat = x.ravel()
-    o = out.ravel()
-    for k in range(flat.shape[0]):
-        o[k] = erf_fast(flat[k])
+def log_detect_seen(seen, cams):
+    """Σ_{i∈O} log p_i: the detection probabilities of the cameras that see the object."""
+    out = 0.0
+    for i in range(cams.shape[0]):
+        if seen[i]:
+            out += math.log(cams[i, PDET]) if cams[i, PDET] > 0.0 else -np.inf
     return out
 
 
@@ -115,7 +86,9 @@ def erf_fast_array(x):
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
     # No array views in here: each view costs reference-count traffic per call.
-    iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_wx, gen_wy, sxx, sxy, syy, isd = tab
+    iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
+    gen_dmx, gen_dmy, gen_wx, gen_wy = tab.gen_dmx, tab.gen_dmy, tab.gen_wx, tab.gen_wy
+    sxx, sxy, syy, isd = tab.sxx, tab.sxy, tab.syy, tab.isd
     n_iso = iso_k.shape[0]
     n_gen = sxx.shape[0]
     if not add:
@@ -141,8 +114,8 @@ def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
         k = buf[2, j]
         b = buf[0, j]
         a = buf[1, j]
-        na, da = _erf_sum_parts(k * (half_d - b), k * (half_d + b))
-        nc, dc = _erf_sum_parts(k * (r - a), k * a)
+        na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
+        nc, dc = erf_sum_parts(k * (r - a), k * a)
         buf[3, j] = 0.25 * (na * nc) / (da * dc)
     for j in range(n):
         out[o, ibuf[j]] += buf[3, j]
@@ -170,8 +143,8 @@ def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
     for j in range(n):
         k = 1.0 / math.sqrt(2.0 * buf[2, j])
         b = buf[0, j]
-        na, da = _erf_sum_parts(k * (half_d - b), k * (half_d + b))
-        nc, dc = _erf_sum_parts(k * buf[4, j], k * buf[1, j])
+        na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
+        nc, dc = erf_sum_parts(k * buf[4, j], k * buf[1, j])
         buf[3, j] = 0.25 * (na * nc) / (da * dc)
     for j in range(n):
         out[o, n_iso + ibuf[j]] += buf[3, j]
@@ -180,7 +153,9 @@ def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _q_row_exact(ex, ey, r, i, tab, half_d, out, o, add):
     """Every term with math.erf, general formula (isotropic priors included)."""
-    iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_wx, gen_wy, sxx, sxy, syy, isd = tab
+    iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
+    gen_dmx, gen_dmy, gen_wx, gen_wy = tab.gen_dmx, tab.gen_dmy, tab.gen_wx, tab.gen_wy
+    sxx, sxy, syy, isd = tab.sxx, tab.sxy, tab.syy, tab.isd
     n_iso = iso_k.shape[0]
     if not add:
         for m in range(out.shape[1]):
@@ -212,9 +187,8 @@ def _q_row_exact(ex, ey, r, i, tab, half_d, out, o, add):
 def prior_tables(cams, means, covs, det, iso, active):
     """Tables of the active occluders for the q rows: isotropic ones first, then general ones.
 
-    Returns (tables, order): tables = (iso_dmx, iso_dmy (N, Ai), iso_k (Ai,), gen_dmx, gen_dmy,
-    gen_wx, gen_wy (N, Ag), sxx, sxy, syy, isd (Ag,)) with μ - c, adj(Σ)(μ - c), k = 1/sqrt(2 σ²)
-    and 1/sqrt(det Σ); order (Ai + Ag,) = occluder index of each row position."""
+    Returns (tables, order): `PriorTables` of the Ai isotropic and Ag general priors, and order
+    (Ai + Ag,) = the occluder index of each row position."""
     n = cams.shape[0]
     n_iso = 0
     for j in range(active.shape[0]):
@@ -264,7 +238,9 @@ def prior_tables(cams, means, covs, det, iso, active):
             gen_dmy[i, j] = dy
             gen_wx[i, j] = syy[j] * dx - sxy[j] * dy
             gen_wy[i, j] = -sxy[j] * dx + sxx[j] * dy
-    tables = (iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_wx, gen_wy, sxx, sxy, syy, isd)
+    tables = PriorTables(
+        iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_wx, gen_wy, sxx, sxy, syy, isd
+    )
     return tables, order
 
 
@@ -358,7 +334,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     p_i = 1 this is the recursion of eq. 6. p = 0 (log -inf) when a camera of O cannot see x.
     Occluders are grouped by the unseen cameras their q touches (below); only those touching two or
     more need the subset sums acc_T = acc_{T minus its lowest camera} + q_lowest."""
-    a = tables[2].shape[0] + tables[7].shape[0]
+    a = tables.iso_k.shape[0] + tables.sxx.shape[0]
     n_p = points.shape[0]
     n = cams.shape[0]
     zlist = np.empty(n, dtype=np.int64)
@@ -380,10 +356,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     ibuf = np.empty(a, dtype=np.int64)
     sidx = np.empty(a, dtype=np.int64)
     base2 = np.empty((1, a))
-    log_pdet_o = 0.0
-    for i in range(n):
-        if seen[i]:
-            log_pdet_o += math.log(cams[i, PDET]) if cams[i, PDET] > 0.0 else -np.inf
+    log_pdet_o = log_detect_seen(seen, cams)
     for l in range(n_p):  # noqa: E741
         x = points[l, 0]
         y = points[l, 1]
@@ -506,10 +479,7 @@ def log_pattern_perfect(points, visible, seen, cams, occ, half_d, out):
     n_p = points.shape[0]
     n = cams.shape[0]
     k = occ.shape[0]
-    log_pdet_o = 0.0
-    for i in range(n):
-        if seen[i]:
-            log_pdet_o += math.log(cams[i, PDET]) if cams[i, PDET] > 0.0 else -np.inf
+    log_pdet_o = log_detect_seen(seen, cams)
     for l in range(n_p):  # noqa: E741
         x = points[l, 0]
         y = points[l, 1]
@@ -546,10 +516,7 @@ def log_pattern_none(points, visible, seen, cams, out):
     occluders and FOV, else 0 (section 5; any moving occluder may explain a miss)."""
     n_p = points.shape[0]
     n = cams.shape[0]
-    log_pdet_o = 0.0
-    for i in range(n):
-        if seen[i]:
-            log_pdet_o += math.log(cams[i, PDET]) if cams[i, PDET] > 0.0 else -np.inf
+    log_pdet_o = log_detect_seen(seen, cams)
     for l in range(n_p):  # noqa: E741
         ok = True
         for i in range(n):
@@ -628,72 +595,3 @@ def occlusion_probability_all(points, cams, tables, order, k_total, half_d, exac
             for j in range(a):
                 out[l, i, order[j]] = row[0, j]
     return out
-
-
-# ---------------------------------------------------------------------------------------------
-# The importance density of 4.1 (the tracker's propagation), compiled
-# ---------------------------------------------------------------------------------------------
-
-
-@njit(cache=True, error_model="numpy")
-def predict_positions(x, tau, s, p_at, p_away):
-    """κ = E[x(t) | u(t-1)] = x + s P_MTT (τ - x)/|τ - x| (E[direction to a new target] taken as 0)."""
-    n = x.shape[0]
-    out = np.empty((n, 2))
-    for l in range(n):  # noqa: E741
-        dx = tau[l, 0] - x[l, 0]
-        dy = tau[l, 1] - x[l, 1]
-        dist = math.sqrt(dx * dx + dy * dy)
-        p_mtt = p_at[0] if dist < s[l] else p_away[0]
-        g = p_mtt * s[l] / dist if dist > 0.0 else 0.0
-        out[l, 0] = x[l, 0] + g * dx
-        out[l, 1] = x[l, 1] + g * dy
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def propagate_particles(x, tau, s, parents, p_at, p_away, sigma_nu, phi, space, rng, max_tries):
-    """u_ℓ(t) ~ f(u(t) | u_{parent ℓ}(t-1)): regime by (β, λ) at / away from the target, CT draws a
-    new line-of-sight target then moves, MTT moves s toward τ plus N(0, σ_ν² I), W stays; a step
-    that would cross the free floor's boundary is not taken and the target is redrawn. Speed
-    s = (1 - φ) s + φ |Δx| after a move. Returns x, τ, s, regime (0 MTT, 1 CT, 2 W)."""
-    n = parents.shape[0]
-    xo = np.empty((n, 2))
-    to = np.empty((n, 2))
-    so = np.empty(n)
-    reg = np.empty(n, dtype=np.int8)
-    for l in range(n):  # noqa: E741
-        k = parents[l]
-        px, py = x[k, 0], x[k, 1]
-        tx, ty = tau[k, 0], tau[k, 1]
-        sp = s[k]
-        dx, dy = tx - px, ty - py
-        dist = math.sqrt(dx * dx + dy * dy)
-        probs = p_at if dist < sp else p_away
-        u = rng.random()
-        r = 0 if u < probs[0] else (1 if u < probs[0] + probs[1] else 2)
-        nux = sigma_nu * rng.standard_normal()
-        nuy = sigma_nu * rng.standard_normal()
-        if r == 1:
-            tx, ty = _draw_target(space, rng, px, py, max_tries)
-            dx, dy = tx - px, ty - py
-            dist = math.sqrt(dx * dx + dy * dy)
-        nx, ny = px, py
-        if r != 2:
-            if dist > 0.0:
-                nx = px + sp * dx / dist + nux
-                ny = py + sp * dy / dist + nuy
-            else:
-                nx = px + nux
-                ny = py + nuy
-            if _step_free(space, px, py, nx, ny):
-                step = math.sqrt((nx - px) ** 2 + (ny - py) ** 2)
-                sp = (1.0 - phi) * sp + phi * step
-            else:
-                nx, ny = px, py
-                tx, ty = _draw_target(space, rng, px, py, max_tries)
-        xo[l, 0], xo[l, 1] = nx, ny
-        to[l, 0], to[l, 1] = tx, ty
-        so[l] = sp
-        reg[l] = r
-    return xo, to, so, reg

@@ -4,8 +4,12 @@ Public pieces, each vectorised over L points (the compiled loops are in `occplan
 
 - `occlusion_probability`   q_s^m(x), eq. 4: P(occluder m hides x from camera s), (L, N, K).
 - `all_clear_probability`   p_S^mv(x), eq. 5: P(every camera of S sees x), moving occluders only.
-- `pattern_probability`     p(η | x): eq. 6's recursion restricted by the partitioning of 4.3, or
-                            the two extremes of section 5 (`perfect`, `none`).
+- `OcclusionModel`          p(η | x) of one step, one class per kind of occluder prior:
+                            `GaussianOccluders` (eq. 6's recursion restricted by the partitioning
+                            of 4.3; prior modes sigma-v and visual-hull), and the two extremes of
+                            section 5, `KnownPositions` (perfect) and `NoInformation` (none);
+                            `occlusion_model_for(spec)` picks the class of a prior mode.
+- `pattern_probability`     p(η | x) by one of those models.
 - `measurement_log_likelihood`  log f(Z | η, x), eq. 3's Gaussian product with σ_v of eq. 2.
 - `Likelihood`              all of it for the tracker: log f(Z, η | x) for L particles at once.
 
@@ -29,17 +33,33 @@ object or behind the camera do not occlude: the along factor integrates a over [
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from occplan.errors import InputError
+from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, in_field_of_view
+from occplan.prior_spec import PriorMode, PriorSpec
 from occplan.tracking import kernels
 
+__all__ = [
+    "GaussianOccluders",
+    "GaussianPriors",
+    "KnownPositions",
+    "Likelihood",
+    "NoInformation",
+    "OcclusionModel",
+    "all_clear_probability",
+    "camera_table",
+    "measurement_log_likelihood",
+    "occlusion_model_for",
+    "occlusion_probability",
+    "pattern_probability",
+]
+
 SIGMA_FLOOR = 1e-6  # x D: smallest prior standard deviation used in eq. 4
-KINDS = ("gaussian", "perfect", "none")
 
 
 def camera_table(cameras: Cameras) -> np.ndarray:
@@ -81,9 +101,9 @@ class GaussianPriors:
         mu = np.ascontiguousarray(np.asarray(means, dtype=np.float64).reshape(-1, 2))
         cv = np.asarray(covs, dtype=np.float64).reshape(-1, 2, 2)
         if len(mu) != len(cv):
-            raise InputError(f"{len(mu)} prior means but {len(cv)} covariances")
+            raise ParameterError("prior_covs", f"{len(mu)} prior means but {len(cv)} covariances")
         if not (np.all(np.isfinite(mu)) and np.all(np.isfinite(cv))):
-            raise InputError("occluder priors must be finite")
+            raise ParameterError("prior_means", "occluder priors must be finite")
         cv = 0.5 * (cv + np.swapaxes(cv, 1, 2))
         lam, vec = np.linalg.eigh(cv)  # ascending
         floor = (SIGMA_FLOOR * max(float(diameter), 1e-12)) ** 2
@@ -125,15 +145,15 @@ def _visible(points: np.ndarray, cameras: Cameras, visibility) -> np.ndarray:
         vis = visibility.sees(points)
     vis = np.ascontiguousarray(vis, dtype=np.bool_)
     if vis.shape != (len(points), len(cameras)):
-        raise InputError(
-            f"visibility has shape {vis.shape}, expected {(len(points), len(cameras))}"
+        raise ParameterError(
+            "visibility", f"shape {vis.shape}, expected {(len(points), len(cameras))}"
         )
     return vis
 
 
 def _exact(erf: str) -> bool:
     if erf not in ("exact", "fast"):
-        raise InputError(f"erf must be 'exact' or 'fast', got {erf!r}")
+        raise ParameterError("erf", f"must be 'exact' or 'fast', got {erf!r}")
     return erf == "exact"
 
 
@@ -182,35 +202,113 @@ def all_clear_probability(
     return np.prod(np.clip(1.0 - q[:, sel, :].sum(axis=1), 0.0, None), axis=1)
 
 
-def _log_pattern(
-    pts: np.ndarray,
-    vis: np.ndarray,
-    seen: np.ndarray,
-    cams: np.ndarray,
-    kind: str,
-    priors: GaussianPriors | None,
-    diameter: float,
-    exact: bool,
-    zcut: float | None,
-) -> np.ndarray:
-    out = np.empty(len(pts))
-    half_d = 0.5 * float(diameter)
-    if kind == "none" or (kind == "gaussian" and priors is None):
-        kernels.log_pattern_none(pts, vis, seen, cams, out)
-    elif kind == "perfect":
-        occ = np.zeros((0, 2)) if priors is None else priors.means
-        kernels.log_pattern_perfect(pts, vis, seen, cams, occ, half_d, out)
-    elif kind == "gaussian":
+class OcclusionModel(ABC):
+    """p(η | x) of one step for one kind of occluder prior (eq. 6 and section 5's extremes).
+
+    Every kind is built from one step's priors by `of_step(means, covs, diameter, exact=, zcut=)`
+    (the same signature for all, so the tracker picks the kind once per run, `occlusion_model_for`)
+    and gives log p(η | x) for L points by `log_pattern`."""
+
+    @classmethod
+    @abstractmethod
+    def of_step(
+        cls,
+        means: np.ndarray,
+        covs: np.ndarray | None,
+        diameter: float,
+        *,
+        exact: bool = False,
+        zcut: float | None = None,
+    ) -> OcclusionModel:
+        """The model of one step's priors: means (K, 2) and covs (K, 2, 2)."""
+
+    @abstractmethod
+    def log_pattern(
+        self, points: np.ndarray, visible: np.ndarray, seen: np.ndarray, cams: np.ndarray
+    ) -> np.ndarray:
+        """(L,) log p(η | x_ℓ); `visible` (L, N) bool, `seen` (N,) bool, `cams` the camera table."""
+
+
+@dataclass(frozen=True)
+class NoInformation(OcclusionModel):
+    """Prior mode `none`: consistency with the static occluders and the FOV only (section 5)."""
+
+    @classmethod
+    def of_step(cls, means, covs, diameter, *, exact=False, zcut=None) -> NoInformation:
+        return cls()
+
+    def log_pattern(self, points, visible, seen, cams) -> np.ndarray:
+        out = np.empty(len(points))
+        kernels.log_pattern_none(points, visible, seen, cams, out)
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class KnownPositions(OcclusionModel):
+    """Prior mode `perfect`: the people's true positions, treated as static discs of diameter D."""
+
+    positions: np.ndarray  # (K, 2)
+    diameter: float
+
+    @classmethod
+    def of_step(cls, means, covs, diameter, *, exact=False, zcut=None) -> KnownPositions:
+        return cls(_points(means), float(diameter))
+
+    def log_pattern(self, points, visible, seen, cams) -> np.ndarray:
+        out = np.empty(len(points))
+        kernels.log_pattern_perfect(
+            points, visible, seen, cams, self.positions, 0.5 * self.diameter, out
+        )
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class GaussianOccluders(OcclusionModel):
+    """Gaussian priors (μ_m, Σ_m): prior modes `sigma-v=S` and `visual-hull` (eqs. 4-6, 4.3).
+
+    `exact`: math.erf in q_s^m (else the fast erf); `zcut`: drop occluders that cannot reach any
+    line of sight of the cloud (None: keep all)."""
+
+    priors: GaussianPriors
+    diameter: float
+    exact: bool = False
+    zcut: float | None = None
+
+    @classmethod
+    def of_step(cls, means, covs, diameter, *, exact=False, zcut=None) -> GaussianOccluders:
+        return cls(GaussianPriors.build(means, covs, diameter), float(diameter), exact, zcut)
+
+    def log_pattern(self, points, visible, seen, cams) -> np.ndarray:
+        out = np.empty(len(points))
+        half_d = 0.5 * self.diameter
+        priors = self.priors
         active = None
-        if zcut is not None and len(priors):
+        if self.zcut is not None and len(priors):
             active = kernels.active_occluders(
-                pts, vis, cams, priors.means, priors.sigma_major, priors.sqrt_alpha, half_d, zcut
+                points,
+                visible,
+                cams,
+                priors.means,
+                priors.sigma_major,
+                priors.sqrt_alpha,
+                half_d,
+                self.zcut,
             )
         tables, _ = priors.tables(cams, active)
-        kernels.log_pattern_gaussian(pts, vis, seen, cams, tables, half_d, exact, out)
-    else:
-        raise InputError(f"unknown prior kind {kind!r} (expected one of {', '.join(KINDS)})")
-    return out
+        kernels.log_pattern_gaussian(points, visible, seen, cams, tables, half_d, self.exact, out)
+        return out
+
+
+def occlusion_model_for(spec: PriorSpec) -> type[OcclusionModel]:
+    """The occlusion model of a prior mode: `none`, `perfect`, or Gaussian (sensors, visual hull)."""
+    match spec.mode:
+        case PriorMode.NONE:
+            return NoInformation
+        case PriorMode.PERFECT:
+            return KnownPositions
+        case PriorMode.SIGMA_V | PriorMode.VISUAL_HULL:
+            return GaussianOccluders
+    raise ParameterError("prior", f"no occlusion model for prior mode {spec.mode!r}")
 
 
 def pattern_probability(
@@ -221,35 +319,37 @@ def pattern_probability(
     prior_covs: np.ndarray | None = None,
     diameter: float = 0.0,
     *,
-    kind: str = "gaussian",
+    occlusion: type[OcclusionModel] = GaussianOccluders,
     visibility=None,
     erf: str = "exact",
 ) -> np.ndarray:
     """p(η | x) for L points and one occlusion pattern `seen` (N,) bool: (L,).
 
-    kind "gaussian": eq. 6's inclusion-exclusion over the cameras with η_i = 0, restricted to the
-    cameras whose visibility region contains x (4.3), with the detection probabilities p_detect of
-    the camera model (p = 1 gives eq. 6 exactly). A camera that sees the object while x is outside
-    its view gives 0. kind "perfect": `prior_means` are the exact occluder positions, treated as
-    static. kind "none": consistency with static occluders and FOV only. `visibility` is a
+    `GaussianOccluders` (default): eq. 6's inclusion-exclusion over the cameras with η_i = 0,
+    restricted to the cameras whose visibility region contains x (4.3), with the detection
+    probabilities p_detect of the camera model (p = 1 gives eq. 6 exactly); without priors, as
+    `NoInformation`. A camera that sees the object while x is outside its view gives 0.
+    `KnownPositions`: `prior_means` are the exact occluder positions, treated as static.
+    `NoInformation`: consistency with static occluders and FOV only. `visibility` is a
     `VisibilityMap`, an (L, N) bool array, or None (FOV and range only)."""
     pts = _points(points)
     seen = np.ascontiguousarray(np.asarray(seen, dtype=np.bool_).reshape(-1))
     if len(seen) != len(cameras):
-        raise InputError(f"η has {len(seen)} entries for {len(cameras)} cameras")
+        raise ParameterError("seen", f"η has {len(seen)} entries for {len(cameras)} cameras")
+    if not (isinstance(occlusion, type) and issubclass(occlusion, OcclusionModel)):
+        raise ParameterError("occlusion", f"expected an OcclusionModel class, got {occlusion!r}")
     vis = _visible(pts, cameras, visibility)
-    priors = None
-    if kind in ("gaussian", "perfect") and prior_means is not None:
-        if kind == "perfect":
-            priors = GaussianPriors.build(
-                prior_means, np.zeros((len(np.reshape(prior_means, (-1, 2))), 2, 2)), diameter
-            )
-        else:
-            priors = GaussianPriors.build(prior_means, prior_covs, diameter)
-    logp = _log_pattern(
-        pts, vis, seen, camera_table(cameras), kind, priors, diameter, _exact(erf), None
-    )
-    return np.exp(logp)
+    exact = _exact(erf)
+    if prior_means is None:
+        means = np.zeros((0, 2))
+        model = (
+            NoInformation()
+            if occlusion is GaussianOccluders
+            else occlusion.of_step(means, None, diameter, exact=exact)
+        )
+    else:
+        model = occlusion.of_step(prior_means, prior_covs, diameter, exact=exact)
+    return np.exp(model.log_pattern(pts, vis, seen, camera_table(cameras)))
 
 
 def measurement_log_likelihood(points: np.ndarray, z: np.ndarray, cameras: Cameras) -> np.ndarray:
@@ -289,12 +389,17 @@ class Likelihood:
     def visible(self, points: np.ndarray) -> np.ndarray:
         return _visible(_points(points), self.cameras, self.visibility)
 
+    def occlusion(
+        self, model: type[OcclusionModel], means: np.ndarray, covs: np.ndarray | None
+    ) -> OcclusionModel:
+        """One step's occlusion model of kind `model` with this likelihood's D, erf and zcut."""
+        return model.of_step(means, covs, self.diameter, exact=self.exact, zcut=self.zcut)
+
     def log_likelihood(
         self,
         points: np.ndarray,
         z: np.ndarray,
-        kind: str,
-        priors: GaussianPriors | None,
+        occlusion: OcclusionModel,
         visible: np.ndarray | None = None,
     ) -> np.ndarray:
         """(L,) log f(Z, η | x_ℓ); -inf where η is impossible at x_ℓ."""
@@ -302,9 +407,7 @@ class Likelihood:
         z = np.asarray(z, dtype=np.float64).reshape(-1)
         seen = np.ascontiguousarray(np.isfinite(z))
         vis = self.visible(pts) if visible is None else np.ascontiguousarray(visible, dtype=bool)
-        logp = _log_pattern(
-            pts, vis, seen, self.cams, kind, priors, self.diameter, self.exact, self.zcut
-        )
+        logp = occlusion.log_pattern(pts, vis, seen, self.cams)
         if seen.any():
             meas = np.empty(len(pts))
             kernels.log_measurement(pts, seen, np.where(seen, z, 0.0), self.cams, meas)

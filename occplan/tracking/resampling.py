@@ -1,8 +1,10 @@
 """Resampling schemes for the particle filter (the "Resample" procedure of the paper's Fig. 4).
 
 Every scheme has the same signature: normalised weights (L,) and a `numpy.random.Generator` in,
-L ancestor indices out (or `n` of them when given, e.g. L particles drawn from n > L candidates). The cumulative sum of the weights is forced to end at exactly 1, so round-off
-can never produce an index past the last particle, and a particle of weight 0 is never chosen.
+L ancestor indices out (or `n` of them when given, e.g. L particles drawn from n > L candidates).
+The cumulative sum of the weights is forced to end at exactly 1, so round-off can never produce an
+index past the last particle, and a particle of weight 0 is never chosen. `normalised` turns
+log-weights into the weights they take.
 """
 
 from __future__ import annotations
@@ -11,9 +13,26 @@ from collections.abc import Callable
 
 import numpy as np
 
-from occplan.errors import InputError
+from occplan.errors import ParameterError
+
+__all__ = [
+    "RESAMPLERS",
+    "Resampler",
+    "get_resampler",
+    "multinomial",
+    "normalised",
+    "residual",
+    "stratified",
+    "systematic",
+]
 
 Resampler = Callable[..., np.ndarray]
+
+
+def normalised(logw: np.ndarray) -> np.ndarray:
+    """Weights (L,) summing to 1 from log-weights with a finite maximum (shifted by it first)."""
+    w = np.exp(logw - np.max(logw))
+    return w / w.sum()
 
 
 def _cumulative(weights: np.ndarray) -> np.ndarray:
@@ -82,10 +101,10 @@ RESAMPLERS: dict[str, Resampler] = {
 
 
 def get_resampler(name: str) -> Resampler:
-    """The scheme called `name` (one of RESAMPLERS); InputError naming the choices otherwise."""
+    """The scheme called `name` (one of RESAMPLERS); ParameterError naming the choices otherwise."""
     try:
         return RESAMPLERS[name]
     except KeyError:
-        raise InputError(
-            f"--resampler: unknown scheme {name!r} (choose from {', '.join(RESAMPLERS)})"
+        raise ParameterError(
+            "resampler", f"unknown scheme {name!r} (choose from {', '.join(RESAMPLERS)})"
         ) from None
