@@ -18,7 +18,7 @@ from occplan.cli import (
     experiment_commands,  # noqa: F401, E402  sweep, store
     paper_commands,  # noqa: F401, E402  reproduce
     plan_commands,  # noqa: F401, E402  plan
-    room_commands,  # noqa: F401, E402  validate, show, regions, import
+    room_commands,  # noqa: F401, E402  validate, rooms, show, regions, import
     track_commands,  # noqa: F401, E402  track
     world_commands,  # noqa: F401, E402  simulate, priors
 )
