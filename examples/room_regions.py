@@ -1,7 +1,8 @@
 """Load a room through the Python API and print its visibility regions (paper section 4.3).
 
-    python examples/room_regions.py                       # rooms/paper-sim.toml, all mounts
-    python examples/room_regions.py rooms/retail-store.toml --cameras aisles
+    python examples/room_regions.py                       # the bundled paper-sim, all mounts
+    python examples/room_regions.py retail-store --cameras aisles
+    python examples/room_regions.py my-room.toml --cameras 4
 
 A region is a maximal part of the free floor seen by exactly the same set of cameras; the tracker
 assigns each particle the cameras of its region. The paper notes there are at most O(N^2) of them.
@@ -10,7 +11,6 @@ assigns each particle the cameras of its region. The paper notes there are at mo
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import numpy as np
 import shapely
@@ -19,16 +19,14 @@ from occplan.model.camera import Cameras
 from occplan.model.room import load_room, room_summary, select_mounts
 from occplan.model.visibility import build_visibility
 
-ROOMS = Path(__file__).resolve().parent.parent / "rooms"
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("room", nargs="?", default=str(ROOMS / "paper-sim.toml"))
+    parser.add_argument("room", nargs="?", default="paper-sim", help="room file or bundled name")
     parser.add_argument("--cameras", default=None, help="camera-set id, count N or id,id,...")
     args = parser.parse_args()
 
-    room = load_room(args.room)  # raises occplan.errors.RoomError with file, field and reason
+    room = load_room(args.room)  # a file or a bundled room's name; RoomError: file, field, reason
     mounts = select_mounts(room, args.cameras)
     cameras = Cameras.from_mounts(mounts)
     vis = build_visibility(room, cameras)

@@ -43,14 +43,17 @@ def test_example_runs(script: Path, tmp_path: Path) -> None:
 
 
 def test_room_regions_example_on_every_sample_room(monkeypatch, capsys) -> None:
-    """The regions example on every bundled room (in-process: the subprocess test above covers the
-    script as a user runs it)."""
+    """The regions example on every bundled room, by name (in-process: the subprocess test above
+    covers the script as a user runs it)."""
     import runpy
 
+    from occplan.model.bundled import bundled_rooms
+    from occplan.model.room import load_room
+
     script = next(p for p in EXAMPLES if p.name == "room_regions.py")
-    rooms = sorted((script.parent.parent / "rooms").glob("*.toml"))
-    for room in rooms:
-        monkeypatch.setattr(sys, "argv", [str(script), str(room), "--cameras", "4"])
+    for name in bundled_rooms():
+        monkeypatch.setattr(sys, "argv", [str(script), name, "--cameras", "4"])
         runpy.run_path(str(script), run_name="__main__")
         out = capsys.readouterr().out
-        assert "seen by 0 / 1 / 2 / 3+ cameras" in out, room.name
+        assert out.startswith(repr(load_room(name).name)), name
+        assert "seen by 0 / 1 / 2 / 3+ cameras" in out, name
