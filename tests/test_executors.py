@@ -13,21 +13,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_experiments import FakeResult, comparable, fake_run, small_sweep
+from engine_fakes import FakeResult, comparable, fake_run, small_sweep
 
 from occplan.engine.executors import DaskExecutor, LocalExecutor, make_executor
 from occplan.engine.store import ResultStore
 from occplan.engine.sweep import run_sweep
-from occplan.errors import InputError
-from occplan.model.room import load_room
+from occplan.errors import ParameterError
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 TESTS = Path(__file__).resolve().parent
 
 
 @pytest.fixture(scope="module")
-def room():
-    return load_room(ROOMS / "paper-sim-open.toml")
+def room(paper_sim_open):
+    return paper_sim_open
 
 
 @pytest.fixture(scope="module")
@@ -68,13 +67,19 @@ def test_dask_over_tls(room, reference):
     assert comparable(res) == comparable(reference)[: len(res.records)]
 
 
-def test_executor_options_are_checked():
-    with pytest.raises(InputError, match="--workers"):
-        LocalExecutor(0)
-    with pytest.raises(InputError, match="--executor"):
-        make_executor("slurm")
-    with pytest.raises(InputError, match="--scheduler"):
-        make_executor("local", scheduler="tcp://127.0.0.1:1")
+@pytest.mark.parametrize(
+    "make, parameter",
+    [
+        (lambda: LocalExecutor(0), "workers"),
+        (lambda: DaskExecutor(workers=0), "workers"),
+        (lambda: make_executor("slurm"), "executor"),
+        (lambda: make_executor("local", scheduler="tcp://127.0.0.1:1"), "scheduler"),
+    ],
+)
+def test_executor_options_are_checked(make, parameter):
+    with pytest.raises(ParameterError) as exc:
+        make()
+    assert exc.value.parameter == parameter
 
 
 # A sweep in a child process, slow enough to be stopped part-way.
@@ -82,7 +87,7 @@ _CHILD = textwrap.dedent(
     """
     import sys
     sys.path.insert(0, {tests!r})
-    from test_experiments import FakeResult, fake_run, small_sweep
+    from engine_fakes import FakeResult, fake_run, small_sweep
     from occplan.engine.executors import LocalExecutor
     from occplan.engine.sweep import SweepInterrupted, run_sweep
     from occplan.model.room import load_room
@@ -227,7 +232,7 @@ def test_a_script_without_the_main_guard_gets_a_clear_error(tmp_path):
             f"""
             import sys
             sys.path.insert(0, {str(TESTS)!r})
-            from test_experiments import FakeResult, fake_run, small_sweep
+            from engine_fakes import FakeResult, fake_run, small_sweep
             from occplan.errors import WorkerError
             from occplan.engine.sweep import run_sweep
             from occplan.model.room import load_room

@@ -3,79 +3,19 @@
 from __future__ import annotations
 
 import math
-import os
-import time
-import zlib
-from dataclasses import asdict, dataclass, replace
-from pathlib import Path
+from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
+from engine_fakes import FakeResult, comparable, fake_run, small_sweep
 
+from occplan.cli.parsing import parse_camera_sets, parse_int_list, parse_priors
+from occplan.engine.config import MODEL_VERSION, RunConfig
 from occplan.engine.store import ResultStore
-from occplan.engine.sweep import (
-    MODEL_VERSION,
-    RunConfig,
-    Sweep,
-    canonical_prior,
-    parse_camera_sets,
-    parse_int_list,
-    parse_priors,
-    run_sweep,
-    summarize,
-)
-from occplan.errors import InputError
-from occplan.model.room import load_room
+from occplan.engine.sweep import Sweep, run_sweep, summarize
+from occplan.errors import InputError, ParameterError
+from occplan.prior_spec import PriorMode, PriorSpec
 from occplan.seeding import run_seed
-
-ROOMS = Path(__file__).resolve().parent.parent / "rooms"
-
-
-# ---------------------------------------------------------------------------------------------
-# A small deterministic stand-in for occplan.engine.run.run_once (same signature), used by the engine
-# tests of this file, test_executors.py and test_store.py.
-# ---------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class FakeResult:
-    rmse_tr: float
-    rmse_occ: float
-    rmse_max: float
-    recoveries: int
-    visibility: dict
-    seconds: float
-    ms_per_step: float
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> FakeResult:
-        return cls(**d)
-
-
-def fake_run(room, mounts, n_occluders, prior, steps, seed, settings, **world):
-    """Numbers that depend only on the arguments (as a real run's do), plus optional slowness
-    (environment variable OCCPLAN_FAKE_DELAY, seconds) for the interruption tests."""
-    delay = float(os.environ.get("OCCPLAN_FAKE_DELAY", "0"))
-    if delay:
-        time.sleep(delay)
-    ids = [m.id for m in mounts]
-    rng = np.random.default_rng(
-        [seed, n_occluders, steps, zlib.crc32(prior.encode()), zlib.crc32(",".join(ids).encode())]
-    )
-    base = 10.0 / len(ids) + 0.05 * n_occluders + (0.0 if prior == "perfect" else 1.0)
-    return FakeResult(
-        rmse_tr=float(base + rng.normal(0, 0.3)),
-        rmse_occ=0.0 if prior == "perfect" else float(rng.uniform(2, 20)),
-        rmse_max=21.3 + float(rng.normal(0, 0.1)),
-        recoveries=int(rng.integers(0, 3)),
-        visibility={i: {"seen": float(rng.uniform()), "people": float(rng.uniform())} for i in ids},
-        seconds=0.01,
-        ms_per_step=float(rng.uniform(0.5, 1.0)),
-    )
-
 
 CALLS: list[str] = []
 
@@ -85,47 +25,24 @@ def counting_fake_run(room, mounts, n_occluders, prior, steps, seed, settings, *
     return fake_run(room, mounts, n_occluders, prior, steps, seed, settings, **world)
 
 
-def comparable(result) -> list:
-    """Everything of a sweep's results except timings (which differ run to run)."""
-    out = []
-    for rec in result.records:
-        v = {k: x for k, x in rec.values.items() if k != "seconds" and "ms_per_step" not in k}
-        out.append((rec.config.key(), v))
-    return out
-
-
 @pytest.fixture(scope="module")
-def room():
-    return load_room(ROOMS / "paper-sim-open.toml")
-
-
-def small_sweep(room, **kw) -> Sweep:
-    args = dict(
-        room=room,
-        camera_sets=(("c1", "c3"), ("c1", "c3", "c5", "c7")),
-        priors=("none", "sigma-v=8", "perfect"),
-        crowd_sizes=(10, 40),
-        runs=3,
-        steps=50,
-        particles=100,
-        base_seed=7,
-    )
-    args.update(kw)
-    return Sweep(**args)
+def room(paper_sim_open):
+    return paper_sim_open
 
 
 # ---------------------------------------------------------------------------------------------
 
 
-def test_config_key_covers_every_field_and_the_room(room):
+def test_config_key_covers_every_field_and_the_room(room, paper_sim):
     cfg = small_sweep(room).configs()[0]
     assert cfg.model_version == MODEL_VERSION
+    assert RunConfig.from_dict(cfg.to_dict()) == cfg
     assert cfg.key() == RunConfig.from_dict(cfg.to_dict()).key()
     assert hash(cfg) == hash(RunConfig.from_dict(cfg.to_dict()))
     changes = dict(
         room_hash="0" * 64,
         cameras=("c1", "c5"),
-        prior="perfect" if cfg.prior != "perfect" else "none",
+        prior=PriorSpec(PriorMode.PERFECT if cfg.prior.mode != "perfect" else PriorMode.NONE),
         n_occluders=cfg.n_occluders + 1,
         steps=cfg.steps + 1,
         particles=cfg.particles + 1,
@@ -141,9 +58,8 @@ def test_config_key_covers_every_field_and_the_room(room):
         keys.add(replace(cfg, **{name: value}).key())
     assert len(keys) == len(changes) + 1
     # the key is tied to the room's geometry, not to its name
-    other = load_room(ROOMS / "paper-sim.toml")
     assert (
-        Sweep(room=other, camera_sets=(("c1",),), priors=("none",), crowd_sizes=(1,))
+        Sweep(room=paper_sim, camera_sets=(("c1",),), priors=("none",), crowd_sizes=(1,))
         .configs()[0]
         .room_hash
         != cfg.room_hash
@@ -165,14 +81,28 @@ def test_sweep_is_a_product_with_common_random_numbers(room):
     )
 
 
-def test_prior_spellings_are_canonical():
-    assert canonical_prior("sigma-v=8.0") == "sigma-v=8"
-    assert canonical_prior(" Sigma_V=0.5 ") == "sigma-v=0.5"
-    assert canonical_prior("NONE") == "none"
+def test_priors_are_typed_specs_and_every_spelling_keys_the_same_runs(room):
+    """A sweep's priors are PriorSpecs however they were spelled; the store key holds the one
+    canonical spelling, so `sigma-v=8.0`, `Sigma_V=8` and the spec itself share their runs."""
+    spellings = ("sigma-v=8", " Sigma_V=8.0 ", PriorSpec.sensors(8))
+    keys = set()
+    for p in spellings:
+        sw = small_sweep(room, priors=(p,), camera_sets=(("c1",),), crowd_sizes=(4,), runs=1)
+        (cfg,) = sw.configs()
+        assert cfg.prior == PriorSpec(PriorMode.SIGMA_V, 8.0)
+        assert cfg.to_dict()["prior"] == "sigma-v=8"
+        assert RunConfig.from_dict(cfg.to_dict()).prior == cfg.prior
+        keys.add(cfg.key())
+    assert len(keys) == 1
     for bad in ("sigma-v=0", "sigma-v=-1", "sigma-v=x", "sigma-v=inf", "great", ""):
-        with pytest.raises(InputError, match="--prior"):
-            canonical_prior(bad)
-    assert parse_priors("none,sigma-v=8,perfect,sigma-v=8.0") == ["none", "sigma-v=8", "perfect"]
+        with pytest.raises(ParameterError) as exc:
+            small_sweep(room, priors=(bad,))
+        assert exc.value.parameter == "prior"
+    assert parse_priors(["none,sigma-v=8", "perfect,sigma-v=8.0"]) == [
+        PriorSpec(PriorMode.NONE),
+        PriorSpec.sensors(8),
+        PriorSpec(PriorMode.PERFECT),
+    ]
 
 
 def test_cli_lists(room):
@@ -190,10 +120,12 @@ def test_cli_lists(room):
         room.camera_sets["n4-mid"],
         ("c1", "c2"),
     ]
-    with pytest.raises(InputError, match="c99"):
+    with pytest.raises(ParameterError, match="c99") as exc:
         parse_camera_sets(room, "c1,c99")
-    with pytest.raises(InputError, match="--cameras"):
-        parse_camera_sets(room, "2..9")
+    assert exc.value.parameter == "cameras"
+    with pytest.raises(ParameterError) as exc:
+        parse_camera_sets(room, "2..9")  # 9 cameras, 8 mounts
+    assert exc.value.parameter == "cameras"
 
 
 def test_store_makes_a_repeated_sweep_free_and_a_partial_one_compute_the_rest(room, tmp_path):
@@ -242,16 +174,51 @@ def test_summaries_mean_and_t_interval(room):
     assert s.rmse_tr_ci95 == pytest.approx((np.mean(runs) - half, np.mean(runs) + half), rel=1e-6)
     assert set(s.visibility) == set(s.cameras)
     assert 0 <= s.visibility[s.cameras[0]]["seen"] <= 1
-    assert summarize(res.records)[3].to_dict()["prior"] == summaries[3].prior
+    # the result's other numeric fields are averaged too, by name
+    draws = [r.result.draws for r in res.records if r.config.group() == s.config]
+    assert s.extra == {"draws": pytest.approx(np.mean(draws))}
+    assert s.to_dict()["draws"] == s.extra["draws"]
+    assert isinstance(s.prior, PriorSpec)
+    assert summarize(res.records)[3].to_dict()["prior"] == str(summaries[3].prior)
 
 
-def test_sweep_rejects_bad_settings(room):
-    with pytest.raises(InputError, match="--runs"):
-        small_sweep(room, runs=0)
-    with pytest.raises(InputError, match="--occluders"):
-        small_sweep(room, crowd_sizes=(-1,))
-    with pytest.raises(InputError, match="c42"):
-        small_sweep(room, camera_sets=(("c42",),))
+def test_summaries_read_back_from_the_store_equal_fresh_ones(room, tmp_path):
+    """Results go to the store as JSON (non-finite numbers as null) and come back typed: the
+    summaries of a repeated sweep are those of the first, and a run without an RMSE_occ (NaN) is
+    left out of the mean instead of poisoning it."""
+
+    def with_a_nan(*args, **kw):
+        r = fake_run(*args, **kw)
+        return replace(r, rmse_occ=math.nan) if args[5] == run_seed(7, 0) else r
+
+    sw = small_sweep(room, runs=2)
+    with ResultStore(tmp_path / "s.sqlite") as store:
+        kw = dict(store=store, workers=1, run_fn=with_a_nan, result_type=FakeResult)
+        fresh = run_sweep(room, sw, **kw)
+        again = run_sweep(room, sw, **kw)
+    assert again.cached == len(again.records) and fresh.computed == len(fresh.records)
+    assert all(isinstance(r.result, FakeResult) for r in again.records)
+    assert [asdict(s) for s in again.summaries()] == [asdict(s) for s in fresh.summaries()]
+    s = fresh.summaries()[0]
+    second = [r.result.rmse_occ for r in fresh.records if r.config.group() == s.config][1]
+    assert s.rmse_occ == second  # run 0 has none
+
+
+@pytest.mark.parametrize(
+    "change, parameter",
+    [
+        ({"runs": 0}, "runs"),
+        ({"steps": 2.5}, "steps"),
+        ({"particles": 0}, "particles"),
+        ({"crowd_sizes": (10, -1)}, "crowd_sizes"),
+        ({"camera_sets": (("c1", "c42"),)}, "camera_sets"),
+    ],
+)
+def test_sweep_rejects_bad_settings_naming_the_parameter(room, change, parameter):
+    with pytest.raises(ParameterError) as exc:
+        small_sweep(room, **change)
+    assert exc.value.parameter == parameter
+    assert "--" not in str(exc.value)  # the API speaks of parameters, the CLI of its options
 
 
 @pytest.mark.parametrize(
@@ -267,18 +234,18 @@ def test_sweep_rejects_bad_settings(room):
         (["--workers", "0"], "--workers"),
     ],
 )
-def test_sweep_command_rejects_bad_options_in_one_line(args, message, tmp_path, capsys):
+def test_sweep_command_rejects_bad_options_in_one_line(args, message, rooms_dir, tmp_path, capsys):
     from occplan.cli import main
 
     store = tmp_path / "r.sqlite"
     with pytest.raises(SystemExit) as exc:
-        main(["sweep", str(ROOMS / "paper-sim-open.toml"), "--store", str(store), *args])
+        main(["sweep", str(rooms_dir / "paper-sim-open.toml"), "--store", str(store), *args])
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
-def test_sweep_command_end_to_end(tmp_path, capsys):
+def test_sweep_command_end_to_end(rooms_dir, tmp_path, capsys):
     import json
 
     from occplan.cli import main
@@ -286,7 +253,7 @@ def test_sweep_command_end_to_end(tmp_path, capsys):
     store, out = tmp_path / "r.sqlite", tmp_path / "out"
     args = [
         "sweep",
-        str(ROOMS / "paper-sim-open.toml"),
+        str(rooms_dir / "paper-sim-open.toml"),
         "--cameras",
         "2;n4-mid",
         "--prior",
@@ -314,12 +281,14 @@ def test_sweep_command_end_to_end(tmp_path, capsys):
     doc = json.loads((out / "sweep.json").read_text())
     assert len(doc["configurations"]) == 8 and len(doc["runs"]) == 16
     assert all(len(c["rmse_tr_runs"]) == 2 for c in doc["configurations"])
+    assert {c["prior"] for c in doc["configurations"]} == {"none", "perfect"}
+    assert all(r["result"]["rmse_tr"] > 0 for r in doc["runs"])
     main(args)
     assert "0 runs computed, 16 from" in " ".join(capsys.readouterr().out.split())
 
 
 def test_model_version_follows_the_code_not_its_comments(tmp_path):
-    from occplan.engine.sweep import code_fingerprint
+    from occplan.engine.config import code_fingerprint
 
     src = tmp_path / "world.py"
     src.write_text('"""Doc."""\n\ndef step(x):\n    """Move."""\n    return x + 1  # one\n')
@@ -332,19 +301,41 @@ def test_model_version_follows_the_code_not_its_comments(tmp_path):
 
 
 def test_the_fingerprint_covers_every_simulation_source_and_sees_any_edit(tmp_path):
-    """Found by walking the imports of the run function's module: every file it reaches is in the
-    fingerprint, a file nobody imports is not, and an edit to any covered file changes it."""
+    """Found by walking the imports of the module that executes a run: every file it reaches is in
+    the fingerprint, the CLI, the output layer and the sweep's orchestration are not, and an edit to
+    any covered file changes it."""
     import shutil
 
-    from occplan.engine.sweep import PACKAGE_ROOT, code_fingerprint, simulation_sources
+    from occplan.engine.config import (
+        PACKAGE_ROOT,
+        SIMULATION_ENTRY,
+        code_fingerprint,
+        simulation_sources,
+    )
 
+    assert (PACKAGE_ROOT / "__init__.py").is_file() and PACKAGE_ROOT.name == "occplan"
+    assert (
+        (PACKAGE_ROOT / SIMULATION_ENTRY.split(".", 1)[1].replace(".", "/"))
+        .with_suffix(".py")
+        .is_file()
+    )
     pkg = tmp_path / "occplan"
     shutil.copytree(PACKAGE_ROOT, pkg, ignore=shutil.ignore_patterns("__pycache__"))
     sources = simulation_sources(root=pkg)
     names = {p.relative_to(pkg).as_posix() for p in sources}
-    for must in ("seeding.py", "errors.py"):
-        assert must in names
-    assert not any(n.startswith("cli/") for n in names), "the CLI cannot change a simulated number"
+    for must in (
+        "seeding.py",
+        "errors.py",
+        "prior_spec.py",
+        "engine/execute.py",
+        "engine/config.py",
+        "engine/run.py",
+        "tracking/filter.py",
+        "model/world.py",
+    ):
+        assert must in names, must
+    assert not any(n.startswith(("cli/", "output/", "planning/")) for n in names)
+    assert "engine/sweep.py" not in names and "engine/store.py" in names  # key's JSON form
     base = code_fingerprint(root=pkg)
     assert base == code_fingerprint(sources, root=pkg)
     for path in sources:
@@ -353,3 +344,62 @@ def test_the_fingerprint_covers_every_simulation_source_and_sees_any_edit(tmp_pa
         assert code_fingerprint(root=pkg) != base, f"an edit to {path.name} went unseen"
         path.write_text(text)
     assert code_fingerprint(root=pkg) == base
+
+
+# ---------------------------------------------------------------------------------------------
+# track_runs: the runs of one configuration in detail (what `occplan track` prints)
+# ---------------------------------------------------------------------------------------------
+
+
+class _Recorder:
+    def __init__(self) -> None:
+        self.events: list[tuple] = []
+
+    def run_started(self, run: int, steps: int) -> None:
+        self.events.append(("start", run, steps))
+
+    def advanced(self, steps: int) -> None:
+        self.events.append(("steps", steps))
+
+    def run_finished(self, run: int) -> None:
+        self.events.append(("end", run))
+
+
+def test_track_runs_are_the_runs_of_a_sweep_with_their_interval(room):
+    """Run r of `track_runs` is run r of a sweep of the same configuration (same seeds, same
+    numbers), and its summary is the sweep's: mean and Student-t interval over runs."""
+    from occplan.engine.stats import t_interval
+    from occplan.engine.track import track_runs
+    from occplan.tracking.filter import TrackerSettings
+
+    settings = TrackerSettings(n_particles=50)
+    progress = _Recorder()
+    summary = track_runs(
+        room, "n4", 6, "sigma-v=8", 15, runs=2, seed=3, settings=settings, progress=progress
+    )
+    cams = (room.camera_sets["n4"],)
+    sweep = Sweep(room, cams, ("sigma-v=8",), (6,), runs=2, steps=15, particles=50, base_seed=3)
+    (ref,) = run_sweep(room, sweep, workers=1).summaries()
+    assert summary.rmse_tr_runs == list(ref.rmse_tr_runs)
+    assert summary.rmse_tr == t_interval(ref.rmse_tr_runs)
+    assert summary.rmse_occ == float(np.mean([r.rmse_occ for r in summary.results]))
+    assert summary.seeds == (run_seed(3, 0), run_seed(3, 1))
+    assert summary.prior == PriorSpec.sensors(8) and summary.cameras == room.camera_sets["n4"]
+    assert summary.first.result is summary.results[0]
+    assert len(summary.first.track.estimates) == 15
+    for r in (0, 1):
+        i, j = progress.events.index(("start", r, 15)), progress.events.index(("end", r))
+        assert sum(e[1] for e in progress.events[i + 1 : j]) == 15
+
+
+@pytest.mark.parametrize(
+    "change, parameter",
+    [({"n_occluders": -1}, "n_occluders"), ({"steps": 0}, "steps"), ({"runs": 0}, "runs")],
+)
+def test_track_runs_rejects_bad_settings_naming_the_parameter(room, change, parameter):
+    from occplan.engine.track import track_runs
+
+    args = {"cameras": "n4", "n_occluders": 4, "prior": "none", "steps": 5, "runs": 1}
+    with pytest.raises(ParameterError) as exc:
+        track_runs(room, **{**args, **change})
+    assert exc.value.parameter == parameter

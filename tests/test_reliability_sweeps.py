@@ -3,7 +3,7 @@ killed mid-sweep is replaced; two sweeps writing one store at once lose nothing.
 every result stored exactly once and equal to an uninterrupted sweep. A store file that is not
 SQLite, truncated or damaged gives one clear line and is never written to (bytes compared).
 
-The run function is the engine's deterministic stand-in (tests/test_experiments.py: `fake_run`,
+The run function is the engine's deterministic stand-in (tests/engine_fakes.py: `fake_run`,
 slowed by OCCPLAN_FAKE_DELAY seconds per run), since what is tested is the engine and the store.
 """
 
@@ -21,13 +21,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_experiments import FakeResult, comparable, fake_run, small_sweep
+from engine_fakes import FakeResult, comparable, fake_run, small_sweep
 
 from occplan.cli import main
 from occplan.engine.store import ResultStore
 from occplan.engine.sweep import run_sweep
 from occplan.errors import InputError
-from occplan.model.room import load_room
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 ROOM_FILE = ROOMS / "paper-sim-open.toml"
@@ -35,8 +34,8 @@ TESTS = Path(__file__).resolve().parent
 
 
 @pytest.fixture(scope="module")
-def room():
-    return load_room(ROOM_FILE)
+def room(paper_sim_open):
+    return paper_sim_open
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +82,7 @@ _CHILD = textwrap.dedent(
     """
     import json, sys
     sys.path.insert(0, {tests!r})
-    from test_experiments import FakeResult, fake_run, small_sweep
+    from engine_fakes import FakeResult, fake_run, small_sweep
     from occplan.engine.executors import LocalExecutor
     from occplan.engine.sweep import run_sweep
     from occplan.model.room import load_room
@@ -161,7 +160,9 @@ def test_sigkill_at_random_points_then_resume(room, reference, tmp_path, seed, k
             calls.append(1)
             return fake_run(*args, **kw)
 
-        res = run_sweep(room, small_sweep(room), store=st, workers=1, run_fn=counting)
+        res = run_sweep(
+            room, small_sweep(room), store=st, workers=1, run_fn=counting, result_type=FakeResult
+        )
         assert res.computed == len(calls) == total - kept and res.cached == kept
     assert_store_matches(store, reference)
 
@@ -254,7 +255,9 @@ def test_two_sweeps_into_one_store_at_once_lose_nothing(room, reference, tmp_pat
     assert_store_matches(store, bigger)
     # the first sweep's runs are among them, with the reference's values
     with ResultStore(store) as st:
-        again = run_sweep(room, small_sweep(room), store=st, workers=1, run_fn=fake_run)
+        again = run_sweep(
+            room, small_sweep(room), store=st, workers=1, run_fn=fake_run, result_type=FakeResult
+        )
         assert again.computed == 0
     assert comparable(again) == comparable(reference)
 

@@ -10,14 +10,13 @@ import sqlite3
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from occplan.cli import main
+from occplan.engine.config import MODEL_VERSION
 from occplan.engine.store import EXPORT_COLUMNS, ResultStore
-from occplan.engine.sweep import MODEL_VERSION
-from occplan.errors import InputError
+from occplan.errors import InputError, ParameterError
 
 CONFIG = {
     "room_hash": "ab" * 32,
@@ -169,7 +168,7 @@ def test_info_export_prune(tmp_path):
         rows = list(csv.DictReader(io.StringIO(buf.getvalue())))
         assert len(rows) == 7 and tuple(rows[0])[: len(EXPORT_COLUMNS)] == EXPORT_COLUMNS
         assert {r["cameras"] for r in rows} == {"c1,c3"}
-        with pytest.raises(InputError, match="filter"):
+        with pytest.raises(ParameterError, match="at least one"):
             s.prune()
         assert s.prune(model_version="0", dry_run=True) == 3 and len(s) == 7
         assert s.prune(model_version="0") == 3 and len(s) == 4
@@ -177,7 +176,7 @@ def test_info_export_prune(tmp_path):
         assert s.prune(room_hash="ab") == 4 and len(s) == 0
 
 
-def test_store_commands(tmp_path, capsys):
+def test_store_commands(rooms_dir, tmp_path, capsys):
     path = tmp_path / "r.sqlite"
     with ResultStore(path) as s:
         for i in range(3):
@@ -198,7 +197,11 @@ def test_store_commands(tmp_path, capsys):
     assert "removed 0 runs; 3 runs" in " ".join(capsys.readouterr().out.split())
     assert cli("store", "prune", "--store", str(path), "--older-than", "soon") == 2
     assert "--older-than" in capsys.readouterr().err
-    room = Path(__file__).resolve().parent.parent / "rooms" / "paper-sim.toml"
+    assert cli("store", "prune", "--store", str(path)) == 2  # no filter: nothing removed
+    assert "--outdated" in capsys.readouterr().err
+    with ResultStore(path) as s:
+        assert len(s) == 3
+    room = rooms_dir / "paper-sim.toml"
     assert cli("store", "prune", "--store", str(path), "--room", str(room)) == 0
     assert "removed 0 runs" in capsys.readouterr().out  # the rows belong to another room hash
     bad = tmp_path / "bad.sqlite"

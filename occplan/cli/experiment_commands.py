@@ -1,7 +1,7 @@
 """CLI commands of the experiment engine: `sweep`, `store info|export|prune`.
 
-A thin layer over occplan.engine.sweep, occplan.engine.executors, occplan.engine.store and occplan.engine.paper:
-parsing, progress, tables and files only.
+A thin layer over occplan.engine.sweep, occplan.engine.executors and occplan.engine.store: parsing,
+progress, tables and files only.
 """
 
 from __future__ import annotations
@@ -21,14 +21,13 @@ from rich.table import Table
 from occplan.cli.app import app, console, err_console
 from occplan.cli.options import STORE_HELP, cli_executor, ensure_out_dir
 from occplan.errors import InputError
+from occplan.output.format import format_number
+from occplan.output.labels import camera_set_label
 
 
-def _fmt(x: float, digits: int = 2) -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return "-"
-    if isinstance(x, float) and math.isinf(x):
-        return "inf"
-    return f"{x:.{digits}f}"
+def _fmt(x: float) -> str:
+    """Two decimals; `-` for a missing value, `inf` for an infinite one."""
+    return format_number(x, 2, fixed=True, missing="-", show_inf=True)
 
 
 def _ci(mean: float, ci: tuple[float, float]) -> str:
@@ -41,8 +40,6 @@ def _ci(mean: float, ci: tuple[float, float]) -> str:
 def summary_table(room: Any, summaries: list[Any], title: str) -> Table:
     """One row per configuration: mean RMSE_tr over runs with the half-width of its 95% CI."""
     from rich import box
-
-    from occplan.engine.sweep import camera_set_label
 
     t = Table(
         title=title,
@@ -69,7 +66,7 @@ def summary_table(room: Any, summaries: list[Any], title: str) -> Table:
         t.add_row(
             escape(camera_set_label(room, s.cameras)),
             str(s.n_cameras),
-            s.prior,
+            str(s.prior),
             str(s.n_occluders),
             str(s.runs),
             _fmt(s.rmse_tr),
@@ -101,8 +98,6 @@ SUMMARY_COLUMNS = (
 
 def write_summaries(out: Path, room: Any, result: Any, settings: dict[str, Any]) -> None:
     """sweep.csv (one row per configuration) and sweep.json (configurations and every run)."""
-    from occplan.engine.sweep import camera_set_label
-
     out.mkdir(parents=True, exist_ok=True)
     summaries = result.summaries()
     with (out / "sweep.csv").open("w", newline="") as fh:
@@ -113,7 +108,7 @@ def write_summaries(out: Path, room: Any, result: Any, settings: dict[str, Any])
                 [
                     " ".join(s.cameras),
                     s.n_cameras,
-                    s.prior,
+                    str(s.prior),
                     s.n_occluders,
                     s.runs,
                     s.config.steps,
@@ -138,7 +133,7 @@ def write_summaries(out: Path, room: Any, result: Any, settings: dict[str, Any])
             {"label": camera_set_label(room, s.cameras), **s.to_dict()} for s in summaries
         ],
         "runs": [
-            {"key": r.config.key(), "config": r.config.to_dict(), "result": r.values}
+            {"key": r.config.key(), "config": r.config.to_dict(), "result": r.result.to_dict()}
             for r in result.records
         ],
     }
@@ -190,16 +185,11 @@ def sweep(
 
     Same numbers whichever executor and worker count.
     """
+    from occplan.cli.parsing import parse_camera_sets, parse_int_list, parse_priors
     from occplan.engine.store import open_store
-    from occplan.engine.sweep import (
-        Sweep,
-        SweepInterrupted,
-        parse_camera_sets,
-        parse_int_list,
-        parse_priors,
-        run_sweep,
-    )
+    from occplan.engine.sweep import Sweep, SweepInterrupted, run_sweep
     from occplan.model.room import load_room
+    from occplan.output.progress import RichProgress
 
     room = load_room(room_file)
     ensure_out_dir(out)
@@ -220,7 +210,8 @@ def sweep(
     with open_store(store) as st:
         try:
             with ex:
-                result = run_sweep(room, sw, store=st, executor=ex, progress=not json_out)
+                bar = None if json_out else RichProgress("runs", err_console)
+                result = run_sweep(room, sw, store=st, executor=ex, progress=bar)
         except SweepInterrupted as exc:
             err_console.print(f"[yellow]{escape(str(exc))}[/]", highlight=False, soft_wrap=True)
             raise typer.Exit(130) from None
@@ -279,8 +270,8 @@ def store_info(store: Path = typer.Option(None, "--store", help=STORE_HELP)) -> 
     """Runs, rooms, model versions and size of the store."""
     import datetime as dt
 
+    from occplan.engine.config import MODEL_VERSION
     from occplan.engine.store import open_store
-    from occplan.engine.sweep import MODEL_VERSION
 
     with open_store(store, create=False) as st:
         info = st.info()
@@ -345,9 +336,14 @@ def store_prune(
     dry_run: bool = typer.Option(False, "--dry-run", help="Only count what would be removed."),
 ) -> None:
     """Remove runs matching every given filter (at least one)."""
+    from occplan.engine.config import MODEL_VERSION
     from occplan.engine.store import open_store
-    from occplan.engine.sweep import MODEL_VERSION
 
+    if model_version is None and not outdated and older_than is None and room is None:
+        raise InputError(
+            "store prune: give at least one filter (--model-version, --outdated, --older-than, "
+            "--room)"
+        )
     room_hash = None
     if room is not None:
         if Path(room).is_file():

@@ -1,16 +1,16 @@
 """CLI command `track`: R full runs (world, priors, ASIR tracker) and their RMSE_tr. Thin layer over
-occplan.engine.run."""
+occplan.engine.track (parse, call `track_runs`, print the table or JSON, draw run 0)."""
 
 from __future__ import annotations
 
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import typer
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
 from occplan.cli.app import app, console, err_console
@@ -42,93 +42,50 @@ def track_command(
 ) -> None:
     """Track the object through R simulated runs (paper sections 4-5) and report RMSE_tr, the RMS of
     the 2-D tracking error over all steps, with a 95% interval over runs."""
-    from occplan.engine.run import run_detailed
-    from occplan.engine.stats import t_interval
-    from occplan.errors import InputError
+    from occplan.engine.track import track_runs
     from occplan.model.room import load_room
-    from occplan.model.visibility import build_visibility
-    from occplan.model.world import resolve_cameras
-    from occplan.priors.produce import parse_prior
-    from occplan.seeding import run_seed
+    from occplan.output.progress import TrackBars
     from occplan.tracking.filter import TrackerSettings
 
     room = load_room(room_path)
-    m = room.crowd.count if occluders is None else occluders
-    if m < 0:
-        raise InputError(f"--occluders: must not be negative, got {m}")
-    if steps < 1:
-        raise InputError(f"--steps: must be at least 1, got {steps}")
-    if runs < 1:
-        raise InputError(f"--runs: must be at least 1, got {runs}")
-    spec = parse_prior(prior)
     settings = TrackerSettings(n_particles=particles, resampler=resampler)
-    cams = resolve_cameras(room, cameras)
-    vis = build_visibility(room, cams)
-
-    results, first = [], None
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeRemainingColumn(),
-        console=err_console,
-        transient=True,
-        disable=json_out and not err_console.is_terminal,
-    ) as bar:
-        all_runs = bar.add_task("runs", total=runs)
-        for r in range(runs):
-            task = bar.add_task(f"run {r + 1}/{runs} steps", total=steps)
-            detail = run_detailed(
-                room,
-                cams,
-                m,
-                spec,
-                steps,
-                run_seed(seed, r),
-                settings,
-                visibility=vis,
-                progress=lambda n, task=task: bar.update(task, advance=n),
-            )
-            bar.remove_task(task)
-            bar.update(all_runs, advance=1)
-            results.append(detail.result)
-            if r == 0:
-                first = detail
-    rmse_runs = [x.rmse_tr for x in results]
-    mean, lo, hi = t_interval(rmse_runs)
-    ci = (lo, hi)
+    with TrackBars(runs, err_console, disable=json_out and not err_console.is_terminal) as bars:
+        summary = track_runs(
+            room, cameras, occluders, prior, steps, runs, seed, settings, progress=bars
+        )
+    mean, lo, hi = summary.rmse_tr
     out = {
         "rmse_tr": mean,
-        "rmse_tr_runs": rmse_runs,
-        "rmse_tr_ci95": [_finite(ci[0]), _finite(ci[1])],
-        "rmse_occ": float(np.mean([x.rmse_occ for x in results])),
-        "rmse_max": float(np.mean([x.rmse_max for x in results])),
-        "prior": str(spec),
-        "cameras": list(cams.ids),
-        "occluders": m,
+        "rmse_tr_runs": summary.rmse_tr_runs,
+        "rmse_tr_ci95": [_finite(lo), _finite(hi)],
+        "rmse_occ": summary.rmse_occ,
+        "rmse_max": summary.rmse_max,
+        "prior": str(summary.prior),
+        "cameras": list(summary.cameras),
+        "occluders": summary.n_occluders,
         "particles": particles,
         "steps": steps,
         "runs": runs,
         "seed": seed,
-        "recoveries": int(sum(x.recoveries for x in results)),
-        "seconds": float(sum(x.seconds for x in results)),
-        "ms_per_step": float(np.mean([x.ms_per_step for x in results])),
+        "recoveries": summary.recoveries,
+        "seconds": summary.seconds,
+        "ms_per_step": summary.ms_per_step,
     }
     if plot is not None:
-        _plot_run(room, first, plot)
+        _plot_run(room, summary.first, plot)
     if json_out:
         console.print_json(json.dumps(out))
         return
     table = Table(
-        title=f"{room.name}: cameras {','.join(cams.ids)}, M = {m}, prior {spec}, "
-        f"L = {particles}, T = {steps}"
+        title=f"{room.name}: cameras {','.join(summary.cameras)}, M = {summary.n_occluders}, "
+        f"prior {summary.prior}, L = {particles}, T = {steps}"
     )
     for col in ("run", "seed", "RMSE_tr", "RMSE_occ", "unseen", "recoveries", "ms/step"):
         table.add_column(col, justify="right")
-    for r, x in enumerate(results):
+    for r, (x, run_seed) in enumerate(zip(summary.results, summary.seeds, strict=True)):
         table.add_row(
             str(r),
-            str(run_seed(seed, r)),
+            str(run_seed),
             f"{x.rmse_tr:.3f}",
             f"{x.rmse_occ:.3f}",
             f"{100 * x.unseen_share:.1f}%",
@@ -136,12 +93,10 @@ def track_command(
             f"{x.ms_per_step:.2f}",
         )
     console.print(table)
-    ci_txt = (
-        f" (95% CI {ci[0]:.3f} .. {ci[1]:.3f} over {runs} runs)" if math.isfinite(ci[0]) else ""
-    )
+    ci_txt = f" (95% CI {lo:.3f} .. {hi:.3f} over {runs} runs)" if math.isfinite(lo) else ""
     console.print(
-        f"RMSE_tr = {mean:.3f}{ci_txt}; RMSE_occ = {out['rmse_occ']:.3f}, "
-        f"RMSE_max = {out['rmse_max']:.3f} ({room.units})",
+        f"RMSE_tr = {mean:.3f}{ci_txt}; RMSE_occ = {summary.rmse_occ:.3f}, "
+        f"RMSE_max = {summary.rmse_max:.3f} ({room.units})",
         highlight=False,
     )
     if plot is not None:
@@ -152,7 +107,7 @@ def _finite(v: float) -> float | None:
     return float(v) if math.isfinite(v) else None
 
 
-def _plot_run(room, detail, path: Path) -> None:
+def _plot_run(room: Any, detail: Any, path: Path) -> None:
     from matplotlib.figure import Figure
 
     from occplan.output.plot import draw_plan

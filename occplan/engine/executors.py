@@ -1,7 +1,7 @@
 """Where runs execute: a local process pool or a Dask distributed cluster.
 
 Both executors have one method, `map_unordered(room, configs, run_fn)`, a generator of
-`(config, result_dict)` pairs in completion order. Closing the generator early (an exception or
+`(config, result)` pairs (the run function's typed result) in completion order. Closing the generator early (an exception or
 Ctrl-C in the consumer) cancels the runs not yet started. A run's result depends only on its
 config, so every executor and worker count gives the same numbers.
 
@@ -23,8 +23,9 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from occplan.engine.sweep import RunConfig, RunFunction, execute
-from occplan.errors import InputError, WorkerError
+from occplan.engine.config import RunConfig
+from occplan.engine.execute import RunFunction, execute
+from occplan.errors import ParameterError, WorkerError
 from occplan.model.room import Room
 
 EXECUTORS = ("local", "dask")
@@ -51,7 +52,7 @@ class LocalExecutor:
 
     def __init__(self, workers: int | None = None) -> None:
         if workers is not None and workers < 1:
-            raise InputError(f"--workers: must be at least 1, got {workers}")
+            raise ParameterError("workers", f"must be at least 1, got {workers}")
         self.workers = workers or default_workers()
         self._pool: ProcessPoolExecutor | None = None
 
@@ -67,7 +68,7 @@ class LocalExecutor:
             ctx = mp.get_context(method)
             if method == "forkserver":
                 # Workers fork from a server that imported the simulation code once.
-                modules = ["occplan.engine.sweep", "occplan.engine.run"]
+                modules = ["occplan.engine.execute"]
                 if run_fn is not None and getattr(run_fn, "__module__", None):
                     modules.append(run_fn.__module__)
                 ctx.set_forkserver_preload(modules)
@@ -78,7 +79,7 @@ class LocalExecutor:
 
     def map_unordered(
         self, room: Room, configs: Sequence[RunConfig], run_fn: RunFunction | None = None
-    ) -> Iterator[tuple[RunConfig, dict[str, Any]]]:
+    ) -> Iterator[tuple[RunConfig, Any]]:
         configs = list(configs)
         if self.workers == 1 or len(configs) <= 1:
             for c in configs:
@@ -87,17 +88,17 @@ class LocalExecutor:
         pool = self._get_pool(run_fn)
         # Keep at most a few runs queued per worker, so cancelling on Ctrl-C is immediate and a
         # broken pool loses little.
-        pending: dict[Future[dict[str, Any]], RunConfig] = {}
+        pending: dict[Future[Any], RunConfig] = {}
         it = iter(configs)
         window = 2 * self.workers
         finished = False
         try:
             while True:
                 while len(pending) < window:
-                    c = next(it, None)
-                    if c is None:
+                    nxt = next(it, None)
+                    if nxt is None:
                         break
-                    pending[pool.submit(execute, room, c, run_fn)] = c
+                    pending[pool.submit(execute, room, nxt, run_fn)] = nxt
                 if not pending:
                     break
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -141,28 +142,33 @@ class LocalExecutor:
 
 
 def tls_security(
-    ca_file: str | None = None, cert: str | None = None, key: str | None = None
+    tls_ca_file: str | None = None, tls_cert: str | None = None, tls_key: str | None = None
 ) -> Any:
-    """`distributed.Security` for a `tls://` scheduler: the given files, else Dask's configuration
-    (`distributed.comm.tls.*`, e.g. the DASK_DISTRIBUTED__COMM__TLS__CA_FILE environment variable)."""
+    """`distributed.Security` for a `tls://` scheduler: the given files (CA, client certificate,
+    client key), else Dask's configuration (`distributed.comm.tls.*`, e.g. the
+    DASK_DISTRIBUTED__COMM__TLS__CA_FILE environment variable)."""
     from distributed import Security
 
     kwargs: dict[str, Any] = {"require_encryption": True}
-    if ca_file:
-        kwargs["tls_ca_file"] = ca_file
-    if cert:
-        kwargs["tls_client_cert"] = cert
-    if key:
-        kwargs["tls_client_key"] = key
+    if tls_ca_file:
+        kwargs["tls_ca_file"] = tls_ca_file
+    if tls_cert:
+        kwargs["tls_client_cert"] = tls_cert
+    if tls_key:
+        kwargs["tls_client_key"] = tls_key
     sec = Security(**kwargs)
     if not sec.tls_ca_file:
-        raise InputError(
-            "--scheduler: a tls:// scheduler needs a CA file (--tls-ca-file, or the Dask setting "
-            "distributed.comm.tls.ca-file)"
+        raise ParameterError(
+            "tls_ca_file",
+            "a tls:// scheduler needs a CA file (or the Dask setting distributed.comm.tls.ca-file)",
         )
-    for path in (sec.tls_ca_file, sec.tls_client_cert, sec.tls_client_key):
+    for name, path in (
+        ("tls_ca_file", sec.tls_ca_file),
+        ("tls_cert", sec.tls_client_cert),
+        ("tls_key", sec.tls_client_key),
+    ):
         if path and not os.path.exists(path):
-            raise InputError(f"--scheduler: TLS file not found: {path}")
+            raise ParameterError(name, f"TLS file not found: {path}")
     return sec
 
 
@@ -181,7 +187,7 @@ class DaskExecutor:
         client: Any = None,
     ) -> None:
         if workers is not None and workers < 1:
-            raise InputError(f"--workers: must be at least 1, got {workers}")
+            raise ParameterError("workers", f"must be at least 1, got {workers}")
         self.scheduler = scheduler
         self.workers = workers
         self.security = security
@@ -214,9 +220,9 @@ class DaskExecutor:
             try:
                 return Client(addr, security=sec, timeout="20s")
             except (OSError, TimeoutError) as exc:
-                raise InputError(f"--scheduler: cannot reach {addr} ({exc})") from None
+                raise ParameterError("scheduler", f"cannot reach {addr} ({exc})") from None
             except ValueError as exc:
-                raise InputError(f"--scheduler: {addr}: {exc}") from None
+                raise ParameterError("scheduler", f"{addr}: {exc}") from None
         n = self.workers or default_workers()
         # tcp on loopback even for threads-only clusters (processes=False would default to inproc)
         kwargs: dict[str, Any] = {"protocol": "tcp://"}
@@ -234,7 +240,7 @@ class DaskExecutor:
 
     def map_unordered(
         self, room: Room, configs: Sequence[RunConfig], run_fn: RunFunction | None = None
-    ) -> Iterator[tuple[RunConfig, dict[str, Any]]]:
+    ) -> Iterator[tuple[RunConfig, Any]]:
         from distributed import as_completed
 
         configs = list(configs)
@@ -273,11 +279,12 @@ def make_executor(
     scheduler: str | None = None,
     security: Any = None,
 ) -> LocalExecutor | DaskExecutor:
-    """The executor the CLI's `--executor`, `--workers` and `--scheduler` options describe."""
+    """The executor of `kind` (one of `EXECUTORS`) with `workers` processes, on the Dask
+    `scheduler` at that address (dask only; a LocalCluster when None)."""
     if kind == "local":
         if scheduler:
-            raise InputError("--scheduler: only with --executor dask")
+            raise ParameterError("scheduler", "only with the dask executor")
         return LocalExecutor(workers)
     if kind == "dask":
         return DaskExecutor(scheduler, workers, security=security)
-    raise InputError(f"--executor: {kind!r} is not one of {', '.join(EXECUTORS)}")
+    raise ParameterError("executor", f"{kind!r} is not one of {', '.join(EXECUTORS)}")

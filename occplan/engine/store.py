@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from occplan.errors import InputError
+from occplan.errors import InputError, ParameterError
 
 DEFAULT_PATH = Path(".occplan") / "results.sqlite"
 STORE_FORMAT = "occplan-results/1"
@@ -368,7 +368,8 @@ class ResultStore:
         dry_run: bool = False,
     ) -> int:
         """Delete the runs matching every given filter; returns how many (at least one filter)."""
-        where, args = [], []
+        where: list[str] = []
+        args: list[Any] = []
         if model_version is not None:
             where.append("model_version = ?")
             args.append(model_version)
@@ -382,7 +383,10 @@ class ResultStore:
             where.append("room_hash LIKE ?")
             args.append(room_hash + "%")
         if not where:
-            raise InputError("store prune: give at least one filter (see --help)")
+            raise ParameterError(
+                "filters",
+                "give at least one (model_version, not_model_version, older_than_s, room_hash)",
+            )
         cond = " AND ".join(where)
         if dry_run:
             return int(

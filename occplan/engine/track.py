@@ -1,0 +1,138 @@
+"""R full runs of one configuration, kept in detail (what `occplan track` shows; sections 4-5).
+
+`track_runs` simulates run r of a configuration with the world seed `run_seed(seed, r)` (as a
+sweep does), keeps every run's `RunResult` and run 0's `RunDetail` (trace, priors, estimates, for
+a plot), and summarises them: mean RMSE_tr over runs with its two-sided Student-t 95% interval
+(`occplan.engine.stats.t_interval`), mean RMSE_occ and RMSE_max, recoveries and timings. The room's
+visibility map is built once and shared by the runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from occplan.engine.run import RunDetail, RunResult, run_detailed
+from occplan.engine.stats import Interval, t_interval
+from occplan.errors import ParameterError
+from occplan.model.camera import Cameras
+from occplan.model.room import Mount, Room
+from occplan.model.visibility import build_visibility
+from occplan.model.world import resolve_cameras
+from occplan.prior_spec import PriorSpec
+from occplan.seeding import run_seed
+from occplan.tracking.filter import TrackerSettings
+
+__all__ = ["TrackProgress", "TrackSummary", "track_runs"]
+
+
+class TrackProgress(Protocol):
+    """Hears of the runs' progress: `run_started(run, steps)`, `advanced(steps)` as the tracker
+    goes, `run_finished(run)`. The CLI draws it as progress bars."""
+
+    def run_started(self, run: int, steps: int) -> None: ...
+
+    def advanced(self, steps: int) -> None: ...
+
+    def run_finished(self, run: int) -> None: ...
+
+
+@dataclass(frozen=True, eq=False)
+class TrackSummary:
+    """The runs of one configuration: each run's result and seed, run 0 in detail, aggregates."""
+
+    cameras: tuple[str, ...]  # mount ids
+    prior: PriorSpec
+    n_occluders: int
+    steps: int
+    settings: TrackerSettings
+    seed: int  # base seed; run r used run_seed(seed, r)
+    seeds: tuple[int, ...]
+    results: tuple[RunResult, ...]
+    first: RunDetail  # run 0, for plots
+    rmse_tr: Interval  # mean RMSE_tr over runs and its two-sided 95% interval
+    rmse_occ: float  # mean over runs
+    rmse_max: float  # mean over runs
+    recoveries: int  # total over runs
+    seconds: float  # total over runs
+    ms_per_step: float  # mean over runs (the tracker alone)
+
+    @property
+    def runs(self) -> int:
+        return len(self.results)
+
+    @property
+    def rmse_tr_runs(self) -> list[float]:
+        return [r.rmse_tr for r in self.results]
+
+
+def track_runs(
+    room: Room,
+    cameras: Cameras | Sequence[Mount] | str | int | None,
+    n_occluders: int | None,
+    prior: PriorSpec | str,
+    steps: int,
+    runs: int = 1,
+    seed: int = 0,
+    settings: TrackerSettings | None = None,
+    progress: TrackProgress | None = None,
+) -> TrackSummary:
+    """Runs 0..runs-1 of `cameras` with M = `n_occluders` people (None: the room's crowd.count),
+    priors of mode `prior`, `steps` steps and the tracker `settings`, on the world seeds
+    `run_seed(seed, r)`."""
+    m = room.crowd.count if n_occluders is None else int(n_occluders)
+    if m < 0:
+        raise ParameterError("n_occluders", f"must not be negative, got {m}")
+    if steps < 1:
+        raise ParameterError("steps", f"must be at least 1, got {steps}")
+    if runs < 1:
+        raise ParameterError("runs", f"must be at least 1, got {runs}")
+    spec = PriorSpec.of(prior)
+    settings = TrackerSettings() if settings is None else settings
+    cams = resolve_cameras(room, cameras)
+    vis = build_visibility(room, cams)
+
+    results: list[RunResult] = []
+    seeds: list[int] = []
+    first: RunDetail | None = None
+    for r in range(runs):
+        seeds.append(run_seed(seed, r))
+        if progress is not None:
+            progress.run_started(r, steps)
+        detail = run_detailed(
+            room,
+            cams,
+            m,
+            spec,
+            steps,
+            seeds[-1],
+            settings,
+            visibility=vis,
+            progress=None if progress is None else progress.advanced,
+        )
+        if progress is not None:
+            progress.run_finished(r)
+        results.append(detail.result)
+        if r == 0:
+            first = detail
+    assert first is not None  # runs >= 1
+    return TrackSummary(
+        cameras=tuple(cams.ids),
+        prior=spec,
+        n_occluders=m,
+        steps=steps,
+        settings=settings,
+        seed=seed,
+        seeds=tuple(seeds),
+        results=tuple(results),
+        first=first,
+        rmse_tr=t_interval([x.rmse_tr for x in results]),
+        rmse_occ=float(np.mean([x.rmse_occ for x in results])),
+        rmse_max=float(np.mean([x.rmse_max for x in results])),
+        recoveries=int(sum(x.recoveries for x in results)),
+        seconds=float(sum(x.seconds for x in results)),
+        ms_per_step=float(np.mean([x.ms_per_step for x in results])),
+    )
