@@ -17,10 +17,12 @@ import time
 from pathlib import Path
 
 from occplan.engine.executors import default_workers, make_executor
-from occplan.engine.paper import PAPER_FIDELITY, ROOMS_DIR
+from occplan.engine.fidelity import FIDELITIES
 from occplan.engine.store import ResultStore
 from occplan.engine.sweep import Sweep, run_sweep
+from occplan.model.bundled import rooms_dir
 from occplan.model.room import load_room, select_mounts
+from occplan.output.progress import RichProgress
 
 
 def main() -> None:
@@ -33,8 +35,8 @@ def main() -> None:
     ap.add_argument("--store", type=Path, default=None, help="default: a fresh temporary store")
     args = ap.parse_args()
 
-    room = load_room(ROOMS_DIR / "paper-sim-open.toml")
-    levels = PAPER_FIDELITY.sigma_levels
+    room = load_room(rooms_dir() / "paper-sim-open.toml")
+    levels = FIDELITIES["paper"].figures.sigma_levels
     priors = ("perfect", *(f"sigma-v={s:g}" for s in levels), "none")
     sweep = Sweep(
         room=room,
@@ -56,7 +58,7 @@ def main() -> None:
         path = args.store or Path(tmp) / "bench.sqlite"
         with ResultStore(path) as store, make_executor(args.executor, workers) as ex:
             t0 = time.perf_counter()
-            first = run_sweep(room, sweep, store=store, executor=ex, progress=True)
+            first = run_sweep(room, sweep, store=store, executor=ex, progress=RichProgress())
             t_first = time.perf_counter() - t0
         with ResultStore(path) as store:
             t0 = time.perf_counter()
@@ -75,7 +77,7 @@ def main() -> None:
     for s in first.summaries():
         lo, hi = s.rmse_tr_ci95
         print(
-            f"  {s.prior:>12}  RMSE_occ {s.rmse_occ:6.2f}  RMSE_tr {s.rmse_tr:6.2f}  "
+            f"  {s.prior!s:>12}  RMSE_occ {s.rmse_occ:6.2f}  RMSE_tr {s.rmse_tr:6.2f}  "
             f"[{lo:6.2f}, {hi:6.2f}]"
         )
 

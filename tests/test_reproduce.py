@@ -1,9 +1,12 @@
-"""The paper's figures: curve helpers, the lab path, and quick reproductions end to end."""
+"""The paper's figures: curve helpers, the lab path, and quick reproductions end to end (the
+Markdown and the headline say what the CSV holds)."""
 
 from __future__ import annotations
 
+import ast
 import csv
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -11,21 +14,20 @@ import numpy as np
 import pytest
 import shapely
 
+import occplan
 from occplan.cli import main
-from occplan.engine.paper import (
-    COLUMNS,
+from occplan.engine.fidelity import FIDELITIES
+from occplan.engine.paper import PaperExperiments, fig15, lab_path
+from occplan.engine.paper_analysis import (
     FIG15_STEPS,
-    QUICK_FIDELITY,
-    Context,
     crossing_with_diagonal,
-    fig15,
-    lab_path,
     required_rmse_occ,
 )
 from occplan.engine.store import ResultStore
 from occplan.model.room import load_room
+from occplan.output.paper_figures import COLUMNS, write_figure
 
-ROOMS = Path(__file__).resolve().parent.parent / "rooms"
+SQRT2 = math.sqrt(2.0)
 
 
 def cli(*args: str) -> int:
@@ -35,6 +37,24 @@ def cli(*args: str) -> int:
     except SystemExit as exc:
         return int(exc.code or 0)
     return 0
+
+
+def md_tables(text: str) -> list[list[dict[str, str]]]:
+    """Every Markdown table of `text`, as rows of header -> cell."""
+    tables, lines = [], text.splitlines()
+    i = 0
+    while i < len(lines):
+        if lines[i].startswith("|") and i + 1 < len(lines) and lines[i + 1].startswith("|---"):
+            head = [c.strip() for c in lines[i].strip("|").split("|")]
+            rows, i = [], i + 2
+            while i < len(lines) and lines[i].startswith("|"):
+                cells = [c.strip() for c in lines[i].strip("|").split("|")]
+                rows.append(dict(zip(head, cells, strict=True)))
+                i += 1
+            tables.append(rows)
+        else:
+            i += 1
+    return tables
 
 
 def test_crossing_with_the_diagonal_interpolates_the_first_crossing():
@@ -54,10 +74,14 @@ def test_required_prior_accuracy():
     )
     assert required_rmse_occ(x, np.array([3.2, 4, 5, 6]), 3.0)[1] == "unreachable"
     assert required_rmse_occ(x, np.array([1.0, 1.5, 2, 2.5]), 3.0) == (21.0, "no-prior-needed")
+    # the target met exactly at a level is still met there; the curve leaves it just after
+    assert required_rmse_occ(x, np.array([2.0, 3.0, 4.0, 6.0]), 3.0) == pytest.approx(
+        (2.0, "reached")
+    )
 
 
-def test_the_lab_path_is_a_closed_walkable_loop():
-    room = load_room(ROOMS / "paper-lab.toml")
+def test_the_lab_path_is_a_closed_walkable_loop(rooms_dir):
+    room = load_room(rooms_dir / "paper-lab.toml")
     path = lab_path(room)
     assert path.shape == (FIG15_STEPS, 2)
     assert shapely.contains_xy(room.free_floor, path[:, 0], path[:, 1]).all()
@@ -80,6 +104,10 @@ def _check_outputs(out: Path, name: str) -> list[dict[str, str]]:
     return rows
 
 
+def _num(text: str) -> float:
+    return float(re.match(r"-?[0-9.]+", text).group(0))
+
+
 def test_reproduce_fig10_quick_from_the_cli(tmp_path, capsys):
     out = tmp_path / "figs"
     store = tmp_path / "r.sqlite"
@@ -91,9 +119,45 @@ def test_reproduce_fig10_quick_from_the_cli(tmp_path, capsys):
     assert {r["prior"] for r in rows} >= {"perfect", "none", "sigma-v=8"}
     occ = [float(r["rmse_occ"]) for r in rows]
     assert occ == sorted(occ) and occ[0] == 0.0
+    by_prior = {r["prior"]: r for r in rows}
+
     md = (out / "fig10.md").read_text()
-    assert "2.35" in md and "3.72" in md and "21.3" in md  # the paper's numbers beside ours
-    assert "fig10" in capsys.readouterr().out
+    assert "Command: `occplan reproduce fig10 --quick`" in md and "fidelity `quick`" in md
+    versus, per_run = md_tables(md)
+    # the per-configuration table shows the CSV's numbers
+    assert [r["configuration"] for r in per_run] == [r["prior"] for r in rows]
+    for m, c in zip(per_run, rows, strict=True):
+        assert int(m["runs"]) == int(c["runs"])
+        assert float(m["RMSE_tr"]) == pytest.approx(float(c["rmse_tr"]), abs=0.0051)
+        assert float(m["RMSE_occ"]) == pytest.approx(float(c["rmse_occ"]), abs=0.0051)
+        lo, hi = (float(v) for v in re.fullmatch(r"(-?\S+) - (-?\S+)", m["95% CI"]).groups())
+        assert (lo, hi) == pytest.approx((float(c["ci95_lo"]), float(c["ci95_hi"])), abs=0.0051)
+    # the comparison with the paper is computed from the same curve
+    ours = {r["quantity"]: r for r in versus}
+    perfect, none = float(by_prior["perfect"]["rmse_tr"]), float(by_prior["none"]["rmse_tr"])
+    ratio = none / perfect
+    cross = crossing_with_diagonal(np.array(occ), np.array([float(r["rmse_tr"]) for r in rows]))
+    assert float(ours["RMSE_tr none / perfect"]["ours (2-D RMSE)"]) == pytest.approx(
+        ratio, abs=0.006
+    )
+    assert float(ours["RMSE_tr, no priors"]["ours (2-D RMSE)"]) == pytest.approx(none, abs=0.006)
+    rmse_max = float(by_prior["none"]["rmse_occ"])  # no priors sit at RMSE_max
+    assert float(ours["RMSE_max (no static occluder)"]["ours ÷ √2 (per axis)"]) == pytest.approx(
+        rmse_max / SQRT2, abs=0.006
+    )
+    crossing_cell = ours["RMSE_tr = RMSE_occ at"]["ours (2-D RMSE)"]
+    if math.isfinite(cross):
+        assert float(crossing_cell) == pytest.approx(cross, abs=0.006)
+    else:
+        assert crossing_cell == "-"
+    # and so is the headline the command prints
+    printed = " ".join(capsys.readouterr().out.split())  # the console wraps long lines
+    head = re.search(r"none/perfect (\S+) \(paper 2.35\), crossing (\S+) per axis", printed)
+    assert head, printed
+    assert float(head.group(1)) == pytest.approx(ratio, abs=0.006)
+    if math.isfinite(cross):
+        assert float(head.group(2)) == pytest.approx(cross / SQRT2, abs=0.006)
+
     # everything is in the store now: a repeat computes nothing
     with ResultStore(store) as s:
         n = len(s)
@@ -103,12 +167,48 @@ def test_reproduce_fig10_quick_from_the_cli(tmp_path, capsys):
 
 
 def test_reproduce_fig15_smaller_still(tmp_path):
-    fid = replace(QUICK_FIDELITY, fig15_runs=1, fig15_n_cameras=(2, 8), fig15_particles=100)
-    ctx = Context(out=tmp_path, fidelity=fid)
-    res = fig15(ctx)
+    quick = FIDELITIES["quick"]
+    effort = replace(quick.figures, fig15_runs=1, fig15_n_cameras=(2, 8), fig15_particles=100)
+    result = fig15(PaperExperiments(replace(quick, figures=effort)))
+    done = write_figure(result, tmp_path)
     rows = _check_outputs(tmp_path, "fig15")
     assert len(rows) == 2 * 3
     for r in rows:
         for k in ("rmse_tr", "rmse_occ", "rmse_max"):
             assert math.isfinite(float(r[k]))
-    assert "61.8" in res.markdown.read_text()
+    md = done.markdown.read_text()
+    assert "Command:" not in md  # no command line through the Python API
+    versus, by_n = md_tables(md)
+    # the N x prior table holds the CSV's RMSE_tr
+    csv_tr = {(int(r["n_cameras"]), r["prior"]): float(r["rmse_tr"]) for r in rows}
+    assert {int(m["N"]) for m in by_n} == {2, 8}
+    for m in by_n:
+        for prior in result.priors:
+            assert float(m[prior]) == pytest.approx(csv_tr[(int(m["N"]), prior)], abs=0.0051)
+    # RMSE_max beside the paper's and in the headline: the mean over the CSV's configurations
+    rmax = float(np.mean([float(r["rmse_max"]) for r in rows]))
+    assert float(versus[0]["ours (2-D RMSE)"]) == pytest.approx(rmax, abs=0.051)
+    head = re.match(r"per axis: RMSE_max (\S+) in", done.headline)
+    assert float(head.group(1)) == pytest.approx(rmax / SQRT2, abs=0.051)
+    assert result.sigma_v > 0 and f"sigma-v={result.sigma_v:g}" in {r["prior"] for r in rows}
+
+
+def test_no_module_sets_the_matplotlib_backend_or_uses_pyplot():
+    """Importing occplan leaves a caller's matplotlib alone: no `matplotlib.use`, no pyplot (its
+    figure manager is global state); figures are `matplotlib.figure.Figure` objects."""
+    package = Path(occplan.__file__).parent
+    offenders = []
+    for path in sorted(package.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+                f = node.func
+                if f.attr == "use" and isinstance(f.value, ast.Name) and f.value.id == "matplotlib":
+                    offenders.append(f"{path.name}:{node.lineno} matplotlib.use")
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+            if any(n == "matplotlib.pyplot" for n in names):
+                offenders.append(f"{path.name}:{node.lineno} imports pyplot")
+    assert not offenders

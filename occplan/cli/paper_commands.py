@@ -41,9 +41,11 @@ def reproduce(
     store: Path = typer.Option(None, "--store", help=STORE_HELP),
 ) -> None:
     """Reproduce the paper's figures 9-13 and 15: a CSV, a PNG and a Markdown section each."""
-    from occplan.engine.paper import FIGURES, reproduce_figures
+    from occplan.engine.fidelity import fidelity_of
+    from occplan.engine.paper import FIGURES
     from occplan.engine.store import open_store
     from occplan.engine.sweep import SweepInterrupted
+    from occplan.output.paper_figures import reproduce_figures
 
     names: list[str] = []
     for f in figures:
@@ -60,6 +62,8 @@ def reproduce(
                     f"reproduce: unknown figure {part!r}; use {', '.join(FIGURES)} or all"
                 )
     names = list(dict.fromkeys(names))
+    level = fidelity_of(fidelity if fidelity is not None else ("quick" if quick else "paper"))
+    rerun = {"quick": " --quick", "paper": ""}.get(level.name, f" --fidelity {level.name}")
     ensure_out_dir(out)
     ex = cli_executor(executor, workers, scheduler, (None, None, None))
     with open_store(store) as st:
@@ -68,12 +72,12 @@ def reproduce(
                 done = reproduce_figures(
                     names,
                     out,
-                    quick=quick,
-                    fidelity=fidelity,
+                    fidelity=level,
                     store=st,
                     executor=ex,
                     progress=True,
                     console=console,
+                    command="occplan reproduce {fig}" + rerun,
                 )
         except SweepInterrupted as exc:
             err_console.print(f"[yellow]{escape(str(exc))}[/]", highlight=False, soft_wrap=True)

@@ -1,4 +1,5 @@
-"""The planner report's figures (matplotlib, Agg): one function per figure, each returning a Figure.
+"""The planner report's figures: one function per figure, each returning a `matplotlib.figure.Figure`
+(drawn without pyplot, so a caller's matplotlib state and backend are left alone).
 
 - `plan_figure`: the floor plan, every candidate mount, the chosen cameras with their FOVs and the
   floor coloured by how many chosen cameras see it (static occluders and walls included).
@@ -16,18 +17,17 @@ from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+import shapely
+from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap, LogNorm
+from matplotlib.figure import Figure
+from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import shapely  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from occplan.model.camera import Cameras  # noqa: E402
-from occplan.model.visibility import VisibilityMap  # noqa: E402
-from occplan.planning import placement  # noqa: E402
-from occplan.planning.plan import Configuration, Plan  # noqa: E402
+from occplan.model.camera import Cameras
+from occplan.model.visibility import VisibilityMap
+from occplan.planning import placement
+from occplan.planning.plan import Configuration, Plan
 
 PRIOR_STYLE = {
     "none": ("tab:red", "o"),
@@ -36,17 +36,20 @@ PRIOR_STYLE = {
 }
 
 
-def _prior_style(spec: str, i: int) -> tuple[str, str]:
-    if spec in PRIOR_STYLE:
-        return PRIOR_STYLE[spec]
+def _axes(figsize: tuple[float, float]) -> tuple[Figure, Axes]:
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots()
+
+
+def _prior_style(spec: object, i: int) -> tuple[str, str]:
+    if str(spec) in PRIOR_STYLE:
+        return PRIOR_STYLE[str(spec)]
     colours = ["tab:blue", "tab:orange", "tab:cyan", "tab:olive", "tab:brown", "tab:pink"]
     return colours[i % len(colours)], "^"
 
 
 def _log_y(ax) -> None:
     """Log y axis with plain-number tick labels."""
-    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
-
     ax.set_yscale("log")
     fmt = ScalarFormatter()
     fmt.set_scientific(False)
@@ -81,7 +84,7 @@ def plan_figure(plan: Plan) -> Figure:
     """Floor plan with the chosen cameras, their FOV wedges and the coverage count."""
     room = plan.room
     chosen = plan.chosen
-    fig, ax = plt.subplots(figsize=(6.4, 5.6))
+    fig, ax = _axes((6.4, 5.6))
     _floor(ax, plan)
     ids = chosen.mounts if chosen else ()
     if ids:
@@ -97,9 +100,9 @@ def plan_figure(plan: Plan) -> Figure:
         inside = shapely.contains_xy(free, pts[:, 0], pts[:, 1])
         count = np.full(len(pts), np.nan)
         count[inside] = vis.sees(pts[inside]).sum(axis=1)
-        blues = plt.get_cmap("Blues", len(ids) + 2)
+        blues = matplotlib.colormaps["Blues"].resampled(len(ids) + 2)
         colours = ["#f2b8b5"] + [blues(i + 1) for i in range(len(ids))]  # 0 cameras: light red
-        cmap = matplotlib.colors.ListedColormap(colours)
+        cmap = ListedColormap(colours)
         im = ax.pcolormesh(
             gx,
             gy,
@@ -168,7 +171,7 @@ def _best_per_n_and_prior(plan: Plan) -> dict[str, dict[int, Configuration]]:
 
 def rmse_vs_cameras(plan: Plan) -> Figure:
     """RMSE_tr vs N per prior mode: the best camera set of each size; filled = refined runs."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = _axes((6.4, 4.4))
     best = _best_per_n_and_prior(plan)
     for i, p in enumerate(plan.priors):
         pts = best.get(p.spec, {})
@@ -205,7 +208,7 @@ def rmse_vs_cameras(plan: Plan) -> Figure:
 
 def pareto_figure(plan: Plan) -> Figure:
     """Cost vs worst-case RMSE_tr of every configuration; the Pareto front as a staircase."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = _axes((6.4, 4.4))
     for i, p in enumerate(plan.priors):
         cs = [c for c in plan.configurations if c.prior.spec == p.spec and c.results()]
         if not cs:
@@ -251,7 +254,7 @@ def pareto_figure(plan: Plan) -> Figure:
 
 def required_prior_figure(plan: Plan) -> Figure:
     """The RMSE_occ needed against N for the target (Fig. 11): above RMSE_max = no priors needed."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = _axes((6.4, 4.2))
     req = plan.required
     ns = [r.n_cameras for r in req]
     rmax = max((r.rmse_max for r in req if math.isfinite(r.rmse_max)), default=math.nan)
@@ -288,7 +291,7 @@ def required_prior_figure(plan: Plan) -> Figure:
 
 def error_map_figure(plan: Plan, n_grid: int = 2500) -> Figure:
     """The predicted error map sqrt(trace(J^-1)) of the chosen cameras at the design crowd size."""
-    fig, ax = plt.subplots(figsize=(6.4, 5.4))
+    fig, ax = _axes((6.4, 5.4))
     _floor(ax, plan)
     ch = plan.chosen
     if ch is not None:
@@ -305,7 +308,7 @@ def error_map_figure(plan: Plan, n_grid: int = 2500) -> Figure:
             cmap="viridis",
             marker="s",
             s=(72 * spacing / _data_per_inch(ax, fig)) ** 2,
-            norm=matplotlib.colors.LogNorm(vmin=max(err.min(), 1e-3), vmax=err.max()),
+            norm=LogNorm(vmin=max(err.min(), 1e-3), vmax=err.max()),
             zorder=1,
             rasterized=True,
         )
@@ -323,7 +326,7 @@ def error_map_figure(plan: Plan, n_grid: int = 2500) -> Figure:
 
 def _data_per_inch(ax, fig) -> float:
     """Data units per inch of the axes (for square markers that tile the grid)."""
-    fig.canvas.draw()
+    fig.draw_without_rendering()
     bbox = ax.get_window_extent().transformed(fig.dpi_scale_trans.inverted())
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()
@@ -332,7 +335,7 @@ def _data_per_inch(ax, fig) -> float:
 
 def sensitivity_figure(plan: Plan) -> Figure:
     """RMSE_tr vs crowd size for the chosen configuration (and the none / perfect extremes)."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = _axes((6.4, 4.2))
     for i, c in enumerate(plan.sensitivity):
         items = sorted(c.refined.items())
         if not items:
@@ -387,11 +390,8 @@ def save_figures(plan: Plan, out_dir: str | Path, dpi: int = 150) -> dict[str, d
     paths: dict[str, dict[str, Path]] = {}
     for name, make in FIGURES.items():
         fig = make(plan)
-        try:
-            png, svg = out / f"{name}.png", out / f"{name}.svg"
-            fig.savefig(png, dpi=dpi)
-            fig.savefig(svg)
-        finally:
-            plt.close(fig)
+        png, svg = out / f"{name}.png", out / f"{name}.svg"
+        fig.savefig(png, dpi=dpi)
+        fig.savefig(svg)
         paths[name] = {"png": png, "svg": svg}
     return paths

@@ -20,7 +20,7 @@ from matplotlib.path import Path as MplPath
 
 from occplan.model.camera import Cameras
 from occplan.model.room import Room
-from occplan.model.visibility import VisibilityMap
+from occplan.model.visibility import VisibilityMap, build_visibility
 
 # Coverage classes: seen by 0 cameras (blind), 1 (bearing only), 2 (triangulated), 3+.
 COVERAGE_COLORS = ("#f4cccc", "#cfe2f3", "#9fc5e8", "#6fa8dc", "#3d85c6", "#1c5a99")
@@ -46,14 +46,12 @@ def draw_plan(
 ) -> Axes:
     """Draw the room's plan into `ax`.
 
-    Regions (needs `visibility`, built when only `cameras` is given) are shaded by the number of
-    cameras that see them, in classes 0, 1, ..., `max_count_class`+. Selected cameras are drawn
-    with an FOV fan and (`wedge_rays`, default: up to 8 cameras) dotted FOV rays to the walls;
-    the room's other mounts as grey circles.
+    Regions are shaded by the number of cameras that see them, in classes 0, 1, ...,
+    `max_count_class`+: pass the `visibility` map of `cameras` when you have it (it is built here
+    when only `cameras` is given). Selected cameras are drawn with an FOV fan and (`wedge_rays`,
+    default: up to 8 cameras) dotted FOV rays to the walls; the room's other mounts as grey circles.
     """
     if visibility is None and cameras is not None and show_regions:
-        from occplan.model.visibility import build_visibility
-
         visibility = build_visibility(room, cameras)
     if cameras is None and visibility is not None:
         cameras = visibility.cameras
