@@ -20,7 +20,8 @@ from occplan.engine.store import open_store
 from occplan.engine.sweep import Sweep, run_sweep
 from occplan.model.room import load_room
 from occplan.output.report import write_report
-from occplan.planning.plan import EngineEvaluator, plan
+from occplan.planning.evaluate import EngineEvaluator
+from occplan.planning.plan import plan
 
 ROOMS = Path(__file__).resolve().parent.parent / "rooms"
 
@@ -69,7 +70,7 @@ def main() -> None:
             crowd_sizes=(args.occluders,),
             runs=args.check_runs,
             steps=args.check_steps,
-            particles=p.fidelity.particles,
+            particles=p.fidelity.planner.particles,
             base_seed=1,  # the planner used base seed 0: these worlds are new
         )
         (s,) = run_sweep(room, check, store=store, workers=2).summaries()

@@ -101,9 +101,10 @@ def track_command(plan: Plan, c: Configuration) -> str:
     )
 
 
-def blocks(plan: Plan) -> list[Block]:
-    """The report's content, in reading order."""
-    room, u = plan.room, plan.room.units
+def _title(plan: Plan) -> list[Block]:
+    """The heading and the question asked."""
+    room = plan.room
+    u = plan.room.units
     conf = f"{plan.confidence:.0%}"
     crowd = (
         str(plan.crowd_levels[0])
@@ -119,8 +120,16 @@ def blocks(plan: Plan) -> list[Block]:
             f"{conf} upper confidence bound of the simulated RMSE_tr (worst crowd size governs). "
             f"Fidelity '{plan.fidelity.name}'."
         ),
-        Heading("Recommendation"),
     ]
+    return out
+
+
+def _recommendation(plan: Plan) -> list[Block]:
+    """The recommendation, or the best achievable and what would be needed."""
+    u = plan.room.units
+    conf = f"{plan.confidence:.0%}"
+    out: list[Block] = []
+    out.append(Heading("Recommendation"))
     rec = plan.recommendation
     if rec is not None:
         mean, ci, ub, runs = _ci(rec, plan)
@@ -161,8 +170,16 @@ def blocks(plan: Plan) -> list[Block]:
             needed = "; ".join(advice_text(a, u) for a in plan.advice)
             out.append(Para(f"What would be needed (any one of): {needed}."))
 
-    chosen = plan.chosen
     out += [Figure("plan", "Floor plan: chosen cameras, their fields of view and coverage.")]
+    return out
+
+
+def _neighbours(plan: Plan) -> list[Block]:
+    """One camera more or less, with the same priors."""
+    room = plan.room
+    conf = f"{plan.confidence:.0%}"
+    out: list[Block] = []
+    chosen = plan.chosen
     if chosen is not None:
         out.append(Heading("One camera more or less"))
         rows = []
@@ -200,7 +217,13 @@ def blocks(plan: Plan) -> list[Block]:
                 tuple(rows),
             )
         )
+    return out
 
+
+def _sensitivity(plan: Plan) -> list[Block]:
+    """RMSE_tr against the crowd size for the chosen cameras (Fig. 12)."""
+    conf = f"{plan.confidence:.0%}"
+    out: list[Block] = []
     out.append(Heading("Sensitivity to the crowd"))
     if plan.sensitivity:
         rows = []
@@ -228,7 +251,13 @@ def blocks(plan: Plan) -> list[Block]:
             )
         )
     out.append(Figure("crowd_sensitivity", "RMSE_tr against the number of people."))
+    return out
 
+
+def _tradeoffs(plan: Plan) -> list[Block]:
+    """RMSE_tr against N and cost, and the Pareto front."""
+    room = plan.room
+    out: list[Block] = []
     out.append(Heading("Trade-offs"))
     out.append(
         Figure(
@@ -255,7 +284,13 @@ def blocks(plan: Plan) -> list[Block]:
     out.append(
         Table(("N", "mounts", "priors", f"cost ({room.costs.currency})", "RMSE_tr", "stage"), rows)
     )
+    return out
 
+
+def _required(plan: Plan) -> list[Block]:
+    """The RMSE_occ needed with N cameras (Fig. 11)."""
+    u = plan.room.units
+    out: list[Block] = []
     out.append(Heading("Occluder-prior accuracy needed (Fig. 11)", 3))
     rows = []
     for r in plan.required:
@@ -274,7 +309,12 @@ def blocks(plan: Plan) -> list[Block]:
             "interpolated across the prior modes' screening runs.",
         )
     )
+    return out
 
+
+def _error_map(plan: Plan) -> list[Block]:
+    """The predicted error map and how well the prediction ranks camera sets."""
+    out: list[Block] = []
     out.append(Heading("Predicted error map"))
     out.append(
         Figure(
@@ -301,7 +341,13 @@ def blocks(plan: Plan) -> list[Block]:
                 "the tracker's memory of the motion does better than the snapshot bound)."
             )
         )
+    return out
 
+
+def _placement(plan: Plan) -> list[Block]:
+    """The convex placement for each N with its certificate."""
+    u = plan.room.units
+    out: list[Block] = []
     out.append(Heading("Placement by convex optimisation"))
     rows = tuple(
         (
@@ -336,7 +382,13 @@ def blocks(plan: Plan) -> list[Block]:
             "optimal for this criterion."
         )
     )
+    return out
 
+
+def _configurations(plan: Plan) -> list[Block]:
+    """Every configuration with its results and status."""
+    conf = f"{plan.confidence:.0%}"
+    out: list[Block] = []
     out.append(Heading("All configurations"))
     rows = []
     for c in sorted(plan.configurations, key=lambda c: (c.n_cameras, c.cost, c.worst_mean())):
@@ -374,6 +426,12 @@ def blocks(plan: Plan) -> list[Block]:
             tuple(rows),
         )
     )
+    return out
+
+
+def _method(plan: Plan) -> list[Block]:
+    """How this was computed: the runs and the store."""
+    out: list[Block] = []
     f = plan.fidelity.planner
     out += [
         Heading("How this was computed"),
@@ -388,6 +446,25 @@ def blocks(plan: Plan) -> list[Block]:
         ),
     ]
     return out
+
+
+_SECTIONS = (
+    _title,
+    _recommendation,
+    _neighbours,
+    _sensitivity,
+    _tradeoffs,
+    _required,
+    _error_map,
+    _placement,
+    _configurations,
+    _method,
+)
+
+
+def blocks(plan: Plan) -> list[Block]:
+    """The report's content, in reading order: one function per section."""
+    return [b for section in _SECTIONS for b in section(plan)]
 
 
 # ---------------------------------------------------------------------------------------------

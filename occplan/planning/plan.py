@@ -29,8 +29,7 @@ from occplan.planning import candidates, placement
 from occplan.planning.candidates import CameraCandidate, Placements, PriorOption
 from occplan.planning.configuration import Configuration
 from occplan.planning.evaluate import EngineEvaluator, Evaluator
-from occplan.planning.race import Race, best_achievable, run_race
-from occplan.planning.status import Status
+from occplan.planning.race import Race, recommend, run_race
 from occplan.planning.tradeoffs import (
     Advice,
     Neighbours,
@@ -228,20 +227,16 @@ def plan(
     evaluator = evaluator or EngineEvaluator()
     m, ns = max(goal.crowd_levels), goal.n_values
     say(f"placement: information model at M = {m}, N = {ns[0]}..{goal.max_cameras}")
+    # 1. camera candidates, 2. prior options: every configuration
     if placements is None:
         geometry = candidates.placements(room, m, ns, n_grid)
     else:
         geometry = _check_placements(placements, room, goal)
     priors = candidates.prior_options(room, visual_hull)
     configs = [Configuration(c, p) for c in geometry.candidates for p in priors]
+    # 3. racing, 4. the recommendation (or the best achievable) and the trade-offs
     race = Race(room, evaluator, fid.planner, goal.confidence, goal.target_rmse, goal.crowd_levels)
-    best = run_race(race, configs, ns, batch, say)
-    achievable = None
-    if best is None:
-        say("no configuration meets the target: refining the best achievable")
-        achievable = best_achievable(race, configs)
-    else:
-        best.advance(Status.RECOMMENDED)
+    best, achievable = recommend(race, configs, run_race(race, configs, ns, batch, say), say)
     extremes = fid.planner.sensitivity_extremes
     tradeoffs = trade_offs(
         race, configs, best, best or achievable, priors, ns, goal.max_cameras, extremes, say

@@ -408,6 +408,18 @@ def best_achievable(race: Race, configs: Sequence[Configuration]) -> Configurati
     return best
 
 
+def recommend(
+    race: Race, configs: Sequence[Configuration], best: Configuration | None, say: Say
+) -> tuple[Configuration | None, Configuration | None]:
+    """(recommendation, best achievable): the race's winner marked recommended, or, when nothing
+    meets the target, no recommendation and the best achievable (`best_achievable`)."""
+    if best is not None:
+        best.advance(Status.RECOMMENDED)
+        return best, None
+    say("no configuration meets the target: refining the best achievable")
+    return None, best_achievable(race, configs)
+
+
 def judge_neighbour(race: Race, nb: Configuration, note: str) -> None:
     """A neighbour of the recommendation refined after the race: judged against the target unless
     the race already judged it."""
