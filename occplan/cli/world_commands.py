@@ -51,14 +51,16 @@ def simulate(
     why it does not: outside its FOV or range, behind walls/static occluders, hidden by people, or
     missed (p_detect < 1)."""
     from occplan.errors import InputError
-    from occplan.model.world import resolve_cameras, simulate_world
+    from occplan.model.scene import Scene
+    from occplan.model.world import simulate_world
 
     room = _load(room_path)
     m = room.crowd.count if occluders is None else occluders
     if steps < 1:
         raise InputError(f"--steps: must be at least 1, got {steps}")
-    cams = resolve_cameras(room, cameras)
-    trace = simulate_world(room, cams, m, steps, seed)
+    scene = Scene(room, cameras)  # the visibility map and free floor, built once
+    cams = scene.cameras
+    trace = simulate_world(room, cams, m, steps, seed, scene=scene)
     stats = trace.visibility_stats()
     if output is not None:
         trace.save_npz(output)
@@ -122,6 +124,7 @@ def priors(
     free-floor centroid), as root mean square 2-D errors over all steps and people. The cameras
     matter to the visual hull only."""
     from occplan.errors import InputError, ParameterError
+    from occplan.model.scene import Scene
     from occplan.model.world import simulate_world
     from occplan.prior_spec import PriorSpec, parse_prior
     from occplan.priors.produce import make_priors
@@ -142,8 +145,9 @@ def priors(
         raise InputError(f"--steps: must be at least 1, got {steps}")
     room = _load(room_path)
     m = room.crowd.count if occluders is None else occluders
-    trace = simulate_world(room, cameras, m, steps, seed)
-    result = make_priors(trace, spec, room, streams(seed)["priors"])
+    scene = Scene(room, cameras)  # one visibility map and free floor for the world and the priors
+    trace = simulate_world(room, scene.cameras, m, steps, seed, scene=scene)
+    result = make_priors(trace, spec, room, streams(seed)["priors"], scene=scene)
     if json_out:
         console.print_json(
             json.dumps(
