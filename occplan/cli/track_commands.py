@@ -14,17 +14,14 @@ from rich.markup import escape
 from rich.table import Table
 
 from occplan.cli.app import app, console, err_console
+from occplan.cli.options import CamerasOpt, OccludersOpt, RoomArg
 
 
 @app.command("track")
 def track_command(
-    room_path: Path = typer.Argument(..., metavar="ROOM", help="Room file.", show_default=False),
-    cameras: str = typer.Option(
-        None, "--cameras", "-c", help="Camera set id, a count N, or mount ids a,b,c (default: all)."
-    ),
-    occluders: int = typer.Option(
-        None, "--occluders", "-m", help="Moving occluders M (default: the room's crowd.count)."
-    ),
+    room_path: RoomArg,
+    cameras: CamerasOpt = None,
+    occluders: OccludersOpt = None,
     prior: str = typer.Option(
         "none", "--prior", "-p", help="Occluder priors: none, perfect, sigma-v=S or visual-hull."
     ),
@@ -43,11 +40,12 @@ def track_command(
     """Track the object through R simulated runs (paper sections 4-5) and report RMSE_tr, the RMS of
     the 2-D tracking error over all steps, with a 95% interval over runs."""
     from occplan.engine.track import track_runs
+    from occplan.model.bundled import resolve_room_path
     from occplan.model.room import load_room
     from occplan.output.progress import TrackBars
     from occplan.tracking.filter import TrackerSettings
 
-    room = load_room(room_path)
+    room = load_room(resolve_room_path(room_path))
     settings = TrackerSettings(n_particles=particles, resampler=resampler)
     with TrackBars(runs, err_console, disable=json_out and not err_console.is_terminal) as bars:
         summary = track_runs(
