@@ -29,8 +29,7 @@ def _fmt(x: float | None) -> str:
 
 def _summary(plan: Any) -> None:
     """The rich terminal summary: recommendation, trade-offs, refined configurations."""
-    from occplan.output.report import prior_phrase
-    from occplan.output.serialise import advice_text
+    from occplan.output.words import advice_text, prior_phrase
 
     room, u, cur = plan.room, plan.room.units, plan.room.costs.currency
     conf = f"{plan.confidence:.0%}"

@@ -21,10 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from occplan.output.format import format_cost, format_number
-from occplan.output.serialise import advice_text, plan_json
+from occplan.output.serialise import plan_json
+from occplan.output.words import RESIMULATE_HINT, advice_text, prior_phrase, track_command
 from occplan.planning.configuration import Configuration
 from occplan.planning.plan import Plan
-from occplan.prior_spec import PriorMode, PriorSpec
 
 # ---------------------------------------------------------------------------------------------
 # Blocks
@@ -80,27 +80,6 @@ def _money(x: float, plan: Plan) -> str:
     return f"{format_cost(x)} {plan.room.costs.currency}"
 
 
-def prior_phrase(spec: PriorSpec, units: str = "") -> str:
-    """A prior mode in words, with its `--prior` spelling."""
-    if spec.mode is PriorMode.NONE:
-        return "no occluder priors (--prior none)"
-    if spec.mode is PriorMode.PERFECT:
-        return "perfect occluder priors, the people's true positions (--prior perfect)"
-    if spec.mode is PriorMode.VISUAL_HULL:
-        return "occluder priors from the cameras' own visual hull (--prior visual-hull)"
-    accuracy = " ".join(x for x in (f"{spec.sigma_v:g}", units) if x)
-    return f"occluder priors from position sensors of accuracy {accuracy} (--prior {spec})"
-
-
-def track_command(plan: Plan, c: Configuration) -> str:
-    """The command that re-simulates a configuration."""
-    m = plan.design_occluders
-    return (
-        f"occplan track {plan.room.source} --cameras {','.join(c.mounts)} "
-        f"--prior {c.prior.spec} --occluders {m}"
-    )
-
-
 def _title(plan: Plan) -> list[Block]:
     """The heading and the question asked."""
     room = plan.room
@@ -145,7 +124,7 @@ def _recommendation(plan: Plan) -> list[Block]:
                 f"Simulated RMSE_tr {mean} {u} (95% CI {ci}; {conf} upper bound {ub}, {runs} runs "
                 f"at the worst crowd size), target {plan.target_rmse:g} {u}."
             ),
-            Para("To re-simulate it independently (e.g. at higher fidelity with --steps 4000):"),
+            Para(RESIMULATE_HINT),
             Code(track_command(plan, rec)),
         ]
     else:

@@ -1,8 +1,6 @@
-"""The plan as JSON: the document of `occplan plan --json` and of report.json (docs/planner.md,
-"JSON"), and the words of the planner's advice, which the JSON, the report and the terminal share.
-
-Prior modes print as `str(spec)` (`sigma-v=8`), as the track command takes them; non-finite
-numbers become null.
+"""The plan as JSON: the document the plan command prints and report.json (docs/planner.md,
+"JSON"). Prior modes print as `str(spec)` (`sigma-v=8`), as the track command takes them; the
+advice as `output.words` words it; non-finite numbers become null.
 """
 
 from __future__ import annotations
@@ -11,29 +9,11 @@ import json
 import math
 from typing import Any
 
+from occplan.output.words import advice_text
 from occplan.planning.configuration import Configuration
 from occplan.planning.plan import Plan
-from occplan.planning.tradeoffs import Advice, Need
 
-__all__ = ["advice_text", "config_dict", "plan_json", "plan_to_dict"]
-
-
-def advice_text(a: Advice, units: str) -> str:
-    """One piece of advice in words (the CLI user's: it names the max-cameras option)."""
-    if a.need is Need.LOOSER_TARGET:
-        return (
-            f"a target of at least {a.target:.3g} {units} "
-            "(the best configuration's upper confidence bound)"
-        )
-    if a.need is Need.SMALLER_CROWD:
-        if a.crowd is None:
-            return "a smaller crowd than any evaluated"
-        return f"a crowd of at most about {a.crowd} people (meets the target there)"
-    if a.need is Need.MORE_CAMERAS:
-        return f"more than {a.max_cameras} cameras (--max-cameras; the room has {a.mounts} mounts)"
-    if a.need is Need.MORE_MOUNTS:
-        return f"more camera mounts than the room's {a.mounts}, or better-placed ones"
-    return "more accurate occluder priors than the room's costs list"
+__all__ = ["config_dict", "plan_json", "plan_to_dict"]
 
 
 def _finite(x: float | None) -> float | None:
@@ -170,7 +150,7 @@ def _prediction(plan: Plan) -> dict[str, float]:
 
 
 def plan_to_dict(plan: Plan) -> dict[str, Any]:
-    """The plan as the plain dict of `occplan plan --json` (docs/planner.md, "JSON")."""
+    """The plan as the plain dict of the plan command's JSON (docs/planner.md, "JSON")."""
     room = plan.room
     return {
         "room": room.name,
