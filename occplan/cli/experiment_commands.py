@@ -19,7 +19,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from occplan.cli.app import app, console, err_console
-from occplan.cli.options import STORE_HELP, cli_executor, ensure_out_dir
+from occplan.cli.options import STORE_HELP, RoomArg, cli_executor, ensure_out_dir
 from occplan.errors import InputError
 from occplan.output.format import format_number
 from occplan.output.labels import camera_set_label
@@ -142,7 +142,7 @@ def write_summaries(out: Path, room: Any, result: Any, settings: dict[str, Any])
 
 @app.command("sweep")
 def sweep(
-    room_file: Path = typer.Argument(..., metavar="ROOM", help="Room file.", show_default=False),
+    room_file: RoomArg,
     cameras: list[str] = typer.Option(
         None,
         "--cameras",
@@ -188,10 +188,11 @@ def sweep(
     from occplan.cli.parsing import parse_camera_sets, parse_int_list, parse_priors
     from occplan.engine.store import open_store
     from occplan.engine.sweep import Sweep, SweepInterrupted, run_sweep
+    from occplan.model.bundled import resolve_room_path
     from occplan.model.room import load_room
     from occplan.output.progress import RichProgress
 
-    room = load_room(room_file)
+    room = load_room(resolve_room_path(room_file))
     ensure_out_dir(out)
     sets = parse_camera_sets(room, cameras or ["all"])
     crowd = parse_int_list(occluders, "--occluders") if occluders else [room.crowd.count]
