@@ -28,7 +28,8 @@ def _fmt(x: float | None) -> str:
 
 
 def _summary(plan: Any) -> None:
-    """The rich terminal summary: recommendation, trade-offs, refined configurations."""
+    """The rich terminal summary: recommendation (or best achievable and advice), one camera
+    more and less, the refined configurations."""
     from occplan.output.words import advice_text, prior_phrase
 
     room, u, cur = plan.room, plan.room.units, plan.room.costs.currency
@@ -74,7 +75,12 @@ def _summary(plan: Any) -> None:
                 f"cost {format_cost(nb.cost - plan.chosen.cost, signed=True)}",
                 highlight=False,
             )
+    _refined_table(plan)
 
+
+def _refined_table(plan: Any) -> None:
+    """The refined configurations as a table, and what the race did."""
+    cur, conf = plan.room.costs.currency, f"{plan.confidence:.0%}"
     t = Table(
         title="Configurations refined (the report lists every one)",
         title_justify="left",
