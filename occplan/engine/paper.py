@@ -44,6 +44,7 @@ from occplan.engine.store import ResultStore
 from occplan.engine.sweep import Progress, Sweep, SweepResult, run_sweep
 from occplan.model.bundled import rooms_dir
 from occplan.model.room import Room, load_room, select_mounts
+from occplan.model.scene import Scene
 from occplan.model.world import simulate_motion, simulate_world
 from occplan.priors.produce import make_priors
 from occplan.seeding import run_seed, stream
@@ -141,9 +142,10 @@ def sigma_priors(levels: Sequence[float]) -> tuple[str, ...]:
 def no_tracking_rmse(room: Room, n_occluders: int, steps: int, seeds: Sequence[int]) -> float:
     """RMSE of guessing the free floor's centroid for the object on these runs' true paths (the
     dotted line of Fig. 9)."""
+    scene = Scene(room)  # the free floor, built once for every seed
     sq = []
     for seed in seeds:
-        obj = simulate_motion(room, n_occluders, steps, seed).object_positions
+        obj = simulate_motion(room, n_occluders, steps, seed, scene=scene).object_positions
         sq.append(np.mean(np.sum((obj - room.free_centroid) ** 2, axis=1)))
     return float(np.sqrt(np.mean(sq)))
 
@@ -231,11 +233,13 @@ def calibrate_sigma_v(
     """The σ_v (2 significant digits) whose Kalman-filter priors give RMSE_occ closest to `target`
     on these runs (log-linear interpolation over a grid)."""
     grid = np.array([2.0, 4.0, 8.0, 16.0, 32.0, 64.0])
+    scene = Scene(room, room.mounts[:1])  # one camera: the priors do not depend on the cameras
     occ = np.zeros(len(grid))
     for seed in seeds:
-        trace = simulate_world(room, room.mounts[:1], n_occluders, steps, seed)
+        trace = simulate_world(room, scene.cameras, n_occluders, steps, seed, scene=scene)
         for i, s in enumerate(grid):
-            occ[i] += make_priors(trace, f"sigma-v={s:g}", room, stream(seed, "priors")).rmse_occ
+            priors = make_priors(trace, f"sigma-v={s:g}", room, stream(seed, "priors"), scene=scene)
+            occ[i] += priors.rmse_occ
     occ /= len(seeds)
     order = np.argsort(occ)
     lg = float(np.interp(target, occ[order], np.log(grid[order])))
