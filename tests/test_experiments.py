@@ -204,6 +204,29 @@ def test_summaries_read_back_from_the_store_equal_fresh_ones(room, tmp_path):
     assert s.rmse_occ == second  # run 0 has none
 
 
+def test_a_run_result_without_a_number_reads_back_from_the_store_as_nan(room, tmp_path):
+    """The default typed result, `RunResult`: a non-finite number is null in the store's JSON and
+    NaN again when read back, so a repeated sweep summarises what the first one did."""
+    from occplan.engine.run import RunResult
+
+    def run(*args, **kw):
+        f = fake_run(*args, **kw)
+        vis = {c: {"seen": v["seen"]} for c, v in f.visibility.items()}
+        occ = math.inf if args[5] == run_seed(7, 1) else f.rmse_occ
+        return RunResult(f.rmse_tr, occ, f.rmse_max, f.recoveries, vis, 0.01, 1.0)
+
+    sw = small_sweep(room, runs=2, camera_sets=(("c1", "c3"),), crowd_sizes=(10,))
+    with ResultStore(tmp_path / "s.sqlite") as store:
+        fresh = run_sweep(room, sw, store=store, workers=1, run_fn=run)
+        again = run_sweep(room, sw, store=store, workers=1, run_fn=run)
+    assert again.cached == 6 and all(type(r.result) is RunResult for r in again.records)
+    stored = [r.result.rmse_occ for r in again.records]
+    assert [math.isnan(x) for x in stored] == [False] * 3 + [True] * 3
+    first, second = fresh.summaries(), again.summaries()
+    assert [s.rmse_occ for s in second] == [s.rmse_occ for s in first]
+    assert all(math.isfinite(s.rmse_occ) for s in second)
+
+
 @pytest.mark.parametrize(
     "change, parameter",
     [

@@ -10,6 +10,7 @@ changing the tracker's settings changes neither.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
@@ -61,7 +62,8 @@ class RunResult:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RunResult:
         known = {f.name for f in fields(cls)}
-        kw = {k: v for k, v in d.items() if k in known}
+        # the store writes non-finite numbers as null: read them back as NaN
+        kw = {k: math.nan if v is None else v for k, v in d.items() if k in known}
         kw["recoveries"] = int(kw.get("recoveries", 0))
         kw["sir_fallbacks"] = int(kw.get("sir_fallbacks", 0))
         kw["global_reseeds"] = int(kw.get("global_reseeds", 0))
