@@ -15,13 +15,10 @@ import time
 
 from occplan.model.room import load_room
 from occplan.model.world import resolve_cameras, simulate_world
+from occplan.priors.hull_polygons import visual_hull_polygons
+from occplan.priors.hull_priors import visual_hull_priors
 from occplan.priors.scanline import scan_geometry, simulate_scan_lines
-from occplan.priors.visual_hull import (
-    HullSettings,
-    hull_grid,
-    visual_hull_polygons,
-    visual_hull_priors,
-)
+from occplan.priors.visual_hull import HullSettings, hull_grid
 
 
 def main() -> None:

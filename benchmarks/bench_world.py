@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from occplan.model.room import load_room
+from occplan.model.scene import Scene
 from occplan.model.visibility import build_visibility
 from occplan.model.world import measure, resolve_cameras, simulate_motion, simulate_world
 
@@ -55,10 +56,13 @@ def main() -> None:
 
 
 def bench_room(room, cams, T: int, M: int, seed: int, repeat: int) -> tuple[float, ...]:
-    """(total, motion, visibility map, measurements) seconds for one room."""
+    """(total, motion, visibility map, measurements) seconds for one room. The total derives the
+    room's geometry (visibility map, free floor) as a run does; motion walks a scene's free floor
+    built before (the walk alone)."""
     simulate_world(room, cams, M, 50, seed)  # warm-up
     total, _ = best(lambda: simulate_world(room, cams, M, T, seed), repeat)
-    t_motion, motion = best(lambda: simulate_motion(room, M, T, seed), repeat)
+    scene = Scene(room, cams)
+    t_motion, motion = best(lambda: simulate_motion(room, M, T, seed, scene=scene), repeat)
     t_vis, vis = best(lambda: build_visibility(room, cams), repeat)
     x, occ, D = motion.object_positions, motion.occluder_positions, motion.diameter
     t_meas, _ = best(lambda: measure(room, cams, x, occ, D, seed, vis), repeat)

@@ -85,9 +85,9 @@ def test_same_generator_state_same_indices():
 def test_bad_inputs():
     with pytest.raises(ParameterError, match="^resampler: unknown scheme 'bogus'"):
         get_resampler("bogus")
-    with pytest.raises(ValueError):
+    with pytest.raises(ParameterError, match="^weights: .*not all zero"):
         systematic(np.zeros(5), np.random.default_rng(0))
-    with pytest.raises(ValueError):
+    with pytest.raises(ParameterError, match="^weights: "):
         systematic(np.array([0.5, np.nan]), np.random.default_rng(0))
 
 

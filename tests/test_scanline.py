@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import shapely
 
+from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, measurement_std, project
 from occplan.model.room import load_room, room_from_dict
 from occplan.model.visibility import build_visibility
@@ -82,7 +83,7 @@ def test_noise_alone_and_a_short_object_give_no_blob():
 
 
 def test_mismatched_images_are_refused():
-    with pytest.raises(ValueError):
+    with pytest.raises(ParameterError, match="^frame: "):
         scan_line(np.zeros((10, 20, 3)), np.zeros((10, 21, 3)))
 
 

@@ -22,6 +22,7 @@ import shapely
 from numba import njit
 from scipy import ndimage
 
+from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, measurement_std
 from occplan.model.room import Room
 from occplan.model.world import WorldTrace
@@ -48,8 +49,8 @@ def scan_line(
     f = np.asarray(frame, dtype=np.float32)
     b = np.asarray(background, dtype=np.float32)
     if f.shape != b.shape or f.ndim not in (2, 3):
-        raise ValueError(
-            f"frame {f.shape} and background {b.shape} must be equal H x W (x C) images"
+        raise ParameterError(
+            "frame", f"{f.shape} and background {b.shape} must be equal H x W (x C) images"
         )
     diff = np.abs(f - b)
     if diff.ndim == 3:

@@ -38,11 +38,11 @@ def normalised(logw: np.ndarray) -> np.ndarray:
 def _cumulative(weights: np.ndarray) -> np.ndarray:
     w = np.asarray(weights, dtype=float)
     if w.ndim != 1 or len(w) == 0:
-        raise ValueError("weights must be a non-empty 1-D array")
+        raise ParameterError("weights", "must be a non-empty 1-D array")
     c = np.cumsum(w)
     total = c[-1]
     if not np.isfinite(total) or total <= 0 or w.min() < 0:
-        raise ValueError("weights must be finite, non-negative and not all zero")
+        raise ParameterError("weights", "must be finite, non-negative and not all zero")
     c /= total
     c[-1] = 1.0  # exactly: u < 1 always finds an index
     return c
