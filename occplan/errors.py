@@ -31,7 +31,7 @@ class ParameterError(InputError):
     """A bad value of one named parameter of the Python API (`n_particles`, `prior`, `steps`...).
 
     The message names the parameter as the API spells it (`n_particles: must be at least 1, got
-    0`); the CLI prints the same reason under its own option name (`--particles: ...`), so no
+    0`); the CLI prints the same reason under the name of the option that sets it, so no
     layer below the CLI knows a flag."""
 
     def __init__(self, parameter: str, reason: str) -> None:
