@@ -3,7 +3,6 @@ Markdown and the headline say what the CSV holds)."""
 
 from __future__ import annotations
 
-import ast
 import csv
 import math
 import re
@@ -193,22 +192,22 @@ def test_reproduce_fig15_smaller_still(tmp_path):
     assert result.sigma_v > 0 and f"sigma-v={result.sigma_v:g}" in {r["prior"] for r in rows}
 
 
+PYPLOT_OR_BACKEND = re.compile(
+    r"^\s*(import matplotlib\.pyplot|from matplotlib import .*\bpyplot\b|from matplotlib\.pyplot "
+    r"import)|\bmatplotlib\.use\(",
+    re.MULTILINE,
+)
+
+
 def test_no_module_sets_the_matplotlib_backend_or_uses_pyplot():
     """Importing occplan leaves a caller's matplotlib alone: no `matplotlib.use`, no pyplot (its
     figure manager is global state); figures are `matplotlib.figure.Figure` objects."""
     package = Path(occplan.__file__).parent
-    offenders = []
-    for path in sorted(package.rglob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
-                f = node.func
-                if f.attr == "use" and isinstance(f.value, ast.Name) and f.value.id == "matplotlib":
-                    offenders.append(f"{path.name}:{node.lineno} matplotlib.use")
-            names = []
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module:
-                names = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
-            if any(n == "matplotlib.pyplot" for n in names):
-                offenders.append(f"{path.name}:{node.lineno} imports pyplot")
+    offenders = [
+        f"{path.relative_to(package)}: {m.group(0).strip()}"
+        for path in sorted(package.rglob("*.py"))
+        for m in PYPLOT_OR_BACKEND.finditer(path.read_text(encoding="utf-8"))
+    ]
     assert not offenders
+    assert PYPLOT_OR_BACKEND.search('import matplotlib\nmatplotlib.use("Agg")\n')
+    assert PYPLOT_OR_BACKEND.search("    import matplotlib.pyplot as plt\n")
