@@ -361,12 +361,24 @@ def test_the_fingerprint_covers_every_simulation_source_and_sees_any_edit(tmp_pa
     assert "engine/sweep.py" not in names and "engine/store.py" in names  # key's JSON form
     base = code_fingerprint(root=pkg)
     assert base == code_fingerprint(sources, root=pkg)
+    # every covered file's edit changes its part of the hash (the whole hashes the parts in turn)
     for path in sources:
+        text, part = path.read_text(), code_fingerprint([path], root=pkg)
+        path.write_text(text + "\n_EDITED = 1\n")
+        assert code_fingerprint([path], root=pkg) != part, f"an edit to {path.name} went unseen"
+        path.write_text(text)
+    # end to end (the import walk included) for the entry, a leaf and a file in between
+    for path in (sources[0], sources[len(sources) // 2], pkg / "seeding.py"):
         text = path.read_text()
         path.write_text(text + "\n_EDITED = 1\n")
         assert code_fingerprint(root=pkg) != base, f"an edit to {path.name} went unseen"
         path.write_text(text)
     assert code_fingerprint(root=pkg) == base
+    # a new module the run code imports is covered at once, without any list to update
+    (pkg / "model" / "novel.py").write_text("def shift(x):\n    return x + 1\n")
+    run = pkg / "engine" / "run.py"
+    run.write_text(run.read_text() + "\nfrom occplan.model.novel import shift  # noqa\n")
+    assert pkg / "model" / "novel.py" in simulation_sources(root=pkg)
 
 
 # ---------------------------------------------------------------------------------------------
