@@ -4,12 +4,12 @@
 sweep does), keeps every run's `RunResult` and run 0's `RunDetail` (trace, priors, estimates, for
 a plot), and summarises them: mean RMSE_tr over runs with its two-sided Student-t 95% interval
 (`occplan.engine.stats.t_interval`), mean RMSE_occ and RMSE_max, recoveries and timings. The room's
-visibility map is built once and shared by the runs.
+geometry for the cameras (`occplan.model.scene.Scene`: visibility map, free floor) is derived once
+and shared by the runs.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -18,10 +18,8 @@ import numpy as np
 from occplan.engine.run import RunDetail, RunResult, run_detailed
 from occplan.engine.stats import Interval, t_interval
 from occplan.errors import ParameterError
-from occplan.model.camera import Cameras
-from occplan.model.room import Mount, Room
-from occplan.model.visibility import build_visibility
-from occplan.model.world import resolve_cameras
+from occplan.model.room import Room
+from occplan.model.scene import CameraChoice, Scene
 from occplan.prior_spec import PriorSpec
 from occplan.seeding import run_seed
 from occplan.tracking.filter import TrackerSettings
@@ -71,7 +69,7 @@ class TrackSummary:
 
 def track_runs(
     room: Room,
-    cameras: Cameras | Sequence[Mount] | str | int | None,
+    cameras: CameraChoice,
     n_occluders: int | None,
     prior: PriorSpec | str,
     steps: int,
@@ -92,8 +90,8 @@ def track_runs(
         raise ParameterError("runs", f"must be at least 1, got {runs}")
     spec = PriorSpec.of(prior)
     settings = TrackerSettings() if settings is None else settings
-    cams = resolve_cameras(room, cameras)
-    vis = build_visibility(room, cams)
+    scene = Scene(room, cameras)
+    cams = scene.cameras
 
     results: list[RunResult] = []
     seeds: list[int] = []
@@ -110,7 +108,7 @@ def track_runs(
             steps,
             seeds[-1],
             settings,
-            visibility=vis,
+            scene=scene,
             progress=None if progress is None else progress.advanced,
         )
         if progress is not None:
