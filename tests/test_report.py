@@ -73,7 +73,9 @@ def test_markdown_and_json_tell_the_same_recommendation(feasible):
     rec = p.recommendation
     md = (out / "report.md").read_text(encoding="utf-8")
     assert f"Install {rec.n_cameras} cameras" in md
-    assert f"--prior {rec.prior.spec}" in md and ",".join(rec.mounts) in md
+    # written through the Python API, the report names settings as the API takes them
+    assert f"prior={str(rec.prior.spec)!r}" in md and "run_once(load_room(" in md
+    assert "--prior" not in md and "occplan track" not in md
     for fig in FIGS:
         assert f"figures/{fig}.png" in md
     doc = json.loads((out / "report.json").read_text(encoding="utf-8"))
@@ -201,3 +203,16 @@ def test_costs_read_as_an_engineer_writes_them(capsys) -> None:
         assert not re.search(r"\d\.?\d*e\+0\d", text), re.search(r".{40}\de\+0\d.{20}", text)
         assert f"{format_cost(p.recommendation.cost)} EUR" in text
     assert "," in format_cost(p.recommendation.cost)  # thousands, grouped
+
+
+def test_the_cli_report_names_its_options_and_the_track_command(feasible, tmp_path):
+    """`occplan plan --report` words the same plan with the command line's options."""
+    from occplan.cli.words import CLI_WORDING
+
+    p, _, _ = feasible
+    report.write_report(p, tmp_path, CLI_WORDING)
+    md = (tmp_path / "report.md").read_text(encoding="utf-8")
+    rec = p.recommendation
+    assert f"--prior {rec.prior.spec}" in md
+    assert f"occplan track hostile.toml --cameras {','.join(rec.mounts)}" in md
+    assert "run_once(" not in md

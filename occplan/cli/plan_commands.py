@@ -30,7 +30,7 @@ def _fmt(x: float | None) -> str:
 def _summary(plan: Any) -> None:
     """The rich terminal summary: recommendation (or best achievable and advice), one camera
     more and less, the refined configurations."""
-    from occplan.output.words import advice_text, prior_phrase
+    from occplan.cli.words import CLI_WORDING as words
 
     room, u, cur = plan.room, plan.room.units, plan.room.costs.currency
     conf = f"{plan.confidence:.0%}"
@@ -41,7 +41,7 @@ def _summary(plan: Any) -> None:
         console.print(
             f"[bold green]Recommendation[/] for {escape(room.name)}: "
             f"[bold]{rec.n_cameras} cameras[/] at {escape(', '.join(rec.mounts))} with "
-            f"{escape(prior_phrase(rec.prior.spec, u))}, cost {format_cost(rec.cost)} {escape(cur)}",
+            f"{escape(words.prior_phrase(rec.prior.spec, u))}, cost {format_cost(rec.cost)} {escape(cur)}",
             highlight=False,
         )
         console.print(
@@ -60,12 +60,12 @@ def _summary(plan: Any) -> None:
             _, s, ub = best.worst(plan.confidence)
             console.print(
                 f"  Best achievable: {best.n_cameras} cameras at {escape(', '.join(best.mounts))} "
-                f"with {escape(prior_phrase(best.prior.spec, u))}: RMSE_tr {_fmt(s.mean)} ({conf} upper {_fmt(ub)}), "
+                f"with {escape(words.prior_phrase(best.prior.spec, u))}: RMSE_tr {_fmt(s.mean)} ({conf} upper {_fmt(ub)}), "
                 f"cost {format_cost(best.cost)} {escape(cur)}",
                 highlight=False,
             )
         for advice in plan.advice:
-            console.print(f"  would need: {escape(advice_text(advice, u))}", highlight=False)
+            console.print(f"  would need: {escape(words.advice_text(advice, u))}", highlight=False)
     for key, what in (("one_less", "one camera less"), ("one_more", "one camera more")):
         nb = getattr(plan.neighbours, key)
         if nb is not None and plan.chosen is not None:
@@ -165,6 +165,7 @@ def plan_command(
     costs table, drops the clearly infeasible or dominated, refines the rest by cost; exit code 3 when
     nothing meets the target (the report still says what would be needed).
     """
+    from occplan.cli.words import CLI_WORDING
     from occplan.engine.fidelity import fidelity_of
     from occplan.engine.store import open_store
     from occplan.engine.sweep import SweepInterrupted
@@ -214,9 +215,9 @@ def plan_command(
             raise typer.Exit(130) from None
     if report is not None:
         stage(f"writing the report to {report}")
-        write_report(result, report)
+        write_report(result, report, CLI_WORDING)
     if json_out:
-        sys.stdout.write(plan_json(result) + "\n")
+        sys.stdout.write(plan_json(result, CLI_WORDING) + "\n")
     else:
         _summary(result)
         if report is not None:

@@ -22,7 +22,7 @@ from typing import Any
 
 from occplan.output.format import format_cost, format_number
 from occplan.output.serialise import plan_json
-from occplan.output.words import RESIMULATE_HINT, advice_text, prior_phrase, track_command
+from occplan.output.words import API_WORDING, Wording
 from occplan.planning.configuration import Configuration
 from occplan.planning.plan import Plan
 
@@ -80,7 +80,7 @@ def _money(x: float, plan: Plan) -> str:
     return f"{format_cost(x)} {plan.room.costs.currency}"
 
 
-def _title(plan: Plan) -> list[Block]:
+def _title(plan: Plan, wording: Wording) -> list[Block]:
     """The heading and the question asked."""
     room = plan.room
     u = plan.room.units
@@ -103,7 +103,7 @@ def _title(plan: Plan) -> list[Block]:
     return out
 
 
-def _recommendation(plan: Plan) -> list[Block]:
+def _recommendation(plan: Plan, wording: Wording) -> list[Block]:
     """The recommendation, or the best achievable and what would be needed."""
     u = plan.room.units
     conf = f"{plan.confidence:.0%}"
@@ -115,7 +115,7 @@ def _recommendation(plan: Plan) -> list[Block]:
         out += [
             Para(
                 f"Install {rec.n_cameras} cameras at mounts {', '.join(rec.mounts)}, with "
-                f"{prior_phrase(rec.prior.spec, u)}. Total cost {_money(rec.cost, plan)} "
+                f"{wording.prior_phrase(rec.prior.spec, u)}. Total cost {_money(rec.cost, plan)} "
                 f"(cameras {_money(rec.cameras.camera_cost, plan)}, priors "
                 f"{_money(rec.prior.cost(rec.n_cameras), plan)}).",
                 "rec",
@@ -124,8 +124,8 @@ def _recommendation(plan: Plan) -> list[Block]:
                 f"Simulated RMSE_tr {mean} {u} (95% CI {ci}; {conf} upper bound {ub}, {runs} runs "
                 f"at the worst crowd size), target {plan.target_rmse:g} {u}."
             ),
-            Para(RESIMULATE_HINT),
-            Code(track_command(plan, rec)),
+            Para(wording.resimulate_hint),
+            Code(wording.rerun(plan, rec)),
         ]
     else:
         best = plan.best_achievable
@@ -140,20 +140,20 @@ def _recommendation(plan: Plan) -> list[Block]:
             out.append(
                 Para(
                     f"Best achievable: {best.n_cameras} cameras at {', '.join(best.mounts)} with "
-                    f"{prior_phrase(best.prior.spec, u)}, RMSE_tr {mean} {u} (95% CI {ci}; {conf} upper "
+                    f"{wording.prior_phrase(best.prior.spec, u)}, RMSE_tr {mean} {u} (95% CI {ci}; {conf} upper "
                     f"bound {ub}), cost {_money(best.cost, plan)}."
                 )
             )
-            out.append(Code(track_command(plan, best)))
+            out.append(Code(wording.rerun(plan, best)))
         if plan.advice:
-            needed = "; ".join(advice_text(a, u) for a in plan.advice)
+            needed = "; ".join(wording.advice_text(a, u) for a in plan.advice)
             out.append(Para(f"What would be needed (any one of): {needed}."))
 
     out += [Figure("plan", "Floor plan: chosen cameras, their fields of view and coverage.")]
     return out
 
 
-def _neighbours(plan: Plan) -> list[Block]:
+def _neighbours(plan: Plan, wording: Wording) -> list[Block]:
     """One camera more or less, with the same priors."""
     room = plan.room
     conf = f"{plan.confidence:.0%}"
@@ -199,7 +199,7 @@ def _neighbours(plan: Plan) -> list[Block]:
     return out
 
 
-def _sensitivity(plan: Plan) -> list[Block]:
+def _sensitivity(plan: Plan, wording: Wording) -> list[Block]:
     """RMSE_tr against the crowd size for the chosen cameras (Fig. 12)."""
     conf = f"{plan.confidence:.0%}"
     out: list[Block] = []
@@ -233,7 +233,7 @@ def _sensitivity(plan: Plan) -> list[Block]:
     return out
 
 
-def _tradeoffs(plan: Plan) -> list[Block]:
+def _tradeoffs(plan: Plan, wording: Wording) -> list[Block]:
     """RMSE_tr against N and cost, and the Pareto front."""
     room = plan.room
     out: list[Block] = []
@@ -266,7 +266,7 @@ def _tradeoffs(plan: Plan) -> list[Block]:
     return out
 
 
-def _required(plan: Plan) -> list[Block]:
+def _required(plan: Plan, wording: Wording) -> list[Block]:
     """The RMSE_occ needed with N cameras (Fig. 11)."""
     u = plan.room.units
     out: list[Block] = []
@@ -291,7 +291,7 @@ def _required(plan: Plan) -> list[Block]:
     return out
 
 
-def _error_map(plan: Plan) -> list[Block]:
+def _error_map(plan: Plan, wording: Wording) -> list[Block]:
     """The predicted error map and how well the prediction ranks camera sets."""
     out: list[Block] = []
     out.append(Heading("Predicted error map"))
@@ -323,7 +323,7 @@ def _error_map(plan: Plan) -> list[Block]:
     return out
 
 
-def _placement(plan: Plan) -> list[Block]:
+def _placement(plan: Plan, wording: Wording) -> list[Block]:
     """The convex placement for each N with its certificate."""
     u = plan.room.units
     out: list[Block] = []
@@ -364,7 +364,7 @@ def _placement(plan: Plan) -> list[Block]:
     return out
 
 
-def _configurations(plan: Plan) -> list[Block]:
+def _configurations(plan: Plan, wording: Wording) -> list[Block]:
     """Every configuration with its results and status."""
     conf = f"{plan.confidence:.0%}"
     out: list[Block] = []
@@ -408,7 +408,7 @@ def _configurations(plan: Plan) -> list[Block]:
     return out
 
 
-def _method(plan: Plan) -> list[Block]:
+def _method(plan: Plan, wording: Wording) -> list[Block]:
     """How this was computed: the runs and the store."""
     out: list[Block] = []
     f = plan.fidelity.planner
@@ -441,9 +441,10 @@ _SECTIONS = (
 )
 
 
-def blocks(plan: Plan) -> list[Block]:
-    """The report's content, in reading order: one function per section."""
-    return [b for section in _SECTIONS for b in section(plan)]
+def blocks(plan: Plan, wording: Wording = API_WORDING) -> list[Block]:
+    """The report's content, in reading order: one function per section; `wording` names the
+    settings the way the reader sets them (the CLI passes its own)."""
+    return [b for section in _SECTIONS for b in section(plan, wording)]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -569,14 +570,17 @@ def placement_rows(plan: Plan) -> list[dict[str, Any]]:
     return rows
 
 
-def write_report(plan: Plan, out_dir: str | Path) -> dict[str, Path]:
-    """Write report.html, report.md, report.json, placement.csv and figures/*.png|svg into out_dir."""
+def write_report(
+    plan: Plan, out_dir: str | Path, wording: Wording = API_WORDING
+) -> dict[str, Path]:
+    """Write report.html, report.md, report.json, placement.csv and figures/*.png|svg into out_dir
+    (`wording`: how the report names settings; the CLI passes its own)."""
     from occplan.output.figures import save_figures
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figs = save_figures(plan, out / "figures")
-    items = blocks(plan)
+    items = blocks(plan, wording)
     files: dict[str, Path] = {}
     md = render_markdown(items, {k: f"figures/{v['png'].name}" for k, v in figs.items()})
     files["report.md"] = out / "report.md"
@@ -587,7 +591,7 @@ def write_report(plan: Plan, out_dir: str | Path) -> dict[str, Path]:
         render_html(items, images, f"Camera plan for {plan.room.name}"), encoding="utf-8"
     )
     files["report.json"] = out / "report.json"
-    files["report.json"].write_text(plan_json(plan), encoding="utf-8")
+    files["report.json"].write_text(plan_json(plan, wording), encoding="utf-8")
     files["placement.csv"] = out / "placement.csv"
     with files["placement.csv"].open("w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, fieldnames=["mount", "x", "y", "heading_deg", "fov_deg"])

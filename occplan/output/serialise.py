@@ -9,7 +9,7 @@ import json
 import math
 from typing import Any
 
-from occplan.output.words import advice_text
+from occplan.output.words import API_WORDING, Wording
 from occplan.planning.configuration import Configuration
 from occplan.planning.plan import Plan
 
@@ -149,7 +149,7 @@ def _prediction(plan: Plan) -> dict[str, float]:
     return out
 
 
-def plan_to_dict(plan: Plan) -> dict[str, Any]:
+def plan_to_dict(plan: Plan, wording: Wording = API_WORDING) -> dict[str, Any]:
     """The plan as the plain dict of the plan command's JSON (docs/planner.md, "JSON")."""
     room = plan.room
     return {
@@ -165,7 +165,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
         "feasible": plan.feasible,
         "recommendation": _summary(plan, plan.recommendation),
         "best_achievable": _summary(plan, plan.best_achievable),
-        "needed": [advice_text(a, room.units) for a in plan.advice],
+        "needed": [wording.advice_text(a, room.units) for a in plan.advice],
         "one_camera_less": _summary(plan, plan.neighbours.one_less),
         "one_camera_more": _summary(plan, plan.neighbours.one_more),
         "configurations": [config_dict(plan, c) for c in plan.configurations],
@@ -190,6 +190,6 @@ def _json_clean(obj: Any) -> Any:
     return obj
 
 
-def plan_json(plan: Plan) -> str:
+def plan_json(plan: Plan, wording: Wording = API_WORDING) -> str:
     """The plan as JSON text (non-finite numbers become null)."""
-    return json.dumps(_json_clean(plan_to_dict(plan)), indent=2)
+    return json.dumps(_json_clean(plan_to_dict(plan, wording)), indent=2)

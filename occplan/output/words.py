@@ -1,9 +1,11 @@
-"""How the planner's results read to a command-line user: the prior modes with the spelling the
-track command takes, the command that re-simulates a configuration, and the planner's advice.
+"""How the planner's results read to a person: the prior modes, the call that re-simulates a
+configuration, and the planner's advice.
 
-The planner states its results as data (`PriorSpec`, `planning.tradeoffs.Advice`); this is the
-one module of the output layer that words them with the command line's options, for the report,
-the plan's JSON and the terminal alike.
+The planner states its results as data (`PriorSpec`, `planning.tradeoffs.Advice`). A `Wording`
+turns them into sentences; this default one speaks the Python API (`prior='sigma-v=8'`, the
+`max_cameras` limit, a `run_once(...)` call), so nothing below the CLI knows a flag. The command
+line passes its own wording (`occplan.cli.words.CLI_WORDING`), which names its options instead,
+for the report, the plan's JSON and the terminal alike.
 """
 
 from __future__ import annotations
@@ -13,45 +15,61 @@ from occplan.planning.plan import Plan
 from occplan.planning.tradeoffs import Advice, Need
 from occplan.prior_spec import PriorMode, PriorSpec
 
-__all__ = ["RESIMULATE_HINT", "advice_text", "prior_phrase", "track_command"]
-
-RESIMULATE_HINT = "To re-simulate it independently (e.g. at higher fidelity with --steps 4000):"
+__all__ = ["API_WORDING", "Wording"]
 
 
-def prior_phrase(spec: PriorSpec, units: str = "") -> str:
-    """A prior mode in words, with its spelling as the track command's prior option."""
-    if spec.mode is PriorMode.NONE:
-        return "no occluder priors (--prior none)"
-    if spec.mode is PriorMode.PERFECT:
-        return "perfect occluder priors, the people's true positions (--prior perfect)"
-    if spec.mode is PriorMode.VISUAL_HULL:
-        return "occluder priors from the cameras' own visual hull (--prior visual-hull)"
-    accuracy = " ".join(x for x in (f"{spec.sigma_v:g}", units) if x)
-    return f"occluder priors from position sensors of accuracy {accuracy} (--prior {spec})"
+class Wording:
+    """Sentences about a plan, naming settings the way the reader sets them (here: the API)."""
 
+    resimulate_hint = "To re-simulate it independently (e.g. at higher fidelity, steps=4000):"
 
-def track_command(plan: Plan, c: Configuration) -> str:
-    """The command that re-simulates a configuration."""
-    m = plan.design_occluders
-    return (
-        f"occplan track {plan.room.source} --cameras {','.join(c.mounts)} "
-        f"--prior {c.prior.spec} --occluders {m}"
-    )
+    def prior_setting(self, spec: PriorSpec) -> str:
+        """How the reader asks for this prior mode."""
+        return f"prior={str(spec)!r}"
 
+    def setting(self, parameter: str) -> str:
+        """How the reader names one of the planner's parameters (e.g. `max_cameras`)."""
+        return parameter
 
-def advice_text(a: Advice, units: str) -> str:
-    """One piece of the planner's advice in words (the camera limit named by its option)."""
-    if a.need is Need.LOOSER_TARGET:
+    def rerun(self, plan: Plan, c: Configuration) -> str:
+        """The call that re-simulates a configuration on new seeds."""
+        mounts = ", ".join(repr(m) for m in c.mounts)
         return (
-            f"a target of at least {a.target:.3g} {units} "
-            "(the best configuration's upper confidence bound)"
+            f"run_once(load_room({plan.room.source!r}), [{mounts}], {plan.design_occluders}, "
+            f"{str(c.prior.spec)!r}, steps=4000, seed=1)"
         )
-    if a.need is Need.SMALLER_CROWD:
-        if a.crowd is None:
-            return "a smaller crowd than any evaluated"
-        return f"a crowd of at most about {a.crowd} people (meets the target there)"
-    if a.need is Need.MORE_CAMERAS:
-        return f"more than {a.max_cameras} cameras (--max-cameras; the room has {a.mounts} mounts)"
-    if a.need is Need.MORE_MOUNTS:
-        return f"more camera mounts than the room's {a.mounts}, or better-placed ones"
-    return "more accurate occluder priors than the room's costs list"
+
+    def prior_phrase(self, spec: PriorSpec, units: str = "") -> str:
+        """A prior mode in words, with how to ask for it."""
+        how = self.prior_setting(spec)
+        if spec.mode is PriorMode.NONE:
+            return f"no occluder priors ({how})"
+        if spec.mode is PriorMode.PERFECT:
+            return f"perfect occluder priors, the people's true positions ({how})"
+        if spec.mode is PriorMode.VISUAL_HULL:
+            return f"occluder priors from the cameras' own visual hull ({how})"
+        accuracy = " ".join(x for x in (f"{spec.sigma_v:g}", units) if x)
+        return f"occluder priors from position sensors of accuracy {accuracy} ({how})"
+
+    def advice_text(self, a: Advice, units: str) -> str:
+        """One piece of the planner's advice in words (the camera limit named as it is set)."""
+        if a.need is Need.LOOSER_TARGET:
+            return (
+                f"a target of at least {a.target:.3g} {units} "
+                "(the best configuration's upper confidence bound)"
+            )
+        if a.need is Need.SMALLER_CROWD:
+            if a.crowd is None:
+                return "a smaller crowd than any evaluated"
+            return f"a crowd of at most about {a.crowd} people (meets the target there)"
+        if a.need is Need.MORE_CAMERAS:
+            return (
+                f"more than {a.max_cameras} cameras ({self.setting('max_cameras')}; "
+                f"the room has {a.mounts} mounts)"
+            )
+        if a.need is Need.MORE_MOUNTS:
+            return f"more camera mounts than the room's {a.mounts}, or better-placed ones"
+        return "more accurate occluder priors than the room's costs list"
+
+
+API_WORDING = Wording()
