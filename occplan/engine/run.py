@@ -5,7 +5,9 @@ function of its arguments (module-level, picklable arguments, no global state), 
 split by concern: the world from `seed` (occplan.model.world's own streams), the priors from
 `stream(seed, "priors")`, the tracker from `stream(seed, "tracker")`. So the same seed gives the
 same people and measurements for every camera set and prior mode (common random numbers), and
-changing the tracker's settings changes neither.
+changing the tracker's settings changes neither. The room's geometry for the run's cameras (the
+visibility map, the free floor by clearance) is derived once, in one `occplan.model.scene.Scene`
+handed to the world, the priors and the tracker.
 """
 
 from __future__ import annotations
