@@ -14,14 +14,12 @@ from __future__ import annotations
 import base64
 import csv
 import html
-import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from occplan.output.format import format_cost, format_number
-from occplan.output.serialise import plan_json
+from occplan.output.serialise import placement_rows, plan_json
 from occplan.output.words import API_WORDING, Wording
 from occplan.planning.configuration import Configuration
 from occplan.planning.plan import Plan
@@ -548,26 +546,6 @@ def render_html(items: list[Block], images: dict[str, bytes], title: str) -> str
             )
     parts.append("</body></html>")
     return "\n".join(parts)
-
-
-def placement_rows(plan: Plan) -> list[dict[str, Any]]:
-    """The chosen cameras: mount id, x, y, heading (degrees CCW from +x), FOV (degrees)."""
-    ch = plan.chosen
-    if ch is None:
-        return []
-    rows = []
-    for mid in ch.mounts:
-        m = plan.room.mount(mid)
-        rows.append(
-            {
-                "mount": m.id,
-                "x": m.position[0],
-                "y": m.position[1],
-                "heading_deg": round(math.degrees(m.heading), 6),
-                "fov_deg": m.model.fov_deg,
-            }
-        )
-    return rows
 
 
 def write_report(

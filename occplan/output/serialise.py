@@ -13,7 +13,7 @@ from occplan.output.words import API_WORDING, Wording
 from occplan.planning.configuration import Configuration
 from occplan.planning.plan import Plan
 
-__all__ = ["config_dict", "plan_json", "plan_to_dict"]
+__all__ = ["config_dict", "placement_rows", "plan_json", "plan_to_dict"]
 
 
 def _finite(x: float | None) -> float | None:
@@ -193,3 +193,23 @@ def _json_clean(obj: Any) -> Any:
 def plan_json(plan: Plan, wording: Wording = API_WORDING) -> str:
     """The plan as JSON text (non-finite numbers become null)."""
     return json.dumps(_json_clean(plan_to_dict(plan, wording)), indent=2)
+
+
+def placement_rows(plan: Plan) -> list[dict[str, Any]]:
+    """The chosen cameras: mount id, x, y, heading (degrees CCW from +x), FOV (degrees)."""
+    ch = plan.chosen
+    if ch is None:
+        return []
+    rows = []
+    for mid in ch.mounts:
+        m = plan.room.mount(mid)
+        rows.append(
+            {
+                "mount": m.id,
+                "x": m.position[0],
+                "y": m.position[1],
+                "heading_deg": round(math.degrees(m.heading), 6),
+                "fov_deg": m.model.fov_deg,
+            }
+        )
+    return rows
