@@ -192,7 +192,7 @@ def rmse_vs_cameras(plan: Plan) -> Figure:
         for n, m, f in zip(ns, means, filled, strict=True):
             ax.plot(n, m, marker=marker, color=colour, mfc=colour if f else "white", ms=6)
         ax.plot([], [], marker=marker, color=colour, label=p.spec)
-    ax.axhline(plan.target_rmse, color="black", ls="--", lw=1, label="target")
+    ax.axhline(plan.target_rmse, color="black", ls="dashed", lw=1, label="target")
     ns_all = sorted({n for d in best.values() for n in d})
     if ns_all:
         ax.set_xticks(ns_all)
@@ -241,7 +241,7 @@ def pareto_figure(plan: Plan) -> Figure:
             label="recommended" if plan.feasible else "best achievable",
             zorder=4,
         )
-    ax.axhline(plan.target_rmse, color="black", ls="--", lw=1, label="target")
+    ax.axhline(plan.target_rmse, color="black", ls="dashed", lw=1, label="target")
     ax.set_xlabel(f"cost ({plan.room.costs.currency})")
     ax.set_ylabel(f"RMSE_tr ({plan.room.units})")
     _log_y(ax)
@@ -362,7 +362,7 @@ def sensitivity_figure(plan: Plan) -> Figure:
         ax.axvspan(min(lv), max(lv), color="0.9", zorder=0, label="design crowd range")
     else:
         ax.axvline(lv[0], color="0.6", ls=":", lw=1, label="design crowd")
-    ax.axhline(plan.target_rmse, color="black", ls="--", lw=1, label="target")
+    ax.axhline(plan.target_rmse, color="black", ls="dashed", lw=1, label="target")
     ax.set_xlabel("people in the room M")
     ax.set_ylabel(f"RMSE_tr ({plan.room.units})")
     ch = plan.chosen

@@ -484,7 +484,7 @@ def render_markdown(items: list[Block], figure_files: dict[str, str] | None = No
             lines += [fence, b.text, fence, ""]
         elif isinstance(b, Table):
             lines.append("| " + " | ".join(_md_cell(h) for h in b.header) + " |")
-            lines.append("|" + "---|" * len(b.header))
+            lines.append("|" + ("-" * 3 + "|") * len(b.header))
             for r in b.rows:
                 lines.append("| " + " | ".join(_md_cell(c) for c in r) + " |")
             lines.append("")
