@@ -56,14 +56,14 @@ def _module_file(name: str, root: Path) -> Path | None:
     return root / "__init__.py" if not parts else None
 
 
-def _imported_modules(path: Path, package: str, root: Path) -> set[str]:
-    """Names of the `package` modules that `path` imports anywhere (top level or inside functions),
-    with every parent package (importing a.b.c runs a/__init__ and a/b/__init__)."""
+def _imported_modules(path: Path, tree: ast.Module, package: str, root: Path) -> set[str]:
+    """Names of the `package` modules that `path` (parsed: `tree`) imports anywhere (top level or
+    inside functions), with every parent package (importing a.b.c runs a/__init__ and a/b/__init__)."""
     name = package + "." + ".".join(path.relative_to(root).with_suffix("").parts)
     name = name.removesuffix(".__init__")
     here = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             mods = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -82,23 +82,29 @@ def _imported_modules(path: Path, package: str, root: Path) -> set[str]:
     return out
 
 
-def simulation_sources(entry: str = SIMULATION_ENTRY, root: Path = PACKAGE_ROOT) -> list[Path]:
-    """Every source file of the package that the module `entry` imports, directly or through
-    other modules (found by walking the import statements, so a new or moved file is covered)."""
+def _parsed_sources(entry: str, root: Path) -> dict[Path, ast.Module]:
+    """The syntax tree of every source file that module `entry` imports, directly or through other
+    modules, by path (each file parsed once)."""
     package = entry.split(".")[0]
     todo, seen = [entry], set()
-    files: set[Path] = set()
+    trees: dict[Path, ast.Module] = {}
     while todo:
         mod = todo.pop()
         if mod in seen:
             continue
         seen.add(mod)
         f = _module_file(mod, root)
-        if f is None:
+        if f is None or f in trees:
             continue  # a name imported from a module (from occplan.x import func), not a module
-        files.add(f)
-        todo.extend(_imported_modules(f, package, root) - seen)
-    return sorted(files)
+        trees[f] = ast.parse(f.read_text(encoding="utf-8"))
+        todo.extend(_imported_modules(f, trees[f], package, root) - seen)
+    return dict(sorted(trees.items()))
+
+
+def simulation_sources(entry: str = SIMULATION_ENTRY, root: Path = PACKAGE_ROOT) -> list[Path]:
+    """Every source file of the package that the module `entry` imports, directly or through
+    other modules (found by walking the import statements, so a new or moved file is covered)."""
+    return list(_parsed_sources(entry, root))
 
 
 def code_fingerprint(paths: Sequence[Path] | None = None, root: Path = PACKAGE_ROOT) -> str:
@@ -107,10 +113,10 @@ def code_fingerprint(paths: Sequence[Path] | None = None, root: Path = PACKAGE_R
     change of code does."""
     h = hashlib.sha256()
     if paths is None:
-        paths = simulation_sources(root=root)
-    for path in paths:
-        path = Path(path)
-        tree = ast.parse(path.read_text(encoding="utf-8"))
+        trees = _parsed_sources(SIMULATION_ENTRY, root)
+    else:
+        trees = {Path(p): ast.parse(Path(p).read_text(encoding="utf-8")) for p in paths}
+    for path, tree in trees.items():
         for node in ast.walk(tree):
             body = getattr(node, "body", None)
             if (

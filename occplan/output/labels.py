@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-from occplan.model.room import Room
+if TYPE_CHECKING:  # a type only: the CLI's start-up does not pay for the room's geometry stack
+    from occplan.model.room import Room
 
 __all__ = ["camera_set_label"]
 

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 from numba import njit
-from scipy import ndimage
 
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, measurement_std
@@ -60,6 +59,8 @@ def scan_line(
     if close_gaps > 0 and line.any():
         pad = close_gaps + 1
         padded = np.pad(line, pad)
+        from scipy import ndimage  # heavy to import: only when scan lines are rendered
+
         closed = ndimage.binary_closing(padded, structure=np.ones(close_gaps + 1, dtype=bool))
         line = closed[pad:-pad]
     return line

@@ -38,7 +38,6 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 from numba import njit
-from scipy import ndimage
 
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, camera_frame, measurement_std
@@ -309,7 +308,7 @@ def _blob_ids(foreground: np.ndarray) -> np.ndarray:
     return np.where(fg, ids, -1)
 
 
-_FOUR = ndimage.generate_binary_structure(2, 1)  # parts are 4-connected
+_FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)  # parts are 4-connected
 
 
 @njit(cache=True)
@@ -387,6 +386,8 @@ def hull_parts(
     settings = grid.settings
     occ = hull_occupancy(grid, people, object_columns)
     foreground = np.asarray(people, dtype=bool)
+    from scipy import ndimage  # heavy (about 0.15 s to import): only when a hull is built
+
     labels, k = ndimage.label(occ, structure=_FOUR)
     in_hull = labels.ravel()[grid.cells]
     count, mean, cov = _moments(in_hull, grid.centres, k)
