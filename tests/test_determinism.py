@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from occplan.engine.execute import tracker_settings
 from occplan.engine.executors import DaskExecutor, LocalExecutor
 from occplan.engine.run import run_once
 from occplan.engine.store import dumps
@@ -206,6 +207,6 @@ def test_a_run_in_a_sweep_equals_the_run_alone(in_process) -> None:
         cfg.prior,
         cfg.steps,
         cfg.seed,
-        cfg.tracker_settings(),
+        tracker_settings(cfg),
     )
     assert dict(in_process)[cfg.key()] == result_text(alone)

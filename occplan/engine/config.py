@@ -23,7 +23,6 @@ from typing import Any
 
 from occplan.engine.store import dumps
 from occplan.prior_spec import PriorSpec
-from occplan.tracking.filter import TrackerSettings
 
 __all__ = [
     "MODEL_REVISION",
@@ -219,9 +218,3 @@ class RunConfig:
     def group(self) -> RunConfig:
         """The configuration this run belongs to (the same config with run and seed blanked)."""
         return replace(self, run=-1, seed=-1)
-
-    def tracker_settings(self) -> TrackerSettings:
-        """The tracker settings of this run (L particles, the resampler, further options)."""
-        return TrackerSettings(
-            n_particles=self.particles, resampler=self.resampler, **dict(self.tracker_options)
-        )

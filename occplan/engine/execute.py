@@ -16,12 +16,20 @@ from occplan.engine.config import RunConfig
 from occplan.engine.run import run_once
 from occplan.errors import ParameterError
 from occplan.model.room import Room
+from occplan.tracking.filter import TrackerSettings
 
-__all__ = ["RunFunction", "execute"]
+__all__ = ["RunFunction", "execute", "tracker_settings"]
 
 #: The signature of `occplan.engine.run.run_once`: (room, mounts, n_occluders, prior, steps, seed,
 #: settings, **world_options) -> a typed result.
 RunFunction = Callable[..., Any]
+
+
+def tracker_settings(config: RunConfig) -> TrackerSettings:
+    """The tracker settings of a run (L particles, the resampler, further options)."""
+    return TrackerSettings(
+        n_particles=config.particles, resampler=config.resampler, **dict(config.tracker_options)
+    )
 
 
 def execute(room: Room, config: RunConfig, run_fn: RunFunction | None = None) -> Any:
@@ -37,6 +45,6 @@ def execute(room: Room, config: RunConfig, run_fn: RunFunction | None = None) ->
         config.prior,
         config.steps,
         config.seed,
-        config.tracker_settings(),
+        tracker_settings(config),
         **dict(config.world_options),
     )

@@ -11,7 +11,6 @@ from collections.abc import Iterable, Sequence
 from typing import NamedTuple
 
 import numpy as np
-from scipy import stats
 
 __all__ = ["Interval", "largest_meeting", "t_interval"]
 
@@ -42,6 +41,8 @@ def t_interval(
     m = float(np.mean(x))
     if len(x) < 2:
         return Interval(m, -math.inf, math.inf)
+    from scipy import stats  # heavy (about 0.5 s to import): only when an interval is asked for
+
     q = (1.0 + confidence) / 2.0 if two_sided else confidence
     half = float(stats.t.ppf(q, len(x) - 1) * np.std(x, ddof=1) / math.sqrt(len(x)))
     return Interval(m, m - half, m + half)

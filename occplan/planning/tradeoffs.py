@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
-from scipy import stats
 
 from occplan.engine.stats import largest_meeting
 from occplan.model.room import Room
@@ -239,6 +238,8 @@ def prediction_quality(configs: Sequence[Configuration]) -> dict[PriorSpec, Pred
     for spec, pts in by_prior.items():
         if len(pts) >= 3:
             pred, sim = np.array(pts).T
+            from scipy import stats  # heavy to import: only for the prediction check
+
             rho = stats.spearmanr(pred, sim).statistic
             out[spec] = PredictionQuality(
                 spearman=float(rho) if math.isfinite(rho) else math.nan,
