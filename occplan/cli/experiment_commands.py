@@ -19,7 +19,14 @@ from rich.markup import escape
 from rich.table import Table
 
 from occplan.cli.app import app, console, err_console
-from occplan.cli.options import STORE_HELP, RoomArg, cli_executor, ensure_out_dir
+from occplan.cli.options import (
+    STORE_HELP,
+    RoomArg,
+    check_output_dir,
+    check_output_file,
+    check_store_path,
+    cli_executor,
+)
 from occplan.errors import InputError
 from occplan.output.format import format_number
 from occplan.output.labels import camera_set_label
@@ -185,6 +192,8 @@ def sweep(
 
     Same numbers whichever executor and worker count.
     """
+    check_output_dir(out, "--out")  # every output path before any work
+    check_store_path(store)
     from occplan.cli.parsing import parse_camera_sets, parse_int_list, parse_priors
     from occplan.engine.store import open_store
     from occplan.engine.sweep import Sweep, SweepInterrupted, run_sweep
@@ -193,7 +202,6 @@ def sweep(
     from occplan.output.progress import RichProgress
 
     room = load_room(resolve_room_path(room_file))
-    ensure_out_dir(out)
     sets = parse_camera_sets(room, cameras or ["all"])
     crowd = parse_int_list(occluders, "--occluders") if occluders else [room.crowd.count]
     sw = Sweep(
@@ -309,6 +317,7 @@ def store_export(
     ),
 ) -> None:
     """Export every run as CSV (one row per run: config and headline results)."""
+    check_output_file(output, "-o")  # any name: the content is CSV whatever the suffix
     from occplan.engine.store import open_store
 
     with open_store(store, create=False) as st:
@@ -319,7 +328,7 @@ def store_export(
             with output.open("w", newline="") as fh:
                 n = st.export_csv(fh)
         except OSError as exc:
-            raise InputError(f"{output}: cannot write ({exc.strerror or exc})") from None
+            raise InputError(f"-o {output}: cannot write ({exc.strerror or exc})") from None
     err_console.print(f"exported {n} runs to {escape(str(output))}", highlight=False)
 
 
@@ -340,6 +349,8 @@ def store_prune(
     from occplan.engine.config import MODEL_VERSION
     from occplan.engine.store import open_store
 
+    if store is not None and not dry_run:  # prune writes the store
+        check_store_path(store)
     if model_version is None and not outdated and older_than is None and room is None:
         raise InputError(
             "store prune: give at least one filter (--model-version, --outdated, --older-than, "

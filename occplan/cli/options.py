@@ -7,6 +7,8 @@ typed (`--particles`), so the one red line speaks the user's language.
 
 from __future__ import annotations
 
+import errno
+import os
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -83,14 +85,104 @@ def flag_for(parameter: str) -> str:
     return PARAMETER_FLAGS.get(parameter, parameter)
 
 
-def ensure_out_dir(out: Path | None) -> None:
-    """Create the output folder now, so a bad --out fails before any simulation."""
-    if out is None:
-        return
+#: What `Figure.savefig` writes (the canvas's supported filetypes, `tests/test_output_paths.py`
+#: checks the list against matplotlib's), less `.pgf`, which needs a LaTeX installation.
+FIGURE_SUFFIXES = (
+    ".png", ".svg", ".pdf", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".gif", ".avif",
+    ".eps", ".ps", ".svgz", ".raw", ".rgba",
+)  # fmt: skip
+#: Animated images the animation's writer (matplotlib's PillowWriter) can write, as far as the
+#: installed Pillow saves every frame in that format (`animation_suffixes`).
+_ANIMATION_CANDIDATES = (".gif", ".webp", ".apng", ".png", ".avif")
+TRACE_SUFFIXES = (".npz",)
+ROOM_SUFFIXES = (".toml",)
+
+
+def animation_suffixes() -> tuple[str, ...]:
+    """The animated-image suffixes the installed Pillow writes with every frame (`save_all`)."""
+    from PIL import Image
+
+    Image.init()
+    ext = Image.registered_extensions()
+    return tuple(s for s in _ANIMATION_CANDIDATES if ext.get(s) in Image.SAVE_ALL)
+
+
+def _probe_folder(folder: Path, option: str, path: Path) -> None:
+    """Create and remove a file in `folder`: the one sure test that we may write there (os.access
+    says yes to root on a read-only mount)."""
+    import tempfile
+
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {path}: folder {folder} is not writable")
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out: cannot create {out} ({exc.strerror or exc})") from None
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".occplan-probe-"):
+            pass
+    except OSError as exc:  # a read-only mount (EROFS), or /proc (ENOENT), even as root
+        why = "" if exc.errno == errno.ENOENT else f" ({exc.strerror or exc})"
+        raise InputError(f"{option} {path}: folder {folder} is not writable{why}") from None
+
+
+def _parent(path: Path, option: str) -> Path:
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.exists():
+        raise InputError(f"{option} {path}: folder {parent} does not exist")
+    if not parent.is_dir():
+        raise InputError(f"{option} {path}: {parent} is not a folder")
+    return parent
+
+
+def check_output_file(
+    path: Path | None, option: str, suffixes: tuple[str, ...] | None = None
+) -> None:
+    """Refuse, before any work, a file the command could not write at the end: a type it does not
+    write (`suffixes`, lower case with the dot; None: any name), a folder given where a file is
+    wanted, a parent folder that does not exist or is not writable, an existing file that is not
+    writable. Writes nothing; an InputError names the option and the reason (exit code 2)."""
+    if path is None:
+        return
+    path = Path(path)
+    if path.is_dir() or str(path).endswith(("/", os.sep)):
+        raise InputError(f"{option} {path}: is a folder; give a file name")
+    if suffixes is not None and path.suffix.lower() not in suffixes:
+        raise InputError(
+            f"{option} {path}: unsupported file type {path.suffix or '(none)'!r}; "
+            f"use {', '.join(suffixes)}"
+        )
+    parent = _parent(path, option)
+    if path.exists():
+        try:  # opening to append changes neither the content nor the modification time
+            with path.open("ab"):
+                pass
+        except OSError as exc:
+            raise InputError(f"{option} {path}: not writable ({exc.strerror or exc})") from None
+    else:
+        _probe_folder(parent, option, path)
+
+
+def check_output_dir(path: Path | None, option: str) -> None:
+    """Refuse, before any work, a folder the command could not fill: a file given where a folder is
+    wanted, a parent folder that does not exist, a folder (or, for a new folder, its parent) that is
+    not writable. Creates nothing (the command creates the folder when it writes)."""
+    if path is None:
+        return
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{option} {path}: is a file, not a folder")
+    if path.is_dir():
+        _probe_folder(path, option, path)
+    else:
+        _probe_folder(_parent(path, option), option, path)
+
+
+def check_store_path(path: Path | None, option: str = "--store") -> None:
+    """A results store the command will write: a file (SQLite) in an existing, writable folder.
+    The default (None: `.occplan/results.sqlite`) is created with its folder by the store."""
+    check_output_file(path, option)
+
+
+def ensure_out_dir(out: Path | None, option: str = "--out") -> None:
+    """Check the output folder now (`check_output_dir`), so a bad --out fails before any work."""
+    check_output_dir(out, option)
 
 
 def cli_executor(executor: str, workers: int | None, scheduler: str | None, tls: tuple) -> Any:

@@ -8,7 +8,7 @@ import typer
 from rich.markup import escape
 
 from occplan.cli.app import app, console, err_console
-from occplan.cli.options import STORE_HELP, cli_executor, ensure_out_dir
+from occplan.cli.options import STORE_HELP, check_output_dir, check_store_path, cli_executor
 from occplan.errors import InputError
 
 # ---------------------------------------------------------------------------------------------
@@ -41,6 +41,8 @@ def reproduce(
     store: Path = typer.Option(None, "--store", help=STORE_HELP),
 ) -> None:
     """Reproduce the paper's figures 9-13 and 15: a CSV, a PNG and a Markdown section each."""
+    check_output_dir(out, "--out")  # every output path before any work
+    check_store_path(store)
     from occplan.engine.fidelity import fidelity_of
     from occplan.engine.paper import FIGURES
     from occplan.engine.store import open_store
@@ -64,7 +66,6 @@ def reproduce(
     names = list(dict.fromkeys(names))
     level = fidelity_of(fidelity if fidelity is not None else ("quick" if quick else "paper"))
     rerun = {"quick": " --quick", "paper": ""}.get(level.name, f" --fidelity {level.name}")
-    ensure_out_dir(out)
     ex = cli_executor(executor, workers, scheduler, (None, None, None))
     with open_store(store) as st:
         try:

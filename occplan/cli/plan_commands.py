@@ -16,8 +16,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from occplan.cli.app import app, console, err_console
-from occplan.cli.options import RoomArg, cli_executor
-from occplan.errors import InputError
+from occplan.cli.options import RoomArg, check_output_dir, check_store_path, cli_executor
 from occplan.output.format import format_cost, format_number
 
 EXIT_INFEASIBLE = 3
@@ -165,6 +164,8 @@ def plan_command(
     costs table, drops the clearly infeasible or dominated, refines the rest by cost; exit code 3 when
     nothing meets the target (the report still says what would be needed).
     """
+    check_output_dir(report, "--report")  # a bad --report or --store fails now, not after hours
+    check_store_path(store)
     from occplan.cli.words import CLI_WORDING
     from occplan.engine.fidelity import fidelity_of
     from occplan.engine.store import open_store
@@ -179,11 +180,6 @@ def plan_command(
     from occplan.planning.plan import plan as make_plan
 
     room = load_room(resolve_room_path(room_file))
-    if report is not None:  # a bad --report fails now, not after hours of planning
-        try:
-            report.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputError(f"--report: cannot create {report} ({exc.strerror or exc})") from None
     levels = parse_occluders(occluders, room)
     fid = fidelity_of(fidelity)
     ex = cli_executor(executor, workers, scheduler, (None, None, None))

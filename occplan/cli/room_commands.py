@@ -9,7 +9,13 @@ import typer
 from rich.markup import escape
 
 from occplan.cli.app import app, console, err_console
-from occplan.cli.options import CamerasOpt, RoomArg
+from occplan.cli.options import (
+    FIGURE_SUFFIXES,
+    ROOM_SUFFIXES,
+    CamerasOpt,
+    RoomArg,
+    check_output_file,
+)
 
 # ---------------------------------------------------------------------------------------------
 # occplan validate ROOM...
@@ -151,6 +157,7 @@ def import_room_command(
     fov: float = typer.Option(90.0, "--fov", help="Camera field of view, degrees."),
 ) -> None:
     """Import a room from a DXF floor plan, a 3-D mesh or GeoJSON and write an occplan-room/1 file."""
+    check_output_file(output, "-o", ROOM_SUFFIXES)  # before reading the file
     from rich.markup import escape
 
     from occplan.model.importers import ImportOptions, read_floor_plan, room_document, write_room
@@ -203,8 +210,6 @@ def import_room_command(
 # occplan/output/plot.py, docs/visibility.md)
 # ---------------------------------------------------------------------------------------------
 
-_PLAN_SUFFIXES = (".png", ".svg", ".pdf")
-
 
 def _visibility_for(room_path: Path, cameras: str | None):
     """Load the room, resolve the cameras and build their visibility map (once)."""
@@ -238,19 +243,18 @@ def show(
     room_path: RoomArg,
     cameras: CamerasOpt = None,
     output: Path = typer.Option(
-        Path("plan.png"), "-o", "--output", help="Picture to write: .png, .svg or .pdf."
+        Path("plan.png"),
+        "-o",
+        "--output",
+        help="Picture to write: .png, .svg, .pdf (or another type matplotlib writes: .jpg, ...).",
     ),
 ) -> None:
     """Draw the plan: floor, static occluders, mounts with FOV wedges, and the regions shaded by
     how many cameras see them, with legend and scale bar."""
+    check_output_file(output, "-o", FIGURE_SUFFIXES)  # before any work
     from occplan.errors import InputError
     from occplan.output.plot import plan_figure
 
-    if output.suffix.lower() not in _PLAN_SUFFIXES:
-        raise InputError(
-            f"-o {output}: unsupported picture type {output.suffix or '(none)'!r}; "
-            f"use {', '.join(_PLAN_SUFFIXES)}"
-        )
     room, vis = _visibility_for(room_path, cameras)
     n = len(vis.cameras)
     label = f"{n} camera{'s' if n != 1 else ''}"

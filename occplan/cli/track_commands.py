@@ -14,7 +14,13 @@ from rich.markup import escape
 from rich.table import Table
 
 from occplan.cli.app import app, console, err_console
-from occplan.cli.options import CamerasOpt, OccludersOpt, RoomArg
+from occplan.cli.options import (
+    FIGURE_SUFFIXES,
+    CamerasOpt,
+    OccludersOpt,
+    RoomArg,
+    check_output_file,
+)
 
 
 @app.command("track")
@@ -39,6 +45,7 @@ def track_command(
 ) -> None:
     """Track the object through R simulated runs (paper sections 4-5) and report RMSE_tr, the RMS of
     the 2-D tracking error over all steps, with a 95% interval over runs."""
+    check_output_file(plot, "--plot", FIGURE_SUFFIXES)  # before any work
     from occplan.engine.track import track_runs
     from occplan.model.bundled import resolve_room_path
     from occplan.model.room import load_room

@@ -13,7 +13,15 @@ from rich.markup import escape
 from rich.table import Table
 
 from occplan.cli.app import app, console
-from occplan.cli.options import CamerasOpt, OccludersOpt, RoomArg
+from occplan.cli.options import (
+    FIGURE_SUFFIXES,
+    TRACE_SUFFIXES,
+    CamerasOpt,
+    OccludersOpt,
+    RoomArg,
+    animation_suffixes,
+    check_output_file,
+)
 
 CAUSE_COLORS = {  # line-of-sight colours in the animation, by NaNCause
     0: "#2e7d32",  # seen
@@ -39,10 +47,10 @@ def simulate(
     seed: int = typer.Option(0, "--seed", help="World seed."),
     output: Path = typer.Option(None, "-o", "--output", help="Write the trace (.npz)."),
     plot: Path = typer.Option(
-        None, "--plot", help="Plot trajectories on the plan (PNG, SVG, PDF)."
+        None, "--plot", help="Plot trajectories on the plan (.png, .svg, .pdf, .jpg, ...)."
     ),
     animate: Path = typer.Option(
-        None, "--animate", help="Animate people, object and lines of sight (GIF)."
+        None, "--animate", help="Animate people, object and lines of sight (.gif, .webp, .apng)."
     ),
     frames: int = typer.Option(150, "--frames", help="Steps shown by --animate (from step 0)."),
     json_out: bool = typer.Option(False, "--json", help="Print the statistics as JSON."),
@@ -50,6 +58,10 @@ def simulate(
     """Run the world alone (paper section 5) and print how often each camera sees the object, and
     why it does not: outside its FOV or range, behind walls/static occluders, hidden by people, or
     missed (p_detect < 1)."""
+    check_output_file(output, "-o", TRACE_SUFFIXES)  # every output path before any work
+    check_output_file(plot, "--plot", FIGURE_SUFFIXES)
+    if animate is not None:
+        check_output_file(animate, "--animate", animation_suffixes())
     from occplan.errors import InputError
     from occplan.model.scene import Scene
     from occplan.model.world import simulate_world

@@ -97,20 +97,22 @@ class WorldTrace:
         return float(np.mean(~self.seen.any(axis=1)))
 
     def save_npz(self, path: str | Path) -> None:
-        """Write the trace as a compressed .npz of plain arrays (no pickle)."""
-        np.savez_compressed(
-            path,
-            format=np.array(TRACE_FORMAT),
-            object_positions=self.object_positions,
-            occluder_positions=self.occluder_positions,
-            measurements=self.measurements,
-            causes=self.causes,
-            camera_ids=np.array(self.camera_ids, dtype=str),
-            diameter=np.array(self.diameter),
-            seed=np.array(self.seed, dtype=np.int64),
-            steps=np.array(self.steps, dtype=np.int64),
-            room_hash=np.array(self.room_hash),
-        )
+        """Write the trace as a compressed .npz of plain arrays (no pickle) to exactly `path`
+        (given a name without `.npz`, numpy would append it; given an open file, it does not)."""
+        with Path(path).open("wb") as fh:
+            np.savez_compressed(
+                fh,
+                format=np.array(TRACE_FORMAT),
+                object_positions=self.object_positions,
+                occluder_positions=self.occluder_positions,
+                measurements=self.measurements,
+                causes=self.causes,
+                camera_ids=np.array(self.camera_ids, dtype=str),
+                diameter=np.array(self.diameter),
+                seed=np.array(self.seed, dtype=np.int64),
+                steps=np.array(self.steps, dtype=np.int64),
+                room_hash=np.array(self.room_hash),
+            )
 
     @classmethod
     def load_npz(cls, path: str | Path) -> WorldTrace:
