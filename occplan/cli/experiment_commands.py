@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import re
 import sys
 from pathlib import Path
@@ -28,7 +27,7 @@ from occplan.cli.options import (
     cli_executor,
 )
 from occplan.errors import InputError
-from occplan.output.format import format_number
+from occplan.output.format import format_interval, format_number
 from occplan.output.labels import camera_set_label
 
 
@@ -38,14 +37,12 @@ def _fmt(x: float) -> str:
 
 
 def _ci(mean: float, ci: tuple[float, float]) -> str:
-    lo, hi = ci
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        return "-"
-    return f"±{(hi - lo) / 2:.2f}"
+    """The 95% CI as `lo–hi`, two decimals (`0.00–inf` with one run)."""
+    return format_interval(*ci, 2, fixed=True, missing="-")
 
 
 def summary_table(room: Any, summaries: list[Any], title: str) -> Table:
-    """One row per configuration: mean RMSE_tr over runs with the half-width of its 95% CI."""
+    """One row per configuration: mean RMSE_tr over runs with its 95% CI."""
     from rich import box
 
     t = Table(

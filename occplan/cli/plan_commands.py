@@ -17,13 +17,17 @@ from rich.table import Table
 
 from occplan.cli.app import app, console, err_console
 from occplan.cli.options import RoomArg, check_output_dir, check_store_path, cli_executor
-from occplan.output.format import format_cost, format_number
+from occplan.output.format import format_cost, format_interval, format_number
 
 EXIT_INFEASIBLE = 3
 
 
 def _fmt(x: float | None) -> str:
     return format_number(x, missing="-")
+
+
+def _interval(lo: float, hi: float) -> str:
+    return format_interval(lo, hi, missing="-")
 
 
 def _summary(plan: Any) -> None:
@@ -44,7 +48,7 @@ def _summary(plan: Any) -> None:
             highlight=False,
         )
         console.print(
-            f"  RMSE_tr {_fmt(s.mean)} {escape(u)} (95% CI {_fmt(lo)} - {_fmt(hi)}, {conf} upper "
+            f"  RMSE_tr {_fmt(s.mean)} {escape(u)} (95% CI {_interval(lo, hi)}, {conf} upper "
             f"{_fmt(ub)}) <= target {plan.target_rmse:g} at M = {max(plan.crowd_levels)}",
             highlight=False,
         )
@@ -104,7 +108,7 @@ def _refined_table(plan: Any) -> None:
             escape(",".join(c.mounts)),
             escape(str(c.prior.spec)),
             format_cost(c.cost),
-            f"{_fmt(s.mean)} ({_fmt(lo)}-{_fmt(hi)})",
+            f"{_fmt(s.mean)} ({_interval(lo, hi)})",
             _fmt(ub),
             str(s.runs),
             escape(c.status.value),

@@ -21,6 +21,7 @@ from occplan.cli.options import (
     RoomArg,
     check_output_file,
 )
+from occplan.output.format import format_interval
 
 
 @app.command("track")
@@ -98,7 +99,8 @@ def track_command(
             f"{x.ms_per_step:.2f}",
         )
     console.print(table)
-    ci_txt = f" (95% CI {lo:.3f} .. {hi:.3f} over {runs} runs)" if math.isfinite(lo) else ""
+    ci = format_interval(lo, hi, 3, fixed=True)
+    ci_txt = f" (95% CI {ci} over {runs} runs)" if math.isfinite(hi) else ""
     console.print(
         f"RMSE_tr = {mean:.3f}{ci_txt}; RMSE_occ = {summary.rmse_occ:.3f}, "
         f"RMSE_max = {summary.rmse_max:.3f} ({room.units})",

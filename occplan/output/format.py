@@ -1,11 +1,14 @@
 """How numbers read in every face of occplan (terminal, Markdown, HTML, CSV headlines): one
-formatter for measured values and one for money."""
+formatter for measured values, one for intervals and one for money."""
 
 from __future__ import annotations
 
 import math
 
-__all__ = ["format_cost", "format_number"]
+__all__ = ["INTERVAL_DASH", "format_cost", "format_interval", "format_number"]
+
+#: Between the bounds of an interval, in every face: an en dash (`2.07–2.67`).
+INTERVAL_DASH = "\u2013"
 
 
 def format_number(
@@ -23,6 +26,23 @@ def format_number(
     if isinstance(x, float) and math.isinf(x):
         return ("inf" if x > 0 else "-inf") if show_inf else missing
     return f"{x:.{digits}f}" if fixed else f"{x:.{digits}g}"
+
+
+def format_interval(
+    lo: float | None,
+    hi: float | None,
+    digits: int = 3,
+    *,
+    fixed: bool = False,
+    missing: str = "n/a",
+) -> str:
+    """A confidence interval as `2.07–2.67` (bounds by `format_number`, an en dash between; an
+    unbounded side prints `inf`); `missing` when a bound is None or NaN (no runs)."""
+    if lo is None or hi is None or math.isnan(lo) or math.isnan(hi):
+        return missing
+    a = format_number(lo, digits, fixed=fixed, show_inf=True)
+    b = format_number(hi, digits, fixed=fixed, show_inf=True)
+    return f"{a}{INTERVAL_DASH}{b}"
 
 
 def format_cost(x: float, signed: bool = False) -> str:
