@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
@@ -867,3 +868,137 @@ def test_speeds_are_per_second_and_move_speed_times_time_step_per_step() -> None
     again = room.to_dict()
     assert again["crowd"]["speed"] == pytest.approx(1.2)
     assert room_from_dict(again).content_hash == room.content_hash
+
+
+# ---------------------------------------------------------------------------------------------
+# Mounting height (issue 13): the new optional keys
+# ---------------------------------------------------------------------------------------------
+
+HEIGHTS = edit("cost = 300.0", "cost = 300.0\nheight = 3.0\ntilt_deg = 20").replace(
+    "speed = 0.6\n\n[target]", "speed = 0.6\nheight = 1.75\n\n[target]"
+)
+
+BAD_HEIGHTS = [
+    (
+        "camera-height-zero",
+        HEIGHTS.replace("height = 3.0", "height = 0"),
+        "camera_model.height",
+        "must be positive",
+    ),
+    (
+        "tilt-90",
+        HEIGHTS.replace("tilt_deg = 20", "tilt_deg = 90"),
+        "camera_model.tilt_deg",
+        "(-90, 90)",
+    ),
+    (
+        "image-height-negative",
+        HEIGHTS.replace("tilt_deg = 20", "image_height_px = -5"),
+        "camera_model.image_height_px",
+        "must be positive",
+    ),
+    (
+        "occluder-height-nan",
+        HEIGHTS.replace('name = "box"', 'name = "box"\nheight = nan'),
+        "static_occluders[0].height",
+        "finite",
+    ),
+    (
+        "crowd-height-negative",
+        HEIGHTS.replace("height = 1.75", "height = -1"),
+        "crowd.height",
+        "positive",
+    ),
+    (
+        "visible-above-target",
+        HEIGHTS.replace(
+            "motion_noise = 0.2", "motion_noise = 0.2\nheight = 1.8\nvisible_height = 1.9"
+        ),
+        "target.visible_height",
+        "must not exceed the target's height",
+    ),
+    (
+        "occluder-height-in-2d-room",
+        edit('name = "box"', 'name = "box"\nheight = 1.0'),
+        "static_occluders[0].height",
+        "needs the cameras' mounting height",
+    ),
+    (
+        "crowd-height-in-2d-room",
+        edit("diameter = 0.5", "diameter = 0.5\nheight = 1.7"),
+        "crowd.height",
+        "needs the cameras' mounting height",
+    ),
+    (
+        "one-mount-without-height",
+        edit("heading_deg = -60.0", "heading_deg = -60.0\nheight = 2.5").replace(
+            "speed = 0.6\n\n[target]", "speed = 0.6\nheight = 1.75\n\n[target]"
+        ),
+        "mounts[0].height",
+        "has no height while others have one",
+    ),
+    (
+        "no-target-reference",
+        HEIGHTS.replace("height = 1.75\n", ""),
+        "target.height",
+        "give target.height, target.visible_height or crowd.height",
+    ),
+    (
+        "camera-inside-counter",
+        HEIGHTS.replace('name = "box"', 'name = "box"\nheight = 3.5').replace(
+            "position = [2, 7]", "position = [5, 4]"
+        ),
+        "mounts[3].position",
+        "inside a static occluder ('box', its top at 3.5)",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("case", "text", "field", "reason"), BAD_HEIGHTS, ids=[c[0] for c in BAD_HEIGHTS]
+)
+def test_bad_height_keys_are_one_line_errors(tmp_path: Path, case, text, field, reason) -> None:
+    path = tmp_path / f"{case}.toml"
+    path.write_text(text)
+    result = _validate(path)
+    assert result.exit_code == 2, result.output
+    assert f": {field}: " in result.stderr and reason in result.stderr, result.stderr
+    with pytest.raises(RoomError) as info:
+        load_room(path)
+    assert info.value.field == field
+
+
+def test_height_keys_are_read_and_round_trip() -> None:
+    import tomllib
+
+    text = HEIGHTS.replace('name = "box"', 'name = "box"\nheight = 1.0').replace(
+        "position = [2, 7]",
+        "position = [5, 4]",  # above the 1 m box: allowed
+    )
+    room = room_from_dict(tomllib.loads(text))
+    assert not room.is_2d
+    assert room.mount("a").model.height == 3.0 and room.mount("a").model.tilt_deg == 20
+    assert room.static_occluders[0].height == 1.0 and room.static_occluders[1].height is None
+    assert room.crowd_height == 1.75
+    assert room.visible_height == pytest.approx(1.75 * 2 / 3)  # documented default
+    # vertical FOV from the default 9/16 image height: 2 atan(9/16 tan(45 deg))
+    assert room.camera_model.vfov_deg == pytest.approx(math.degrees(2 * math.atan(9 / 16)))
+    again = room_from_dict(room.to_dict())
+    assert again == room and again.content_hash == room.content_hash
+    # a height changes the content hash; the 2-D room's dict has no height key at all
+    flat = room_from_dict(tomllib.loads(BASE))
+    assert flat.is_2d and flat.content_hash != room.content_hash
+    assert "height" not in json.dumps(flat.to_dict())
+    assert flat.crowd_height == math.inf and flat.visible_height == 0.0
+
+
+def test_two_d_cameras_reduce_to_the_flat_model(paper_sim) -> None:
+    from occplan.model.camera import Cameras
+    from occplan.model.sightline import people_block_from, people_block_span
+
+    cams = Cameras.from_mounts(paper_sim.mounts)
+    assert not cams.has_height
+    assert np.all(cams.heights == 0) and np.all(cams.half_vfov == np.pi / 2)
+    t0 = people_block_from(cams, paper_sim.crowd_height, paper_sim.visible_height)
+    lo, hi = people_block_span(cams, paper_sim.crowd_height, paper_sim.visible_height)
+    assert np.all(t0 == 0) and np.all(lo == 0) and np.all(hi == 1)

@@ -34,6 +34,22 @@ class Cameras:
     sigma_read: np.ndarray  # (N,) pixels
     p_detect: np.ndarray  # (N,)
     costs: np.ndarray  # (N,)
+    # Mounting height (issue 13). A 2-D room's cameras: height 0, tilt 0, half_vfov pi/2, which with
+    # the room's crowd height +inf and visible height 0 is the paper's flat model exactly.
+    heights: np.ndarray | None = None  # (N,) above the floor
+    tilts: np.ndarray | None = None  # (N,) radians below horizontal
+    half_vfov: np.ndarray | None = None  # (N,) radians
+
+    def __post_init__(self) -> None:
+        n = len(self.ids)
+        for name, default in (("heights", 0.0), ("tilts", 0.0), ("half_vfov", np.pi / 2)):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(n, default))
+
+    @property
+    def has_height(self) -> bool:
+        """True when the cameras have mounting heights (the 2.5-D model applies)."""
+        return bool(np.any(self.heights > 0.0))
 
     @classmethod
     def from_mounts(cls, mounts: Sequence[Mount]) -> Cameras:
@@ -54,6 +70,12 @@ class Cameras:
             sigma_read=arr(lambda x: x.model.sigma_read_px),
             p_detect=arr(lambda x: x.model.p_detect),
             costs=arr(lambda x: x.model.cost),
+            heights=arr(lambda x: 0.0 if x.model.height is None else x.model.height),
+            tilts=np.radians(arr(lambda x: 0.0 if x.model.height is None else x.model.tilt_deg)),
+            half_vfov=np.radians(
+                arr(lambda x: 180.0 if x.model.height is None else x.model.vfov_deg)
+            )
+            / 2.0,
         )
 
     def __len__(self) -> int:
@@ -80,6 +102,9 @@ class Cameras:
                     "sigma_read",
                     "p_detect",
                     "costs",
+                    "heights",
+                    "tilts",
+                    "half_vfov",
                 )
             },
         )

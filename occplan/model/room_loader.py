@@ -41,7 +41,7 @@ from occplan.model.room_schema import (
 
 _MODEL_KEYS = {f.name for f in fields(CameraModel)}
 _MOUNT_KEYS = {"id", "position", "aim_at", "heading_deg"} | _MODEL_KEYS
-_OCCLUDER_KEYS = {"name", "polygon", "center", "radius"}
+_OCCLUDER_KEYS = {"name", "polygon", "center", "radius", "height"}
 _CROWD_KEYS = {f.name for f in fields(Crowd)}
 _TARGET_KEYS = {f.name for f in fields(TargetMotion)}
 
@@ -160,10 +160,11 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
         pt = Point(pos)
         if not outline.covers(pt) and outline.distance(pt) > tol:
             raise r.fail(f"{path}.position", f"mount {mid!r} at {list(pos)} is outside the floor")
-        if not occ_core.is_empty and occ_core.contains(pt):
-            raise r.fail(
-                f"{path}.position", f"mount {mid!r} at {list(pos)} is inside a static occluder"
-            )
+        inside = (
+            [o for o in occluders if o.polygon.distance(pt) <= tol]
+            if not occ_core.is_empty and occ_core.contains(pt)
+            else []
+        )
         has_aim, has_heading = "aim_at" in m, "heading_deg" in m
         if has_aim == has_heading:
             raise r.fail(path, "give exactly one of 'aim_at' and 'heading_deg'")
@@ -176,7 +177,15 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
             heading = math.radians(r.number(m["heading_deg"], f"{path}.heading_deg"))
         overrides = {k: v for k, v in m.items() if k in _MODEL_KEYS}
         heading = _canonical_heading(heading)
-        mounts.append(Mount(mid, pos, heading, _read_model(r, overrides, path, model)))
+        mount_model = _read_model(r, overrides, path, model)
+        for o in inside:  # a camera above a counter is fine; inside its volume it is not
+            if o.height is None or mount_model.height is None or mount_model.height <= o.height:
+                where = "" if o.height is None else f" ({o.name!r}, its top at {o.height:g})"
+                raise r.fail(
+                    f"{path}.position",
+                    f"mount {mid!r} at {list(pos)} is inside a static occluder{where}",
+                )
+        mounts.append(Mount(mid, pos, heading, mount_model))
 
     camera_sets: dict[str, tuple[str, ...]] = {}
     sets_raw = doc.get("camera_sets", [])
@@ -220,6 +229,7 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
     # The file gives speeds per second; the simulation moves per time step.
     crowd = replace(crowd, speed=crowd.speed * time_step_s)
     target = replace(target, speed=target.speed * time_step_s)
+    _check_heights(r, doc, mounts, occluders, crowd, target)
     costs = read_costs(r, doc.get("costs", {}))
 
     return Room(
@@ -266,7 +276,10 @@ def _read_occluders(r: RoomReader, raw: Any, outline: Polygon) -> list[StaticOcc
         if not floor_grown.contains(poly):
             where = "extends outside" if outline.intersection(poly).area > 0 else "is outside"
             raise r.fail(path, f"static occluder {name!r} {where} the floor")
-        out.append(StaticOccluder(name, poly))
+        height = None
+        if "height" in o:
+            height = r.number(o["height"], f"{path}.height", positive=True)
+        out.append(StaticOccluder(name, poly, height))
     return out
 
 
@@ -293,6 +306,12 @@ def _read_model(r: RoomReader, raw: Any, path: str, base: CameraModel) -> Camera
             x = r.number(v, fp)
             if not 0 < x <= 1:
                 raise r.fail(fp, f"must be in (0, 1], got {v!r}")
+        elif k in ("height", "image_height_px"):
+            x = r.number(v, fp, positive=True)
+        elif k == "tilt_deg":
+            x = r.number(v, fp)
+            if not -90 < x < 90:
+                raise r.fail(fp, f"must be in (-90, 90) degrees, got {v!r}")
         else:
             x = r.number(v, fp, minimum=0.0)
         vals[k] = x
@@ -307,8 +326,66 @@ def _read_simple(r: RoomReader, raw: Any, path: str, base: Any, allowed: set[str
         fp = join_path(path, k)
         if k == "count":
             vals[k] = int(r.number(v, fp, minimum=0.0, integer=True, limit=MAX_CROWD))
-        elif k == "diameter":
+        elif k in ("diameter", "height", "visible_height"):
             vals[k] = r.number(v, fp, positive=True)
         else:
             vals[k] = r.number(v, fp, minimum=0.0)
     return replace(base, **vals)
+
+
+def _check_heights(
+    r: RoomReader,
+    doc: dict[str, Any],
+    mounts: list[Mount],
+    occluders: list[StaticOccluder],
+    crowd: Crowd,
+    target: TargetMotion,
+) -> None:
+    """Mounting heights (issue 13): every camera has one or none does; without them (the paper's
+    2-D model) no other height key may be given; with them the target's visible point is defined
+    and lies on the target."""
+    with_height = [m.model.height is not None for m in mounts]
+    if any(with_height) and not all(with_height):
+        i = with_height.index(False)
+        raise r.fail(
+            f"mounts[{i}].height",
+            f"mount {mounts[i].id!r} has no height while others have one; give every camera a"
+            " height (camera_model.height or each mount's) or none",
+        )
+    if not any(with_height):
+        stated = [
+            *(
+                f"static_occluders[{i}].height"
+                for i, o in enumerate(occluders)
+                if o.height is not None
+            ),
+            *(["crowd.height"] if crowd.height is not None else []),
+            *(["target.height"] if target.height is not None else []),
+            *(["target.visible_height"] if target.visible_height is not None else []),
+            *(
+                ["camera_model.tilt_deg"]
+                if r.table(doc.get("camera_model", {}), "camera_model").get("tilt_deg", 0) != 0
+                else [f"mounts[{i}].tilt_deg" for i, m in enumerate(mounts) if m.model.tilt_deg]
+            ),
+        ]
+        if stated:
+            raise r.fail(
+                stated[0],
+                "needs the cameras' mounting height (camera_model.height or each mount's"
+                " height); without it the room is the paper's flat 2-D model",
+            )
+        return
+    height = target.height if target.height is not None else crowd.height
+    if target.visible_height is None and height is None:
+        raise r.fail(
+            "target.height",
+            "missing: with camera heights, give target.height, target.visible_height or"
+            " crowd.height (the point of the target a camera must see)",
+        )
+    if target.visible_height is not None and height is not None and target.visible_height > height:
+        what = "target.height" if target.height is not None else "crowd.height"
+        raise r.fail(
+            "target.visible_height",
+            f"must not exceed the target's height ({what} = {height:g}),"
+            f" got {target.visible_height:g}",
+        )

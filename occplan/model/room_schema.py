@@ -35,11 +35,26 @@ class CameraModel:
     max_range: float = 0.0  # 0 = unlimited
     cost: float = 1.0
     p_detect: float = 1.0  # beyond the paper (end of 4.3): P(detect | clear view)
+    # Mounting height (issue 13, docs/geometry.md). None: the paper's flat 2-D model.
+    height: float | None = None  # camera above the floor
+    tilt_deg: float = 0.0  # optical axis below horizontal
+    image_height_px: float | None = None  # None: 9/16 of image_width_px
 
     @property
     def focal_px(self) -> float:
         """f = (image_width_px / 2) / tan(fov / 2), in pixels."""
         return (self.image_width_px / 2.0) / math.tan(math.radians(self.fov_deg) / 2.0)
+
+    @property
+    def vfov_deg(self) -> float:
+        """Vertical field of view 2 atan(image_height_px / 2f) (image height 9/16 of the width when
+        not given); the 2-D model (no height) ignores it."""
+        ih = (
+            self.image_height_px
+            if self.image_height_px is not None
+            else self.image_width_px * 9 / 16
+        )
+        return math.degrees(2.0 * math.atan(ih / (2.0 * self.focal_px)))
 
 
 @dataclass(frozen=True)
@@ -54,8 +69,11 @@ class Mount:
 
 @dataclass(frozen=True)
 class StaticOccluder:
+    """A static occluder: its floor polygon and the height of its top (None: floor to ceiling)."""
+
     name: str
     polygon: Polygon
+    height: float | None = None
 
 
 @dataclass(frozen=True)
@@ -70,15 +88,23 @@ class Crowd:
     diameter: float = 3.33
     speed: float = 1.0
     motion_noise: float = 0.33
+    height: float | None = None  # the people's height (None: they block the whole line of sight)
 
 
 @dataclass(frozen=True)
 class TargetMotion:
     """The tracked object's random-waypoint motion: distance per time step (the file's per-second
-    speed times `time_step_s`) and noise std per step."""
+    speed times `time_step_s`) and noise std per step; with mounting heights, the tracked person's
+    `height` and `visible_height`, the lowest point of them a camera must see (issue 13)."""
 
     speed: float = 1.0
     motion_noise: float = 0.33
+    height: float | None = None
+    visible_height: float | None = None
+
+
+VISIBLE_SHARE = 2.0 / 3.0  # default visible_height / height: head and shoulders must be seen
+_OPTIONAL_KEYS = ("height", "image_height_px", "visible_height")  # None = absent from the file
 
 
 @dataclass(frozen=True)
@@ -125,6 +151,34 @@ class Room:
         return np.array([c.x, c.y])
 
     @property
+    def is_2d(self) -> bool:
+        """True when no camera has a mounting height: the paper's flat model, exactly."""
+        return all(m.model.height is None for m in self.mounts)
+
+    @property
+    def crowd_height(self) -> float:
+        """The people's height; +inf when not given (they block the whole line of sight)."""
+        return math.inf if self.crowd.height is None else self.crowd.height
+
+    @property
+    def target_height(self) -> float:
+        """The tracked person's height (the crowd's when not given); 0 in a 2-D room."""
+        if self.is_2d:
+            return 0.0
+        h = self.target.height if self.target.height is not None else self.crowd.height
+        return 0.0 if h is None else h
+
+    @property
+    def visible_height(self) -> float:
+        """Height of the point P a camera must see (issue 13): `target.visible_height`, else
+        VISIBLE_SHARE of the target's height; 0 in a 2-D room (the camera's own height there)."""
+        if self.is_2d:
+            return 0.0
+        if self.target.visible_height is not None:
+            return self.target.visible_height
+        return VISIBLE_SHARE * self.target_height
+
+    @property
     def mount_ids(self) -> tuple[str, ...]:
         return tuple(m.id for m in self.mounts)
 
@@ -147,6 +201,14 @@ class Room:
         def model_dict(m: CameraModel) -> dict[str, float]:
             return {f.name: getattr(m, f.name) for f in fields(CameraModel)}
 
+        def present(d: dict[str, Any]) -> dict[str, Any]:
+            """The keys a file states: the optional height keys only when given (2-D rooms keep
+            their dict, and so their content hash)."""
+            out = {k: v for k, v in d.items() if not (k in _OPTIONAL_KEYS and v is None)}
+            if out.get("tilt_deg", None) == 0.0:
+                del out["tilt_deg"]
+            return out
+
         base = model_dict(self.camera_model)
         d: dict[str, Any] = {
             "format": FORMAT,
@@ -154,13 +216,14 @@ class Room:
             "time_step_s": self.time_step_s,
             "floor": {"outline": _coords(self.outline)},
             "static_occluders": [
-                {"name": o.name, "polygon": _coords(o.polygon)} for o in self.static_occluders
+                present({"name": o.name, "polygon": _coords(o.polygon), "height": o.height})
+                for o in self.static_occluders
             ],
-            "camera_model": base,
+            "camera_model": present(base),
             "mounts": [],
             "camera_sets": [{"id": k, "mounts": list(v)} for k, v in self.camera_sets.items()],
-            "crowd": {f.name: getattr(self.crowd, f.name) for f in fields(Crowd)},
-            "target": {f.name: getattr(self.target, f.name) for f in fields(TargetMotion)},
+            "crowd": present({f.name: getattr(self.crowd, f.name) for f in fields(Crowd)}),
+            "target": present({f.name: getattr(self.target, f.name) for f in fields(TargetMotion)}),
         }
         for part in ("crowd", "target"):  # the file states speeds per second
             d[part]["speed"] = _per_second(d[part]["speed"], self.time_step_s)
