@@ -99,8 +99,8 @@ def test_draw_plan_shades_every_region_and_reports_coverage(paper) -> None:
 
 
 def test_show_rejects_bad_output_and_cameras(paper, tmp_path, capsys) -> None:
-    code, _, err = run(capsys, "show", paper, "-o", str(tmp_path / "plan.gif"))
-    assert code == 2 and "plan.gif" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run(capsys, "show", paper, "-o", str(tmp_path / "plan.txt"))
+    assert code == 2 and "plan.txt" in err and len(err.strip().splitlines()) == 1
     code, _, err = run(capsys, "show", paper, "--cameras", "c1,c99", "-o", str(tmp_path / "a.png"))
     assert code == 2 and "c99" in err and len(err.strip().splitlines()) == 1
     code, _, err = run(capsys, "regions", str(tmp_path / "missing.toml"))
