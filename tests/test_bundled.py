@@ -117,3 +117,29 @@ def test_the_wheel_ships_the_sample_rooms(tmp_path: Path, rooms_dir: Path) -> No
     assert shipped == expected
     for text in shipped.values():
         assert tomllib.loads(text.decode())["format"] == "occplan-room/1"
+
+
+@pytest.mark.parametrize(
+    ("arg", "hint"),
+    [
+        ("rooms/paper-sim", "did you mean rooms/paper-sim.toml or the bundled room paper-sim?"),
+        ("elsewhere/paper-sim", "did you mean the bundled room paper-sim?"),
+        ("paper_sim", "did you mean the bundled room paper-sim?"),
+        ("mine", "did you mean mine.json?"),
+    ],
+)
+def test_a_room_name_without_its_suffix_suggests_the_file_or_the_bundled_room(
+    arg: str, hint: str, tmp_path: Path, monkeypatch, capsys
+) -> None:
+    """`occplan validate rooms/paper-sim` (the suffix forgotten) names the file that exists and
+    the bundled room, in the one error line (issue 12, section 5)."""
+    (tmp_path / "rooms").mkdir()
+    text = (REPO / "rooms" / "paper-sim.toml").read_text()
+    (tmp_path / "rooms" / "paper-sim.toml").write_text(text)
+    (tmp_path / "mine.json").write_text("{}")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as done:
+        main(["regions", arg])
+    err = capsys.readouterr().err.strip()
+    assert done.value.code == 2 and len(err.splitlines()) == 1
+    assert err.startswith(f"error: {arg}: file not found") and err.endswith(f"({hint})"), err

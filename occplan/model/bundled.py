@@ -6,6 +6,7 @@ in a source checkout they are the top-level `rooms/` itself.
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 
 from occplan.errors import InputError
@@ -33,14 +34,28 @@ def bundled_rooms() -> dict[str, Path]:
 
 def resolve_room_path(room: str | Path) -> Path:
     """`room` itself when it is an existing file, else the bundled room of that name; anything else
-    is an InputError naming it (and, for a bare name, the bundled names)."""
+    is an InputError naming it and what was probably meant: the file with a room suffix
+    (`rooms/paper-sim` -> `rooms/paper-sim.toml`), the bundled room of that name or a close one."""
     path = Path(room)
     if path.exists():
         return path
-    if path.suffix or len(path.parts) != 1:  # a file name, not a room name
-        raise InputError(f"{room}: file not found")
     rooms = bundled_rooms()
-    if str(room) in rooms:
+    bare = not path.suffix and len(path.parts) == 1  # a room name, not a file name
+    if bare and str(room) in rooms:
         return rooms[str(room)]
-    names = ", ".join(rooms) or "none"
-    raise InputError(f"{room}: file not found, nor a bundled room ({names})")
+    hints = (
+        [str(path.with_suffix(s)) for s in (".toml", ".json") if not path.suffix]
+        if path.name
+        else []
+    )
+    hints = [h for h in hints if Path(h).is_file()]
+    if path.stem in rooms and not bare:
+        hints.append(f"the bundled room {path.stem}")
+    elif not hints:
+        close = difflib.get_close_matches(path.stem, list(rooms), n=1)
+        hints += [f"the bundled room {c}" for c in close]
+    hint = f" (did you mean {' or '.join(hints)}?)" if hints else ""
+    if bare:
+        names = ", ".join(rooms) or "none"
+        raise InputError(f"{room}: file not found, nor a bundled room ({names}){hint}")
+    raise InputError(f"{room}: file not found{hint}")
