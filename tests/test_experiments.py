@@ -169,9 +169,11 @@ def test_summaries_mean_and_t_interval(room):
     ]
     assert len(runs) == 3 and s.runs == 3
     assert s.rmse_tr == pytest.approx(np.mean(runs))
-    # Student t, 2 degrees of freedom: t_0.975 = 4.302653 (table value)
-    half = 4.302653 * np.std(runs, ddof=1) / math.sqrt(3)
-    assert s.rmse_tr_ci95 == pytest.approx((np.mean(runs) - half, np.mean(runs) + half), rel=1e-6)
+    # Student t on the log of the mean, 2 degrees of freedom: t_0.975 = 4.302653 (table value)
+    half = 4.302653 * np.std(runs, ddof=1) / math.sqrt(3) / np.mean(runs)
+    assert s.rmse_tr_ci95 == pytest.approx(
+        (np.mean(runs) * math.exp(-half), np.mean(runs) * math.exp(half)), rel=1e-6
+    )
     assert set(s.visibility) == set(s.cameras)
     assert 0 <= s.visibility[s.cameras[0]]["seen"] <= 1
     # the result's other numeric fields are averaged too, by name

@@ -1,11 +1,17 @@
-"""Statistics over runs: the one Student-t interval of a mean, and where a curve leaves a target.
+"""Statistics over runs: the one confidence interval of a mean over runs, and where a curve leaves
+a target.
 
-Both the planner (one-sided bounds at its confidence, the paper's 95% intervals) and the paper's
-figures use these, so every interval in a report is computed the same way.
+Both the planner (one-sided bounds at its confidence, its paired comparisons, the paper's 95%
+intervals) and the paper's figures use `t_interval`, so every interval in a report is computed the
+same way. An error (RMSE_tr, RMSE_occ) cannot be negative, and neither can its interval: its
+Student-t interval is taken on the log scale of the mean (docs/experiments.md, "Intervals over
+runs", says why and how well it covers). A paired difference of two configurations' errors can be
+negative and keeps the plain symmetric t-interval (`signed=True`).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable, Sequence
 from typing import NamedTuple
@@ -28,24 +34,52 @@ class Interval(NamedTuple):
 
 
 def t_interval(
-    values: Iterable[float | None], confidence: float = 0.95, *, two_sided: bool = True
+    values: Iterable[float | None],
+    confidence: float = 0.95,
+    *,
+    two_sided: bool = True,
+    signed: bool = False,
 ) -> Interval:
-    """Student-t confidence interval of the mean of `values` (None entries are skipped).
+    """Confidence interval of the mean of `values` over runs (None entries are skipped).
 
-    Two-sided at `confidence` (quantile (1 + c) / 2 on each side), or with `two_sided=False` the
-    one-sided bounds at level c (quantile c): mean ± t_q(n - 1) s / sqrt(n), s the sample standard
-    deviation. No value gives NaN everywhere; a single run an infinite interval."""
+    Two-sided at `confidence` (the t quantile q = (1 + c) / 2 on each side), or with
+    `two_sided=False` the one-sided lower and upper bounds at level c (q = c). With n values, mean
+    m and sample standard deviation s:
+
+    - an error (the default; every value >= 0, else ValueError): m x exp(±t_q(n - 1) s / (m sqrt n)),
+      the Student-t interval of log m with the delta-method standard error s / (m sqrt n). Never
+      below zero; first-order equal to the symmetric interval when s / (m sqrt n) is small. The
+      mean stays the arithmetic mean (the paper's "average RMSE over runs").
+    - `signed=True` (a paired difference, which can be negative): m ± t_q(n - 1) s / sqrt n.
+
+    No value gives NaN everywhere. A single run gives an unbounded interval: [0, inf) for an
+    error, (-inf, inf) for a signed quantity."""
     x = np.asarray([v for v in values if v is not None], dtype=float)
+    if not signed and np.any(x < 0):
+        raise ValueError("t_interval: an error cannot be negative (pass signed=True)")
     if len(x) == 0:
         return Interval(math.nan, math.nan, math.nan)
     m = float(np.mean(x))
     if len(x) < 2:
-        return Interval(m, -math.inf, math.inf)
+        return Interval(m, -math.inf if signed else 0.0, math.inf)
+    q = (1.0 + confidence) / 2.0 if two_sided else confidence
+    half = _t_quantile(q, len(x) - 1) * float(np.std(x, ddof=1)) / math.sqrt(len(x))
+    if signed:
+        return Interval(m, m - half, m + half)
+    if m == 0.0:  # every run exactly 0
+        return Interval(m, 0.0, 0.0)
+    a = half / m
+    factor = math.exp(a) if a < 700.0 else math.inf  # exp(700) is near the largest float
+    return Interval(m, m / factor, m * factor)
+
+
+@functools.cache
+def _t_quantile(q: float, dof: int) -> float:
+    """Student-t quantile (scipy's `t.ppf` costs about 0.3 ms a call; a plan asks for a handful of
+    (q, dof) pairs thousands of times)."""
     from scipy import stats  # heavy (about 0.5 s to import): only when an interval is asked for
 
-    q = (1.0 + confidence) / 2.0 if two_sided else confidence
-    half = float(stats.t.ppf(q, len(x) - 1) * np.std(x, ddof=1) / math.sqrt(len(x)))
-    return Interval(m, m - half, m + half)
+    return float(stats.t.ppf(q, dof))
 
 
 def largest_meeting(points: Sequence[tuple[float, float]], target: float) -> float | None:

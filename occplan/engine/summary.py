@@ -2,9 +2,10 @@
 
 A sweep's runs are `RunRecord`s (config, typed result, whether it came from the store);
 `summarize` groups them by configuration (the config with run and seed blanked) and gives one
-`ConfigSummary` each: mean RMSE_tr with its two-sided Student-t 95% interval
-(`occplan.engine.stats.t_interval`), the per-run values, mean RMSE_occ, RMSE_max, recoveries,
-per-camera visibility shares and timings, and the means of the result's other numeric fields.
+`ConfigSummary` each: mean RMSE_tr with its two-sided 95% interval
+(`occplan.engine.stats.t_interval`: Student t on the log scale, never below zero), the per-run
+values, mean RMSE_occ, RMSE_max, recoveries, per-camera visibility shares and timings, and the
+means of the result's other numeric fields.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ class RunRecord:
 
 @dataclass(frozen=True)
 class ConfigSummary:
-    """Aggregate of the runs of one configuration: means over runs and a t-based 95% CI."""
+    """Aggregate of the runs of one configuration: means over runs and the 95% CI of RMSE_tr."""
 
     config: RunConfig  # with run = seed = -1
     runs: int

@@ -57,12 +57,12 @@ class Samples:
         return float(np.mean(x)) if x else math.nan
 
     def bounds(self, confidence: float) -> tuple[float, float]:
-        """One-sided (lower, upper) confidence bounds of the mean at level `confidence` (Student t;
-        infinite with fewer than two runs)."""
+        """One-sided (lower, upper) confidence bounds of the mean at level `confidence`
+        (`engine.stats.t_interval`: never below zero; (0, inf) with fewer than two runs)."""
         return t_interval(self.rmse_tr, confidence, two_sided=False).bounds
 
     def ci95(self) -> tuple[float, float]:
-        """Two-sided 95% confidence interval of the mean."""
+        """Two-sided 95% confidence interval of the mean (`engine.stats.t_interval`)."""
         return t_interval(self.rmse_tr, 0.95).bounds
 
 

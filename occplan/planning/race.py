@@ -109,12 +109,14 @@ class Race:
 
 def paired_better(a: Samples, b: Samples, confidence: float) -> bool:
     """True when `a` has clearly lower RMSE_tr than `b` on the same seeds: the one-sided upper
-    confidence bound of mean(a_r - b_r) over common runs is below 0."""
+    confidence bound of mean(a_r - b_r) over common runs is below 0. A difference can be negative,
+    so this is the symmetric Student-t bound on the per-run differences (`signed=True`), not the
+    log-scale interval of an error."""
     n = min(a.runs, b.runs)
     if n < 2:
         return False
     d = np.asarray(a.rmse_tr[:n]) - np.asarray(b.rmse_tr[:n])
-    return t_interval(d, confidence, two_sided=False).upper < 0
+    return t_interval(d, confidence, two_sided=False, signed=True).upper < 0
 
 
 # ---------------------------------------------------------------------------------------------
