@@ -1,15 +1,10 @@
-"""The SQLite results store: plain rows, resilient to kills, refuses files it must not touch."""
+"""The SQLite results store: plain rows, refuses files it must not touch (kills: test_store_kills.py)."""
 
 from __future__ import annotations
 
 import csv
 import io
-import os
-import signal
 import sqlite3
-import subprocess
-import sys
-import time
 
 import pytest
 
@@ -112,44 +107,6 @@ def test_missing_store_for_reading(tmp_path):
     with pytest.raises(InputError, match="no results store"):
         ResultStore(tmp_path / "none.sqlite", create=False)
     assert not (tmp_path / "none.sqlite").exists()
-
-
-_WRITER = """
-import sys, time
-from occplan.engine.store import ResultStore
-cfg = {"room_hash": "ab" * 32, "cameras": ["c1"], "prior": "none", "n_occluders": 1, "steps": 1,
-       "particles": 1, "resampler": "systematic", "seed": 1, "run": 0, "model_version": "1"}
-s = ResultStore(sys.argv[1])
-i = 0
-while True:
-    s.put(f"k{i}", {**cfg, "run": i}, {"rmse_tr": float(i), "pad": "x" * 2000})
-    i += 1
-"""
-
-
-def test_a_writer_killed_mid_write_leaves_a_store_that_opens(tmp_path):
-    path = tmp_path / "r.sqlite"
-    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(path)])
-    try:
-        deadline = time.time() + 30
-        while time.time() < deadline:
-            time.sleep(0.2)
-            if path.exists():
-                try:
-                    with sqlite3.connect(path, timeout=5) as db:
-                        if db.execute("SELECT COUNT(*) FROM runs").fetchone()[0] >= 50:
-                            break
-                except sqlite3.OperationalError:
-                    pass
-    finally:
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
-    with ResultStore(path) as s:
-        n = len(s)
-        assert n >= 50
-        # every committed row is whole
-        for row in s.rows():
-            assert row["result"]["rmse_tr"] == float(row["config"]["run"])
 
 
 def test_info_export_prune(tmp_path):

@@ -3,8 +3,10 @@
 Rows hold plain values and JSON text only (never pickle), so a store received from someone else is
 safe to open. The store uses WAL journaling and commits every row on its own, so a sweep that is
 interrupted (Ctrl-C, or the process killed) loses no finished run and leaves a file that opens
-cleanly. A file that is not an occplan store (not SQLite, truncated, or another application's
-database) is refused with an `InputError` and never written to.
+cleanly. Before any write, SQLite itself judges the file on a read-only connection (replaying a
+-wal left by a killed writer, then `PRAGMA quick_check`); a file that is not an occplan store (not
+SQLite, truncated or damaged by SQLite's judgement, another application's database, another store
+format) is refused with an `InputError` and never written to.
 """
 
 from __future__ import annotations
@@ -118,33 +120,88 @@ def plain(obj: Any) -> Any:
 
 
 def check_store_file(path: Path) -> None:
-    """Refuse a file that exists but is not an (intact) SQLite database; never modify it."""
+    """Refuse a file that exists but is not a sound occplan store, leaving it untouched.
+
+    SQLite judges, on a read-only connection: it replays a -wal file beside the store (a process
+    killed inside a checkpoint leaves the main file shorter than its header says while the -wal
+    still holds every committed frame), then `PRAGMA quick_check` must find the store whole. Only
+    the first 16 bytes are read by hand, to name a file that is not SQLite at all.
+    """
     if not path.exists():
         return
     if path.is_dir():
         raise InputError(f"{path}: is a directory, not a results store")
     try:
         with path.open("rb") as fh:
-            header = fh.read(100)
+            magic = fh.read(len(_SQLITE_MAGIC))
     except OSError as exc:
         raise InputError(f"{path}: cannot read results store ({exc.strerror or exc})") from None
-    size = path.stat().st_size
-    if size == 0:
+    if path.stat().st_size == 0:
         return  # an empty file (e.g. created by `touch`): nothing to lose, becomes a new store
-    if len(header) < 100 or header[:16] != _SQLITE_MAGIC:
+    if magic != _SQLITE_MAGIC:
         raise InputError(f"{path}: not an SQLite file, so not an occplan results store")
-    page_size = int.from_bytes(header[16:18], "big")
-    page_size = 65536 if page_size == 1 else page_size
-    n_pages = int.from_bytes(header[28:32], "big")
-    change_counter = int.from_bytes(header[24:28], "big")
-    valid_for = int.from_bytes(header[92:96], "big")
-    if valid_for == change_counter and n_pages and size < page_size * n_pages:
-        raise InputError(
-            f"{path}: results store is truncated ({size} bytes, header says "
-            f"{page_size * n_pages}); it was left untouched"
+    beside = [path.with_name(path.name + tail) for tail in ("-wal", "-shm")]
+    there = [p.exists() for p in beside]
+    try:
+        _ask_sqlite(path)
+    except BaseException:
+        # a read-only connection creates an empty -wal and a -shm beside a WAL-mode file: a
+        # refused file keeps no file beside it that was not there before
+        for p, was_there in zip(beside, there, strict=True):
+            if not was_there and (p.name.endswith("-shm") or _empty(p)):
+                p.unlink(missing_ok=True)
+        raise
+
+
+def _empty(path: Path) -> bool:
+    try:
+        return path.stat().st_size == 0
+    except OSError:
+        return False
+
+
+def _ask_sqlite(path: Path) -> None:
+    """Open `path` read-only; refuse it unless SQLite reads it as a whole occplan store."""
+    try:
+        db = sqlite3.connect(path.resolve().as_uri() + "?mode=ro", uri=True, timeout=60.0)
+    except sqlite3.Error as exc:
+        raise InputError(f"{path}: cannot open results store ({exc})") from None
+    try:
+        tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        if not tables:
+            return  # an SQLite file without tables (a store created, never written) becomes one
+        if "runs" not in tables:
+            raise InputError(
+                f"{path}: an SQLite database of another application, not an occplan "
+                "results store; it was left untouched"
+            )
+        row = (
+            db.execute("SELECT value FROM meta WHERE key='format'").fetchone()
+            if "meta" in tables
+            else None
         )
-    if size % page_size:
-        raise InputError(f"{path}: results store is truncated or damaged; it was left untouched")
+        if row is None or row[0] != STORE_FORMAT:
+            found = row[0] if row else "none"
+            raise InputError(f"{path}: results store format {found!r} is not {STORE_FORMAT!r}")
+        found = [r[0] for r in db.execute("PRAGMA quick_check(3)")]
+        if found != ["ok"]:
+            what = "; ".join(ln.strip("* ") for r in found for ln in str(r).splitlines())
+            raise InputError(
+                f"{path}: results store is damaged (SQLite's quick_check: {what}); it was left "
+                "untouched"
+            )
+    except sqlite3.Error as exc:
+        code = getattr(exc, "sqlite_errorcode", 0) & 0xFF
+        if code in (sqlite3.SQLITE_CORRUPT, sqlite3.SQLITE_NOTADB):
+            raise InputError(
+                f"{path}: results store is damaged or truncated (SQLite: {exc}); it was left "
+                "untouched"
+            ) from None
+        raise InputError(
+            f"{path}: cannot read results store ({exc}); it was left untouched"
+        ) from None
+    finally:
+        db.close()
 
 
 class ResultStore:
@@ -183,23 +240,8 @@ class ResultStore:
             raise
 
     def _open(self) -> None:
-        db = self._db
+        db = self._db  # check_store_file has found the file empty, new or a sound store
         tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-        if tables and "runs" not in tables:
-            raise InputError(
-                f"{self.path}: an SQLite database of another application, not an occplan "
-                "results store; it was left untouched"
-            )
-        if tables:
-            row = db.execute("SELECT value FROM meta WHERE key='format'").fetchone()
-            if row is None or row[0] != STORE_FORMAT:
-                found = row[0] if row else "none"
-                raise InputError(
-                    f"{self.path}: results store format {found!r} is not {STORE_FORMAT!r}"
-                )
-            ok = db.execute("PRAGMA quick_check").fetchone()[0]
-            if ok != "ok":
-                raise InputError(f"{self.path}: results store is damaged ({ok})")
         db.execute("PRAGMA journal_mode=WAL")
         db.execute("PRAGMA synchronous=NORMAL")
         if not tables:
