@@ -143,3 +143,19 @@ def test_a_room_name_without_its_suffix_suggests_the_file_or_the_bundled_room(
     err = capsys.readouterr().err.strip()
     assert done.value.code == 2 and len(err.splitlines()) == 1
     assert err.startswith(f"error: {arg}: file not found") and err.endswith(f"({hint})"), err
+
+
+def test_a_count_without_a_set_picks_wall_mounts_spread_along_the_outline() -> None:
+    """`--cameras 3` in retail-store (no set of three) is "spread evenly along the outline", so it
+    picks wall mounts, none of the aisle heads a1..a5 inside the shop (it picked a2 before)."""
+    import shapely
+
+    from occplan.model.room import select_mounts
+
+    room = load_room("retail-store")
+    assert all(len(ids) != 3 for ids in room.camera_sets.values())
+    picked = [m.id for m in select_mounts(room, 3)]
+    assert picked == ["w1", "w5", "w9"]
+    ring = room.outline.exterior
+    assert all(ring.distance(shapely.Point(room.mount(m).position)) < 1e-9 for m in picked)
+    assert [m.id for m in select_mounts(room, 5)] == list(room.camera_sets["aisles"])

@@ -16,7 +16,7 @@ def select_mounts(room: Room, spec: str | int | None) -> tuple[Mount, ...]:
     """Resolve the `cameras` choice: a camera-set id, a count N, or a comma list of mount ids.
 
     A count N picks the room's camera set of that size when one exists (the first such set in file
-    order), otherwise N mounts spread evenly along the outline (by arc length of their projection).
+    order), otherwise N mounts on the walls spread evenly along the outline (`evenly_spaced_mounts`).
     `None` means all mounts.
     """
     if spec is None or (isinstance(spec, str) and spec.strip() in ("", "all")):
@@ -49,12 +49,28 @@ def select_mounts(room: Room, spec: str | int | None) -> tuple[Mount, ...]:
     return tuple(out)
 
 
-def evenly_spaced_mounts(room: Room, n: int) -> tuple[Mount, ...]:
-    """N mounts spread evenly along the outline: order mounts by the arc length of their projection on
-    the outline and take every (len/N)-th, starting at the first; returned in the room's mount order."""
+#: A mount is on the walls when it is within this share of the room's size (√ floor area) of the
+#: outline: an imported mount sits 0.1% inside it, an aisle-end or pillar mount metres away.
+WALL_TOLERANCE = 0.01
+
+
+def wall_mounts(room: Room) -> tuple[Mount, ...]:
+    """The mounts on the outline (within WALL_TOLERANCE x √area of its exterior ring)."""
     ring = room.outline.exterior
-    s = np.array([ring.project(Point(m.position)) for m in room.mounts])
+    tol = WALL_TOLERANCE * math.sqrt(room.outline.area)
+    return tuple(m for m in room.mounts if ring.distance(Point(m.position)) <= tol)
+
+
+def evenly_spaced_mounts(room: Room, n: int) -> tuple[Mount, ...]:
+    """N wall mounts spread evenly along the outline: order the mounts on the walls (`wall_mounts`)
+    by the arc length of their projection on the outline and take every (len/N)-th, starting at the
+    first; returned in the room's mount order. When fewer than N mounts are on the walls, all mounts
+    are ordered so, an inside one by its nearest point on the outline."""
+    walls = wall_mounts(room)
+    pool = walls if len(walls) >= n else room.mounts
+    ring = room.outline.exterior
+    s = np.array([ring.project(Point(m.position)) for m in pool])
     order = np.argsort(s, kind="stable")
     k = len(order)
-    picks = sorted(int(order[int(math.floor(i * k / n))]) for i in range(n))
-    return tuple(room.mounts[i] for i in picks)  # in the room's mount order
+    picked = {pool[int(order[int(math.floor(i * k / n))])].id for i in range(n)}
+    return tuple(m for m in room.mounts if m.id in picked)  # in the room's mount order
