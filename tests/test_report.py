@@ -216,3 +216,48 @@ def test_the_cli_report_names_its_options_and_the_track_command(feasible, tmp_pa
     assert f"--prior {rec.prior.spec}" in md
     assert f"occplan track hostile.toml --cameras {','.join(rec.mounts)}" in md
     assert "run_once(" not in md
+
+
+#: An interval as every face writes it: two numbers and an en dash (never `..`, ` - ` or ±).
+DASHED = "\u2013"
+OLD_INTERVALS = re.compile(r"\d \.\. -?\d|\d - -?\d|±|\(-?\d[\d.]*-\d")
+
+
+def _dashed(lo: float, hi: float) -> str:
+    from occplan.output.format import format_number
+
+    return f"{format_number(lo)}{DASHED}{format_number(hi)}"
+
+
+def test_every_face_writes_an_interval_one_way_with_an_en_dash(feasible, capsys):
+    """report.md, report.html and the plan's terminal summary print the recommendation's 95% CI
+    as `lo–hi`; the track command's terminal line too; none prints `..`, ` - ` or ±."""
+    from occplan.cli.plan_commands import _summary
+
+    p, out, _ = feasible
+    _, s, _ = p.recommendation.worst(p.confidence)
+    lo, hi = s.ci95()
+    assert 0 <= lo < s.mean < hi
+    md = (out / "report.md").read_text(encoding="utf-8")
+    page = (out / "report.html").read_text(encoding="utf-8")
+    _summary(p)
+    terminal = capsys.readouterr().out
+    for text in (md, page, terminal):
+        assert f"95% CI {_dashed(lo, hi)}" in text
+        assert not OLD_INTERVALS.search(text), OLD_INTERVALS.search(text)
+    # every refined configuration's interval in the report's table of all configurations
+    for c in p.configurations:
+        if c.refined:
+            assert f"| {_dashed(*c.worst(p.confidence)[1].ci95())} |" in md
+
+    code = run_cli(
+        [
+            "track", "rooms/paper-sim-open.toml", "--cameras", "n4", "--occluders", "10",
+            "--prior", "perfect", "--particles", "100", "--steps", "40", "--runs", "2",
+        ]
+    )  # fmt: skip
+    assert code == 0
+    line = capsys.readouterr().out
+    found = re.search(rf"95% CI (\d+\.\d{{3}}){DASHED}(\d+\.\d{{3}}) over 2 runs", line)
+    assert found, line
+    assert 0 <= float(found[1]) < float(found[2]) and not OLD_INTERVALS.search(line)

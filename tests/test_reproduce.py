@@ -129,8 +129,12 @@ def test_reproduce_fig10_quick_from_the_cli(tmp_path, capsys):
         assert int(m["runs"]) == int(c["runs"])
         assert float(m["RMSE_tr"]) == pytest.approx(float(c["rmse_tr"]), abs=0.0051)
         assert float(m["RMSE_occ"]) == pytest.approx(float(c["rmse_occ"]), abs=0.0051)
-        lo, hi = (float(v) for v in re.fullmatch(r"(-?\S+) - (-?\S+)", m["95% CI"]).groups())
+        # one way to write an interval: `lo–hi` with an en dash, both bounds at or above zero
+        lo, hi = (
+            float(v) for v in re.fullmatch(r"(\d+\.\d\d)\u2013(\d+\.\d\d)", m["95% CI"]).groups()
+        )
         assert (lo, hi) == pytest.approx((float(c["ci95_lo"]), float(c["ci95_hi"])), abs=0.0051)
+        assert 0.0 <= float(c["ci95_lo"]) <= float(c["rmse_tr"]) <= float(c["ci95_hi"])
     # the comparison with the paper is computed from the same curve
     ours = {r["quantity"]: r for r in versus}
     perfect, none = float(by_prior["perfect"]["rmse_tr"]), float(by_prior["none"]["rmse_tr"])

@@ -24,7 +24,7 @@ from occplan.engine.paper_analysis import (
     prior_of,
 )
 from occplan.engine.sweep import ConfigSummary
-from occplan.output.format import format_number
+from occplan.output.format import format_interval, format_number
 
 __all__ = ["HEADLINES", "MARKDOWN", "cell", "figure_headline", "figure_markdown", "md_table"]
 
@@ -78,7 +78,7 @@ def _per_run_table(summaries: Sequence[ConfigSummary]) -> str:
                 prior_of(s),
                 s.runs,
                 cell(s.rmse_tr),
-                f"{cell(s.rmse_tr_ci95[0])} - {cell(s.rmse_tr_ci95[1])}",
+                format_interval(*s.rmse_tr_ci95, 2, fixed=True, missing="-"),
                 cell(0.0 if prior_of(s) == "perfect" else s.rmse_occ),
                 cell(s.rmse_max),
                 cell(s.recoveries, 1),

@@ -18,7 +18,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from occplan.output.format import format_cost, format_number
+from occplan.output.format import format_cost, format_interval, format_number
 from occplan.output.serialise import placement_rows, plan_json
 from occplan.output.words import API_WORDING, Wording
 from occplan.planning.configuration import Configuration
@@ -68,7 +68,7 @@ def _ci(c: Configuration, plan: Plan) -> tuple[str, str, str, str]:
     lo, hi = s.ci95()
     return (
         format_number(s.mean),
-        f"{format_number(lo)} - {format_number(hi)}",
+        format_interval(lo, hi),
         format_number(ub),
         str(s.runs),
     )
@@ -212,7 +212,7 @@ def _sensitivity(plan: Plan, wording: Wording) -> list[Block]:
                         str(c.prior.spec),
                         str(m),
                         format_number(s.mean),
-                        f"{format_number(lo)} - {format_number(hi)}",
+                        format_interval(lo, hi),
                         format_number(s.bounds(plan.confidence)[1]),
                         str(s.runs),
                     )
@@ -419,7 +419,9 @@ def _method(plan: Plan, wording: Wording) -> list[Block]:
             f"crowds) were dropped; the rest were refined in order of cost with {f.min_runs} to "
             f"{f.max_runs} runs of {f.steps} steps ({f.particles} particles) at every crowd size. "
             f"{plan.runs_computed} runs were simulated and {plan.runs_cached} reused from the "
-            f"results store, in {plan.seconds:.0f} s."
+            f"results store, in {plan.seconds:.0f} s. Intervals of RMSE_tr are Student-t intervals "
+            "of its mean over runs on the log scale (an error is never negative, nor is its "
+            "interval); a paired comparison uses the t-interval of the per-run differences."
         ),
     ]
     return out
