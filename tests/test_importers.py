@@ -472,3 +472,20 @@ def test_cli_bad_arguments_exit_2(tmp_path, capsys, args, match):
     assert code == 2
     assert len(err.strip().splitlines()) == 1
     assert re.search(match, err), err
+
+
+@pytest.mark.parametrize(
+    ("units", "side", "sigma_v"),
+    [("unit", 100.0, 8.0), ("m", 20.0, 1.6), ("cm", 2000.0, 160.0), ("ft", 60.0, 4.8)],
+)
+def test_imported_sensor_prior_sigma_v_scales_with_the_room(tmp_path, units, side, sigma_v):
+    """The sensors' σ_v written by `occplan import` is 8% of the room's size (√ floor area): the
+    paper's 8 in its 100 x 100 room, 1.6 m in a 20 m square, the same room in cm 160 (not 8 cm,
+    nor 8 m in a metre room)."""
+    path = write_geojson(
+        tmp_path / "sq.geojson", [feature(box(0, 0, side, side), "floor")], units=units
+    )
+    room = _import(path, tmp_path)
+    sensors = [p for p in room.costs.prior_modes if p.mode == "sensors"]
+    assert [p.spec.sigma_v for p in sensors] == [pytest.approx(sigma_v)]
+    assert sensors[0].spec.sigma_v == pytest.approx(0.08 * math.sqrt(room.outline.area), rel=0.05)
