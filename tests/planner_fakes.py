@@ -47,6 +47,10 @@ class FakeEvaluator:
         occ = self.rmse_occ(prior)
         return (1.5 + 16 / n**2) * (1 + 1.2 * occ / self.rmse_max) * (1 + m / 80) * (1 + 0.3 * mid)
 
+    def factor(self, z: float) -> float:
+        """The run's RMSE_tr over the true mean, from its standard normal draws."""
+        return 1 + self.noise * z
+
     def __call__(self, room: Room, requests: Sequence[EvalRequest]) -> list[Samples]:
         out = []
         for r in requests:
@@ -58,10 +62,18 @@ class FakeEvaluator:
                 common = np.random.default_rng(k).normal()
                 key = (r.cameras, str(r.prior), r.n_occluders, r.steps, k)
                 own = np.random.default_rng(zlib.crc32(repr(key).encode())).normal()
-                vals.append(mu * (1 + self.noise * (common + 0.5 * own)))
+                vals.append(mu * self.factor(common + 0.5 * own))
             occ = self.rmse_occ(r.prior)
             out.append(Samples(tuple(vals), (occ,) * r.runs, self.rmse_max))
         return out
+
+
+class SpreadEvaluator(FakeEvaluator):
+    """Per-run RMSE_tr = true mean x exp(noise (common_r + own_r / 2)): never negative, however
+    wide the spread (a tracker that loses the person in some runs and not in others)."""
+
+    def factor(self, z: float) -> float:
+        return math.exp(self.noise * z)
 
 
 class EngineStandIn(FakeEvaluator):

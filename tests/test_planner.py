@@ -11,9 +11,18 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from planner_fakes import FAST, FakeEvaluator, paper_placements, paper_room, stand_in_run
+from planner_fakes import (
+    FAST,
+    FakeEvaluator,
+    SpreadEvaluator,
+    paper_placements,
+    paper_room,
+    stand_in_run,
+)
+from scipy import stats
 
 from occplan.engine.fidelity import FIDELITIES, QUICK, PlannerEffort
+from occplan.engine.stats import t_interval
 from occplan.errors import ParameterError
 from occplan.model.room import load_room, room_from_dict
 from occplan.output.serialise import plan_to_dict
@@ -225,6 +234,34 @@ def test_paired_comparison_uses_common_random_numbers():
     assert paired_better(a, b, 0.95)
     assert not paired_better(b, a, 0.95)
     assert not paired_better(Samples((1.0,)), b, 0.95)  # one run decides nothing
+    # the paired difference is signed: a symmetric t-bound on a_r - b_r, not an error's interval
+    d = np.subtract(a.rmse_tr, b.rmse_tr)
+    assert t_interval(d, 0.95, two_sided=False, signed=True).upper < 0 < b.mean - a.mean
+
+
+def test_a_plan_of_widely_spread_runs_reports_no_bound_below_zero():
+    """Runs spread over a factor of ten: every interval and bound the plan reports (and decides
+    on) stays at or above zero; the symmetric t-interval went below zero on these runs."""
+    p = plan(
+        room(), 4.55, 40, evaluator=SpreadEvaluator(0.8), placements=paper_placements(), **FAST
+    )
+    reported = [c for c in plan_to_dict(p)["configurations"] if c["rmse_tr_ci95"]]
+    assert reported
+    symmetric = []
+    for c in reported:
+        for row in c["by_crowd"]:
+            x = row["rmse_tr_runs"]
+            lo, hi = row["rmse_tr_ci95"]
+            assert 0.0 < lo <= row["rmse_tr"] <= hi and row["rmse_tr"] <= row["rmse_tr_upper"]
+            symmetric.append(np.mean(x) - stats.t.ppf(0.975, len(x) - 1) * stats.sem(x))
+    assert min(symmetric) < 0.0
+    for c in p.configurations:  # the decisions read the same one-sided bounds
+        for s in c.results().values():
+            assert (
+                s.bounds(p.confidence)
+                == t_interval(s.rmse_tr, p.confidence, two_sided=False).bounds
+            )
+            assert s.bounds(p.confidence)[0] >= 0.0
 
 
 def test_refined_configurations_beaten_on_the_same_seeds_stop_getting_runs():
