@@ -155,3 +155,22 @@ def test_regions_table_lists_regions_and_totals(paper, capsys) -> None:
     for text in ("c1, c3", "(none)", "totals", "free floor", "9900", "seen by 3+", "regions"):
         assert text in out, text
     assert "150 unit²" in out  # the unseen triangle above the partition
+
+
+def test_track_prints_the_seed_given_and_the_run_index(capsys) -> None:
+    """`occplan track --seed 7 --runs 2` shows seed 7 and runs 0 and 1, not the 19-digit world
+    seeds derived from them (issue 12); the JSON keeps those under `derived_seeds`."""
+    from occplan.seeding import run_seed
+
+    args = ["track", str(ROOMS / "paper-sim-open.toml"), "--cameras", "2", "--steps", "15"]
+    args += ["--particles", "30", "--runs", "2", "--seed", "7"]
+    code, out, _ = run(capsys, *args)
+    assert code == 0
+    derived = [run_seed(7, r) for r in range(2)]
+    assert "seed 7" in out
+    assert not any(str(s) in out for s in derived)
+    rows = [line.split()[1] for line in out.splitlines() if line.strip().startswith("│")]
+    assert rows[:2] == ["0", "1"]
+    code, out, _ = run(capsys, *args, "--json")
+    doc = json.loads(out)
+    assert doc["seed"] == 7 and doc["derived_seeds"] == derived

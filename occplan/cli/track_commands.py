@@ -73,6 +73,7 @@ def track_command(
         "steps": steps,
         "runs": runs,
         "seed": seed,
+        "derived_seeds": [int(s) for s in summary.seeds],  # run r's world seed, run_seed(seed, r)
         "recoveries": summary.recoveries,
         "seconds": summary.seconds,
         "ms_per_step": summary.ms_per_step,
@@ -84,14 +85,13 @@ def track_command(
         return
     table = Table(
         title=f"{room.name}: cameras {','.join(summary.cameras)}, M = {summary.n_occluders}, "
-        f"prior {summary.prior}, L = {particles}, T = {steps}"
+        f"prior {summary.prior}, L = {particles}, T = {steps}, seed {seed}"
     )
-    for col in ("run", "seed", "RMSE_tr", "RMSE_occ", "unseen", "recoveries", "ms/step"):
+    for col in ("run", "RMSE_tr", "RMSE_occ", "unseen", "recoveries", "ms/step"):
         table.add_column(col, justify="right")
-    for r, (x, run_seed) in enumerate(zip(summary.results, summary.seeds, strict=True)):
+    for r, x in enumerate(summary.results):
         table.add_row(
             str(r),
-            str(run_seed),
             f"{x.rmse_tr:.3f}",
             f"{x.rmse_occ:.3f}",
             f"{100 * x.unseen_share:.1f}%",
