@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import sqlite3
 import subprocess
 import sys
 import textwrap
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -55,9 +57,18 @@ def test_dask_local_cluster_matches_local_executor(room, reference):
     assert comparable(res) == comparable(reference)
 
 
+def test_the_dev_extra_installs_what_the_tls_tests_need():
+    """`pip install -e '.[dev]'` must give the TLS tests `cryptography` (distributed's
+    `Security.temporary` and the tests' certificates need it), or CI skips them unseen."""
+    extras = tomllib.loads((TESTS.parent / "pyproject.toml").read_text())["project"]
+    dev = {
+        re.split(r"[<>=!~;\[ ]", r, maxsplit=1)[0] for r in extras["optional-dependencies"]["dev"]
+    }
+    assert "cryptography" in dev
+
+
 def test_dask_over_tls(room, reference):
-    pytest.importorskip("cryptography")
-    from distributed import Security
+    from distributed import Security  # Security.temporary needs cryptography: in [dev], no skip
 
     with DaskExecutor(workers=1, processes=False, security=Security.temporary()) as ex:
         assert ex.client.scheduler.address.startswith("tls://")
