@@ -155,3 +155,59 @@ def test_too_few_runs_give_an_honest_interval():
 )
 def test_largest_meeting_is_where_the_curve_first_leaves_the_target(points, target, expected):
     assert largest_meeting(points, target) == expected
+
+
+def _study_shapes():
+    """Error-like per-run distributions with known means (the study's rows)."""
+    shapes = dict(SHAPES)
+    for sigma in (0.5, 1.0):
+        shapes[f"lognormal{sigma}"] = (
+            lambda rng, n, s=sigma: rng.lognormal(0.0, s, n),
+            math.exp(sigma**2 / 2),
+        )
+    shapes["lost 1 in 5"] = (  # a lost track quadruples a run's error
+        lambda rng, n: np.where(rng.random(n) < 0.2, 4.0, 1.0) * rng.lognormal(0.0, 0.2, n),
+        1.6 * math.exp(0.02),
+    )
+    return shapes
+
+
+@pytest.mark.slow
+def test_coverage_study_of_the_interval_against_the_alternatives():
+    """The table of docs/experiments.md ("Intervals over runs"): in 4000 samples of n runs, the
+    share of two-sided 95% intervals holding the true mean and of one-sided 95% upper bounds above
+    it, for this interval (log of the mean), the symmetric t-interval, and the square root of a
+    t-interval on the mean squared error (its truth: the root of the mean MSE). Printed with -s;
+    asserts the interval is never below zero and covers at least as well as the symmetric one."""
+    rows = []
+    for name, (draw, truth) in _study_shapes().items():
+        for n in (3, 5, 10):
+            rng = np.random.default_rng(5)
+            samples = [draw(rng, n) for _ in range(4000)]
+            big = draw(np.random.default_rng(6), 2_000_000)
+            root_msq = math.sqrt(float(np.mean(big**2)))
+            hits = np.zeros(5)
+            negative = 0
+            for x in samples:
+                ours = t_interval(x, 0.95)
+                sym = t_interval(x, 0.95, signed=True)
+                msq = t_interval(x**2, 0.95, signed=True)
+                hits += [
+                    ours.lower <= truth <= ours.upper,
+                    sym.lower <= truth <= sym.upper,
+                    math.sqrt(max(msq.lower, 0.0)) <= root_msq <= math.sqrt(msq.upper),
+                    truth <= t_interval(x, 0.95, two_sided=False).upper,
+                    truth <= t_interval(x, 0.95, two_sided=False, signed=True).upper,
+                ]
+                negative += sym.lower < 0
+                assert ours.lower >= 0.0
+            share = hits / len(samples)
+            rows.append((name, n, *share[:5], negative / len(samples)))
+            assert share[0] >= share[1] - 0.01 and share[3] >= share[4] - 0.01
+    print(
+        "\n| per-run RMSE | runs | log-mean | symmetric t | sqrt(MSE t) | upper: log-mean | "
+        "upper: symmetric | symmetric lower < 0 |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r[0]} | {r[1]} | " + " | ".join(f"{v:.3f}" for v in r[2:]) + " |")
