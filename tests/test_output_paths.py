@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import json
 import os
+import pkgutil
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import occplan
 from occplan.cli import main
 from occplan.cli.options import (
     FIGURE_SUFFIXES,
@@ -60,6 +62,15 @@ DIR_OPTIONS = [
     (["sweep", ROOM, "--runs", "1", "--steps", LONG], "--out"),
     (["reproduce", "fig10", "--quick"], "--out"),
 ]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _every_module_imported_first():
+    """Import the whole package before any work function is replaced, so that no module is first
+    imported (binding the stand-in by `from ... import`) while it is."""
+    for m in pkgutil.walk_packages(occplan.__path__, "occplan."):
+        if not m.name.endswith("__main__"):
+            __import__(m.name)
 
 
 def _unwritable(tmp_path: Path) -> Path:
