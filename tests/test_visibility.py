@@ -11,10 +11,12 @@ import numpy as np
 import pytest
 import shapely
 from numba import njit
+from sightline_oracle import in_fov_3d, static_clear_3d
 
 from occplan.errors import InputError
-from occplan.model.camera import Cameras, in_field_of_view
+from occplan.model.camera import Cameras
 from occplan.model.room import Room, load_room, room_from_dict, select_mounts
+from occplan.model.sightline import vertical_limits
 from occplan.model.visibility import (
     MAX_REGION_CAMERAS,
     VisibilityMap,
@@ -163,13 +165,18 @@ def size_of(room: Room) -> float:
 
 
 def line_of_sight(room: Room, cameras: Cameras, points: np.ndarray) -> np.ndarray:
-    """The oracle: in the FOV (and range) and the straight segment camera -> point stays on the
-    free floor (touching its boundary is allowed)."""
-    ok = in_field_of_view(cameras, points)
-    li, ci = np.nonzero(ok)
-    segments = shapely.linestrings(np.stack([cameras.positions[ci], points[li]], axis=1))
-    ok[li, ci] = shapely.covers(room.free_floor, segments)
-    return ok
+    """The oracle (tests/sightline_oracle.py): in the FOV (horizontal, range, vertical) and the 3-D
+    segment camera -> point stays inside the walls and out of every prism (touching is allowed)."""
+    mounts = [room.mount(i) for i in cameras.ids]
+    return in_fov_3d(room, mounts, points) & static_clear_3d(room, mounts, points)
+
+
+def circle_distance(vis: VisibilityMap, ci: int, p: np.ndarray) -> float:
+    """How far p is from the nearest circle bounding camera ci's view (range, vertical FOV)."""
+    near, far = vertical_limits(vis.cameras, vis.room.visible_height)
+    d = float(np.hypot(*(p - vis.cameras.positions[ci])))
+    radii = [r for r in (vis.cameras.max_range[ci], near[ci], far[ci]) if np.isfinite(r)]
+    return min((abs(d - r) for r in radii), default=math.inf)
 
 
 def stress_points(room: Room, cameras: Cameras, rng: np.random.Generator) -> np.ndarray:
@@ -214,7 +221,7 @@ def test_query_agrees_with_exact_line_of_sight(name: str) -> None:
     for li, ci in np.argwhere(fast != exact):  # allowed only on a shadow / wedge / range edge
         p = shapely.Point(pts[li])
         near_edge = vis.visible_polygons[ci].boundary.distance(p) <= tol
-        near_range = abs(np.hypot(*(pts[li] - cams.positions[ci])) - cams.max_range[ci]) <= tol
+        near_range = circle_distance(vis, ci, pts[li]) <= tol
         assert near_edge or near_range, (cams.ids[ci], pts[li].tolist(), fast[li, ci])
     assert fast.any() and not fast.all()
 
@@ -343,9 +350,15 @@ def test_regions_tile_the_free_floor(name: str) -> None:
     coords = shapely.get_coordinates(inner)
     seen = vis.sees(coords)
     tol = 1e-7 * size_of(vis.room)
+    chord = 1 - math.cos(math.pi / (4 * 64))  # the polygons' 64-gon circles (range, vertical FOV)
     for r, pt, row in zip(regions, inner, seen, strict=True):
         if r.polygon.boundary.distance(pt) > tol:
-            assert tuple(np.flatnonzero(row)) == r.cameras
+            odd = set(np.flatnonzero(row).tolist()) ^ set(r.cameras)
+            xy = np.array([pt.x, pt.y])
+            assert all(circle_distance(vis, i, xy) <= chord * size_of(vis.room) for i in odd), (
+                r.cameras,
+                odd,
+            )
 
 
 @pytest.mark.parametrize("name", ["l-pillars", "paper-sim", "retail-store"])

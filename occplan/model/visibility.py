@@ -63,6 +63,7 @@ from occplan.errors import ParameterError
 from occplan.model.camera import Cameras
 from occplan.model.regions import Region, arrangement
 from occplan.model.room import Room
+from occplan.model.sightline import bounded_shadow, occluder_spans, vertical_limits
 from occplan.model.visibility_query import (
     PolarVisibility,
     polar_sectors,
@@ -127,10 +128,24 @@ class VisibilityMap:
         minx, miny, maxx, maxy = self._free.bounds
         self._size = max(math.hypot(maxx - minx, maxy - miny), 1e-300)
         self._grid = 10.0 ** round(math.log10(GRID * self._size))  # decimal input stays exact
-        self._edges, self._rings = boundary_edges(self._free)
+        # Mounting height (docs/geometry.md): occluders with a top cast bounded shadows, tested
+        # apart; the polar form is built on the floor without them (walls and full-height ones).
+        self._finite = tuple(o for o in room.static_occluders if o.height is not None)
+        self._near, self._far = vertical_limits(cameras, room.visible_height)
+        polar_free = self._free
+        if self._finite:
+            walls = [o.polygon for o in room.static_occluders if o.height is None]
+            polar_free = room.outline
+            if walls:
+                polar_free = shapely.difference(
+                    room.outline, shapely.union_all(walls), grid_size=self._grid
+                )
+            polar_free = shapely.normalize(polygonal(polar_free))
+        self._polar_free = polar_free
+        self._edges, self._rings = boundary_edges(polar_free)
         apexes, local = [], []
         for i in range(len(cameras)):
-            apex = apex_of(self._free, cameras, i, APEX_NUDGE * self._size)
+            apex = apex_of(polar_free, cameras, i, APEX_NUDGE * self._size)
             apexes.append(apex)
             local.append(self._visible_polygon(i, apex))
         self._apexes = np.array(apexes, dtype=float).reshape(-1, 2)
@@ -261,7 +276,7 @@ class VisibilityMap:
         """Camera i's visible polygon in coordinates local to its apex (the origin there), cut at
         a polygon around its range circle (not inside it: the polar form's source)."""
         cam, grid = self.cameras, self._grid
-        free = translate(self._free, -apex)
+        free = translate(self._polar_free, -apex)
         edges = self._edges - np.tile(apex, 2)
         origin = np.zeros(2)
         far = 1.5 * float(np.hypot(*edges[:, :2].T).max(initial=self._size))  # past the floor
@@ -285,16 +300,53 @@ class VisibilityMap:
         return part_at(base, origin, 1e-6 * self._size)
 
     def _clip_to_range(self, i: int, poly: shapely.Geometry) -> shapely.Geometry:
-        """The local visible polygon `poly` of camera i inside its range disk."""
+        """The local visible polygon `poly` of camera i inside its range disk; with mounting
+        heights, the disk of the vertical FOV's far limit too, then `_clip_vertical`."""
         r = float(self.cameras.max_range[i])
-        if not np.isfinite(r):
+        if self.cameras.has_height:
+            r = min(r, float(self._far[i]))
+        if np.isfinite(r):
+            disk = shapely.Point(0.0, 0.0).buffer(r, quad_segs=RANGE_QUAD_SEGS)
+            clipped = polygonal(shapely.intersection(poly, disk, grid_size=self._grid))
+            poly = part_at(clipped, np.zeros(2), 1e-6 * self._size)
+        return self._clip_vertical(i, poly) if self.cameras.has_height else poly
+
+    def _clip_vertical(self, i: int, poly: shapely.Geometry) -> shapely.Geometry:
+        """2.5-D: `poly` (local to camera i's apex) without the blind disk under the camera and
+        the bounded shadows of the occluders with a top, on the free floor (no longer
+        star-shaped). Unchanged when neither applies (heights that reduce to the 2-D model)."""
+        grid, near = self._grid, float(self._near[i])
+        if not float(self._far[i]) >= near:
+            return Polygon()
+        if near > 0.0:
+            blind = shapely.Point(0.0, 0.0).buffer(near, quad_segs=RANGE_QUAD_SEGS)
+            poly = polygonal(shapely.difference(poly, blind, grid_size=grid))
+        if not self._finite:
             return poly
-        disk = shapely.Point(0.0, 0.0).buffer(r, quad_segs=RANGE_QUAD_SEGS)
-        clipped = polygonal(shapely.intersection(poly, disk, grid_size=self._grid))
-        return part_at(clipped, np.zeros(2), 1e-6 * self._size)
+        apex = self._apexes[i]
+        lo, hi = self._spans
+        far = 2.0 * self._size
+        shadows = [
+            bounded_shadow(np.zeros(2), translate(o.polygon, -apex), lo[i, k], hi[i, k], far, grid)
+            for k, o in enumerate(self._finite)
+            if lo[i, k] < hi[i, k]
+        ]
+        if shadows:
+            poly = polygonal(shapely.difference(poly, shapely.union_all(shadows), grid_size=grid))
+        return polygonal(shapely.intersection(poly, translate(self._free, -apex), grid_size=grid))
+
+    @cached_property
+    def _spans(self) -> tuple[np.ndarray, np.ndarray]:
+        tops = np.array([o.height for o in self._finite], dtype=float)
+        return occluder_spans(self.cameras, tops, self.room.visible_height)
 
     def _polar(self) -> PolarVisibility:
         cam = self.cameras
+        occ_edges = []
+        for o in self._finite:
+            ring = np.asarray(o.polygon.exterior.coords)
+            occ_edges.append(np.hstack([ring[:-1], ring[1:]]))
+        occ_sizes = [len(e) for e in occ_edges]
         axis = np.column_stack([np.cos(cam.headings), np.sin(cam.headings)])
         offsets = [0]
         slopes, edges = [], []
@@ -307,10 +359,18 @@ class VisibilityMap:
             origin=np.ascontiguousarray(self._apexes),
             axis=np.ascontiguousarray(axis),
             tan_half_fov=np.tan(cam.half_fov).astype(float),
-            range2=(cam.max_range**2).astype(float),
+            range2=(np.minimum(cam.max_range, self._far) ** 2).astype(float),
             offsets=np.array(offsets, dtype=np.int64),
             slopes=np.concatenate(slopes) if slopes else np.zeros(0),
             edges=np.ascontiguousarray(np.concatenate(edges)) if edges else np.zeros((0, 4)),
+            near2=(self._near**2).astype(float),
+            cut_lo=np.ascontiguousarray(self._spans[0], dtype=float),
+            cut_hi=np.ascontiguousarray(self._spans[1], dtype=float),
+            occ_offsets=np.cumsum([0, *occ_sizes]).astype(np.int64),
+            occ_edges=np.ascontiguousarray(np.vstack([*occ_edges, np.zeros((0, 4))])),
+            occ_boxes=np.array([o.polygon.bounds for o in self._finite], dtype=float).reshape(
+                -1, 4
+            ),
         )
 
 

@@ -13,6 +13,8 @@ import numpy as np
 import shapely
 from numba import njit
 
+from occplan.model.sightline import segment_hits_polygon
+
 
 class PolarVisibility(NamedTuple):
     """Every camera's visible polygon in polar form (see the module docstring)."""
@@ -24,11 +26,38 @@ class PolarVisibility(NamedTuple):
     offsets: np.ndarray  # (N + 1,) int64: camera i's sectors are offsets[i]:offsets[i+1]
     slopes: np.ndarray  # (S,) slope h/d where each sector starts, increasing per camera
     edges: np.ndarray  # (S, 4) boundary edge (ax, ay, bx, by) of each sector, visible side left
+    # Mounting height (docs/geometry.md); a 2-D room: near2 0, no finite occluders (K = 0).
+    near2: np.ndarray  # (N,) squared plan distance of the vertical FOV's near limit
+    cut_lo: np.ndarray  # (N, K) span [cut_lo, cut_hi] of the segment below finite occluder k's top
+    cut_hi: np.ndarray  # (N, K)
+    occ_offsets: (
+        np.ndarray
+    )  # (K + 1,) int64: occluder k's edges are occ_offsets[k]:occ_offsets[k+1]
+    occ_edges: np.ndarray  # (E, 4) edges of the finite occluders' polygons
+    occ_boxes: np.ndarray  # (K, 4) their bounding boxes (minx, miny, maxx, maxy)
 
 
 @njit(cache=True, nogil=True)
-def visible(x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges):  # noqa: PLR0913
-    """Camera i sees point (x, y) through static occluders, walls, FOV and range (numba-callable)."""
+def visible(  # noqa: PLR0913
+    x,
+    y,
+    i,
+    origin,
+    axis,
+    tan_half_fov,
+    range2,
+    offsets,
+    slopes,
+    edges,
+    near2,
+    cut_lo,
+    cut_hi,
+    occ_offsets,
+    occ_edges,
+    occ_boxes,
+):
+    """Camera i sees point (x, y) through static occluders, walls, FOV (horizontal and vertical)
+    and range (numba-callable)."""
     dx = x - origin[i, 0]
     dy = y - origin[i, 1]
     c = axis[i, 0]
@@ -39,7 +68,8 @@ def visible(x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges)
     lateral = c * dy - s * dx
     if abs(lateral) > tan_half_fov[i] * depth:
         return False
-    if dx * dx + dy * dy > range2[i]:
+    d2 = dx * dx + dy * dy
+    if d2 > range2[i] or d2 < near2[i]:
         return False
     lo = offsets[i]
     hi = offsets[i + 1] - 1
@@ -54,27 +84,58 @@ def visible(x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges)
             hi = mid - 1
     ax = edges[lo, 0]
     ay = edges[lo, 1]
-    return (edges[lo, 2] - ax) * (y - ay) - (edges[lo, 3] - ay) * (x - ax) >= 0.0
+    if (edges[lo, 2] - ax) * (y - ay) - (edges[lo, 3] - ay) * (x - ax) < 0.0:
+        return False
+    for k in range(occ_boxes.shape[0]):  # finite occluders: the part of the segment below the top
+        qx = origin[i, 0] + cut_lo[i, k] * dx
+        qy = origin[i, 1] + cut_lo[i, k] * dy
+        rx = origin[i, 0] + cut_hi[i, k] * dx
+        ry = origin[i, 1] + cut_hi[i, k] * dy
+        if (
+            max(qx, rx) < occ_boxes[k, 0]
+            or min(qx, rx) > occ_boxes[k, 2]
+            or max(qy, ry) < occ_boxes[k, 1]
+            or min(qy, ry) > occ_boxes[k, 3]
+        ):
+            continue
+        if segment_hits_polygon(qx, qy, rx, ry, occ_edges, occ_offsets[k], occ_offsets[k + 1]):
+            return False
+    return True
 
 
 @njit(cache=True, nogil=True)
 def polar_sees(pv, x, y, i):
     """`visible` taking the PolarVisibility tuple itself (numba-callable)."""
     return visible(
-        x, y, i, pv.origin, pv.axis, pv.tan_half_fov, pv.range2, pv.offsets, pv.slopes, pv.edges
+        x,
+        y,
+        i,
+        pv.origin,
+        pv.axis,
+        pv.tan_half_fov,
+        pv.range2,
+        pv.offsets,
+        pv.slopes,
+        pv.edges,
+        pv.near2,
+        pv.cut_lo,
+        pv.cut_hi,
+        pv.occ_offsets,
+        pv.occ_edges,
+        pv.occ_boxes,
     )
 
 
 @njit(cache=True, nogil=True)
-def sees_kernel(points, origin, axis, tan_half_fov, range2, offsets, slopes, edges):
-    """(L, N) bool: `visible` for every point and camera."""
-    n = origin.shape[0]
+def sees_kernel(points, *pv):
+    """(L, N) bool: `visible` for every point and camera (pv: the PolarVisibility fields)."""
+    n = pv[0].shape[0]
     out = np.empty((points.shape[0], n), dtype=np.bool_)
     for l in range(points.shape[0]):  # noqa: E741
         x = points[l, 0]
         y = points[l, 1]
         for i in range(n):
-            out[l, i] = visible(x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges)
+            out[l, i] = visible(x, y, i, *pv)
     return out
 
 

@@ -24,6 +24,7 @@ from occplan.model.camera import Cameras, in_field_of_view, measurement_std, pro
 from occplan.model.motion import FreeSpace, walk
 from occplan.model.room import Room
 from occplan.model.scene import CameraChoice, Scene, resolve_cameras
+from occplan.model.sightline import in_vertical_fov, people_block_span
 from occplan.model.visibility import VisibilityMap, build_visibility
 from occplan.seeding import camera_streams, streams
 
@@ -197,13 +198,17 @@ def simulate_motion(
 
 
 @numba.njit(cache=True)
-def _people_block(cam, obj, occ, radius):
-    """(T, N) bool: some occluder centre lies closer than `radius` to the segment camera-object."""
+def _people_block(cam, obj, occ, radius, t_lo, t_hi):
+    """(T, N) bool: some occluder centre lies closer than `radius` to the part [t_lo, t_hi] of the
+    segment camera-object where the line of sight is lower than the people (all of it in 2-D)."""
     T, N, M = obj.shape[0], cam.shape[0], occ.shape[1]
     out = np.zeros((T, N), dtype=np.bool_)
     r2 = radius * radius
     for t in range(T):
         for i in range(N):
+            lo, hi = t_lo[i], t_hi[i]
+            if not lo < hi:
+                continue  # the line of sight passes over every head
             cx, cy = cam[i, 0], cam[i, 1]
             vx, vy = obj[t, 0] - cx, obj[t, 1] - cy
             vv = vx * vx + vy * vy
@@ -211,7 +216,9 @@ def _people_block(cam, obj, occ, radius):
                 wx, wy = occ[t, m, 0] - cx, occ[t, m, 1] - cy
                 s = 0.0
                 if vv > 0.0:
-                    s = min(max((wx * vx + wy * vy) / vv, 0.0), 1.0)
+                    s = min(max((wx * vx + wy * vy) / vv, lo), hi)
+                else:
+                    s = lo
                 dx, dy = wx - s * vx, wy - s * vy
                 if dx * dx + dy * dy < r2:
                     out[t, i] = True
@@ -236,9 +243,11 @@ def measure(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Measurements (T, N) and NaN causes (T, N) int8 for given trajectories (eqs. 1-2).
 
-    Causes in order of precedence: FOV (outside the wedge or range), STATIC (walls and static
-    occluders, via the visibility map), PEOPLE (a cylinder centre closer than D/2 to the line of
-    sight), MISSED (clear view, not detected w.p. 1 - p_detect), else SEEN with
+    Causes in order of precedence: FOV (outside the wedge or range, or, with mounting heights,
+    the vertical field of view), STATIC (walls and static occluders, via the visibility map; an
+    occluder with a top only below the line of sight), PEOPLE (a cylinder centre closer than D/2
+    to the part of the line of sight lower than the people, docs/geometry.md), MISSED (clear
+    view, not detected w.p. 1 - p_detect), else SEEN with
     z = f h/d + σ_v(x) w, w ~ N(0, 1)."""
     x = np.ascontiguousarray(object_positions, dtype=np.float64).reshape(-1, 2)
     occ = np.ascontiguousarray(occluder_positions, dtype=np.float64)
@@ -248,9 +257,17 @@ def measure(
     elif tuple(visibility.cameras.ids) != tuple(cameras.ids):
         raise ParameterError("visibility", "the visibility map was built for other cameras")
     fov = in_field_of_view(cameras, x)
+    if cameras.has_height:
+        fov &= in_vertical_fov(cameras, x, room.visible_height)
     clear = visibility.sees(x) & fov
+    t_lo, t_hi = people_block_span(cameras, room.crowd_height, room.visible_height)
     people = _people_block(
-        np.ascontiguousarray(cameras.positions, dtype=np.float64), x, occ, diameter / 2.0
+        np.ascontiguousarray(cameras.positions, dtype=np.float64),
+        x,
+        occ,
+        diameter / 2.0,
+        np.ascontiguousarray(t_lo, dtype=np.float64),
+        np.ascontiguousarray(t_hi, dtype=np.float64),
     )
     causes = np.full((T, N), NaNCause.SEEN, dtype=np.int8)
     causes[~fov] = NaNCause.FOV
