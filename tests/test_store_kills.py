@@ -39,7 +39,7 @@ import pytest
 from occplan.engine.store import ResultStore
 from occplan.errors import InputError
 
-KINDS = ("at any time", "inside a checkpoint", "at its page writes")
+KINDS = ("at a random time", "aimed inside a checkpoint", "aimed at its page writes")
 KILLS_PER_STORE = 10  # then a fresh store, so that reopening stays quick
 
 
@@ -81,7 +81,7 @@ class KillFigures:
     failures: list[str] = field(default_factory=list)
 
     def line(self) -> str:
-        kinds = "; ".join(f"{i} of {n} kills aimed {k}" for k, (i, n) in self.by_kind.items())
+        kinds = "; ".join(f"{i} of {n} kills {k}" for k, (i, n) in self.by_kind.items())
         return (
             f"{self.kills} kills, {self.inside_checkpoint} inside a checkpoint ({kinds}); "
             f"{self.short_main_file} left the main file shorter than its header says, "
