@@ -114,14 +114,17 @@ def _wait_for_page_writes(path: Path, proc: subprocess.Popen, give_up: float) ->
         os.close(fd)
 
 
-def _kill_once(path: Path, kind: str, rng: random.Random, lengths: list[float]) -> list[bytes]:
-    """Start a writer on `path`, SIGKILL it at a moment of `kind`; the events it logged."""
+def _kill_once(
+    path: Path, kind: str, rng: random.Random, lengths: list[float]
+) -> list[bytes] | None:
+    """Start a writer on `path`, SIGKILL it at a moment of `kind`; the events it logged (None if
+    it could not open the store)."""
     proc = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], stdout=subprocess.PIPE)
     assert proc.stdout is not None
     seen: list[bytes] = []
     try:
         if proc.stdout.readline() != b"R\n":  # the writer could not open the store
-            return []
+            return None
         if kind == KINDS[0]:
             time.sleep(rng.uniform(0.0, 0.15))
         else:
@@ -153,6 +156,10 @@ def kill_loop(folder: Path, kills: int, seed: int = 0) -> KillFigures:
         kind = KINDS[k % len(KINDS)]
         events = _kill_once(path, kind, rng, lengths)
         figures.kills += 1
+        if events is None:
+            problem = "the writer could not open the store it resumes"
+            figures.failures.append(f"kill {k} ({kind}): {problem}")
+            continue
         entered = None
         for ev in events:
             if ev.startswith(b"+"):
