@@ -66,6 +66,7 @@ from occplan.model.room import Room
 from occplan.model.sightline import bounded_shadow, occluder_spans, vertical_limits
 from occplan.model.visibility_query import (
     PolarVisibility,
+    flat_sees_kernel,
     polar_sectors,
     polar_sees,
     sees_kernel,
@@ -161,7 +162,9 @@ class VisibilityMap:
         """(L, N) bool: camera i has a clear line of sight to point l (static occluders, walls, FOV,
         range). Moving occluders are not considered here."""
         pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2))
-        return sees_kernel(pts, *self.polar)
+        if self.cameras.has_height:
+            return sees_kernel(pts, *self.polar)
+        return flat_sees_kernel(pts, *self.polar[:7])  # the 2-D model: the paper's polar test
 
     @cached_property
     def regions(self) -> tuple[Region, ...]:

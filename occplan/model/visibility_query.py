@@ -38,26 +38,9 @@ class PolarVisibility(NamedTuple):
 
 
 @njit(cache=True, nogil=True)
-def visible(  # noqa: PLR0913
-    x,
-    y,
-    i,
-    origin,
-    axis,
-    tan_half_fov,
-    range2,
-    offsets,
-    slopes,
-    edges,
-    near2,
-    cut_lo,
-    cut_hi,
-    occ_offsets,
-    occ_edges,
-    occ_boxes,
-):
-    """Camera i sees point (x, y) through static occluders, walls, FOV (horizontal and vertical)
-    and range (numba-callable)."""
+def polar_visible(x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges, near2):  # noqa: PLR0913
+    """Camera i sees point (x, y) through walls and full-height occluders, within its FOV wedge,
+    range and the vertical FOV's near limit (the polar form alone)."""
     dx = x - origin[i, 0]
     dy = y - origin[i, 1]
     c = axis[i, 0]
@@ -84,9 +67,16 @@ def visible(  # noqa: PLR0913
             hi = mid - 1
     ax = edges[lo, 0]
     ay = edges[lo, 1]
-    if (edges[lo, 2] - ax) * (y - ay) - (edges[lo, 3] - ay) * (x - ax) < 0.0:
-        return False
-    for k in range(occ_boxes.shape[0]):  # finite occluders: the part of the segment below the top
+    return (edges[lo, 2] - ax) * (y - ay) - (edges[lo, 3] - ay) * (x - ax) >= 0.0
+
+
+@njit(cache=True, nogil=True)
+def under_tops(x, y, i, origin, cut_lo, cut_hi, occ_offsets, occ_edges, occ_boxes):  # noqa: PLR0913
+    """An occluder with a top hides (x, y) from camera i: the part [cut_lo, cut_hi] of the plan
+    segment below its top meets its polygon (docs/geometry.md)."""
+    dx = x - origin[i, 0]
+    dy = y - origin[i, 1]
+    for k in range(occ_boxes.shape[0]):
         qx = origin[i, 0] + cut_lo[i, k] * dx
         qy = origin[i, 1] + cut_lo[i, k] * dy
         rx = origin[i, 0] + cut_hi[i, k] * dx
@@ -99,8 +89,38 @@ def visible(  # noqa: PLR0913
         ):
             continue
         if segment_hits_polygon(qx, qy, rx, ry, occ_edges, occ_offsets[k], occ_offsets[k + 1]):
-            return False
-    return True
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def visible(  # noqa: PLR0913
+    x,
+    y,
+    i,
+    origin,
+    axis,
+    tan_half_fov,
+    range2,
+    offsets,
+    slopes,
+    edges,
+    near2,
+    cut_lo,
+    cut_hi,
+    occ_offsets,
+    occ_edges,
+    occ_boxes,
+):
+    """Camera i sees point (x, y) through static occluders, walls, FOV (horizontal and vertical)
+    and range (numba-callable)."""
+    if not polar_visible(
+        x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges, near2
+    ):
+        return False
+    if occ_boxes.shape[0] == 0:
+        return True
+    return not under_tops(x, y, i, origin, cut_lo, cut_hi, occ_offsets, occ_edges, occ_boxes)
 
 
 @njit(cache=True, nogil=True)
@@ -127,15 +147,85 @@ def polar_sees(pv, x, y, i):
 
 
 @njit(cache=True, nogil=True)
-def sees_kernel(points, *pv):
-    """(L, N) bool: `visible` for every point and camera (pv: the PolarVisibility fields)."""
-    n = pv[0].shape[0]
+def flat_visible(x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges):  # noqa: PLR0913
+    """`polar_visible` without the near limit: the 2-D rooms' query (kept apart: the extra test
+    makes the compiled loop several times slower)."""
+    dx = x - origin[i, 0]
+    dy = y - origin[i, 1]
+    c = axis[i, 0]
+    s = axis[i, 1]
+    depth = c * dx + s * dy
+    if not depth > 0.0:
+        return False
+    lateral = c * dy - s * dx
+    if abs(lateral) > tan_half_fov[i] * depth:
+        return False
+    if dx * dx + dy * dy > range2[i]:
+        return False
+    lo = offsets[i]
+    hi = offsets[i + 1] - 1
+    if hi < lo:
+        return False
+    slope = lateral / depth
+    while lo < hi:  # last sector starting at or before this bearing
+        mid = (lo + hi + 1) >> 1
+        if slopes[mid] <= slope:
+            lo = mid
+        else:
+            hi = mid - 1
+    ax = edges[lo, 0]
+    ay = edges[lo, 1]
+    return (edges[lo, 2] - ax) * (y - ay) - (edges[lo, 3] - ay) * (x - ax) >= 0.0
+
+
+@njit(cache=True, nogil=True)
+def flat_sees_kernel(points, origin, axis, tan_half_fov, range2, offsets, slopes, edges):  # noqa: PLR0913
+    """(L, N) bool: `flat_visible` for every point and camera (a room without heights)."""
+    n = origin.shape[0]
     out = np.empty((points.shape[0], n), dtype=np.bool_)
     for l in range(points.shape[0]):  # noqa: E741
         x = points[l, 0]
         y = points[l, 1]
         for i in range(n):
-            out[l, i] = visible(x, y, i, *pv)
+            out[l, i] = flat_visible(
+                x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges
+            )
+    return out
+
+
+@njit(cache=True, nogil=True)
+def sees_kernel(  # noqa: PLR0913
+    points,
+    origin,
+    axis,
+    tan_half_fov,
+    range2,
+    offsets,
+    slopes,
+    edges,
+    near2,
+    cut_lo,
+    cut_hi,
+    occ_offsets,
+    occ_edges,
+    occ_boxes,
+):
+    """(L, N) bool: `visible` for every point and camera (the PolarVisibility fields spelled out)."""
+    n = origin.shape[0]
+    tops = occ_boxes.shape[0] > 0
+    out = np.empty((points.shape[0], n), dtype=np.bool_)
+    for l in range(points.shape[0]):  # noqa: E741
+        x = points[l, 0]
+        y = points[l, 1]
+        for i in range(n):
+            ok = polar_visible(
+                x, y, i, origin, axis, tan_half_fov, range2, offsets, slopes, edges, near2
+            )
+            if ok and tops:
+                ok = not under_tops(
+                    x, y, i, origin, cut_lo, cut_hi, occ_offsets, occ_edges, occ_boxes
+                )
+            out[l, i] = ok
     return out
 
 
