@@ -13,7 +13,9 @@ rooms/paper-sim-open.toml, with priors none, perfect and sigma-v=8:
 Targets (issue 4): >= 10x the reference for sigma-v=8, <= 3 ms per step at N = 4 on one core, time
 per step about linear in N (the paper's Fig. 13), never like 2^N.
 
-    python benchmarks/bench_tracker.py [--steps 150] [--quick]
+    python benchmarks/bench_tracker.py [--steps 150] [--quick] [--priors none,perfect,sigma-v=8]
+
+`--priors` picks the prior modes (visual-hull: general, non-isotropic Σ, the q rows' other path).
 """
 
 from __future__ import annotations
@@ -120,6 +122,7 @@ def main() -> None:
     ap.add_argument("--warm", type=int, default=30)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--quick", action="store_true", help="N = 4 only, fewer steps")
+    ap.add_argument("--priors", default="none,perfect,sigma-v=8", help="comma-separated modes")
     args = ap.parse_args()
     room = load_room(ROOT / "rooms" / "paper-sim-open.toml")
     sets = ["n4"] if args.quick else ["n2", "n4", "n8"]
@@ -132,7 +135,7 @@ def main() -> None:
         f"{'cams':>5} {'N':>2} {'prior':>10} {'ms/step':>8} {'lik ms':>7} {'ns/term':>8} {'ref x':>7} {'max rel diff':>12}"
     )
     for camset in sets:
-        for prior in ("none", "perfect", "sigma-v=8"):
+        for prior in args.priors.split(","):
             r = run(room, camset, prior, steps, args.warm, args.seed, ref_reps=1)
             rows.append(r)
             print(
@@ -141,14 +144,14 @@ def main() -> None:
             )
     by = {(r["N"], r["prior"]): r for r in rows}
     print()
-    if (4, "sigma-v=8") in by:
+    if all((4, p) in by for p in ("none", "perfect", "sigma-v=8")):
         r = by[(4, "sigma-v=8")]
         print(f"target >= 10x reference (sigma-v=8, N=4): {r['ref_x']:.1f}x")
         print(
             f"target <= 3 ms/step at N=4: none {by[(4, 'none')]['ms_step']:.2f}, "
             f"perfect {by[(4, 'perfect')]['ms_step']:.2f}, sigma-v=8 {r['ms_step']:.2f} ms"
         )
-    if (2, "sigma-v=8") in by and (8, "sigma-v=8") in by:
+    if all((n, p) in by for n in (2, 8) for p in ("none", "sigma-v=8")):
         for prior in ("none", "sigma-v=8"):
             a, b = by[(2, prior)]["ms_step"], by[(8, prior)]["ms_step"]
             la, lb = by[(2, prior)]["lik_ms"], by[(8, prior)]["lik_ms"]

@@ -8,14 +8,17 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from reference_likelihood import (
     erf_fast_np,
     log_likelihood,
+    q_paper,
     scipy_erf,
     segment_distance,
 )
 from scipy.special import erf
-from scipy.stats import norm
+from scipy.stats import norm, truncnorm
 
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, in_field_of_view, measurement_std, project
@@ -161,6 +164,151 @@ def test_degenerate_covariance_is_the_rectangle_indicator():
     zero = np.zeros((2, 2, 2))
     q = occlusion_probability(x, cams, np.array([[20.0, 1.0], [20.0, 2.0]]), zero, D)[0, 0]
     assert q[0] == pytest.approx(1.0) and q[1] == pytest.approx(0.0, abs=1e-12)
+
+
+# --- nearly rank-1 priors with a large σ (issue 12, section 3) -----------------------------------
+
+
+def _line_prior(s_major, s_minor, axis):
+    """Σ = σ_maj² u uᵀ + σ_min² u⊥ u⊥ᵀ, u = (cos axis, sin axis): rank 1 when σ_min = 0."""
+    u = np.array([np.cos(axis), np.sin(axis)])
+    w = np.array([-u[1], u[0]])
+    return s_major**2 * np.outer(u, u) + s_minor**2 * np.outer(w, w)
+
+
+def test_rank_one_prior_along_the_line_of_sight_gives_eq_4():
+    """The issue's case: camera at (0, 0), x = (60, 40), a rank-1 prior of σ = 1000 along the line
+    of sight centred half-way. The across factor is 1, the along factor Φ((R - a)/σ) - Φ(-a/σ)."""
+    cams = _cams(load_room("rooms/paper-sim-open.toml"), "c1")
+    x = np.array([[60.0, 40.0]])
+    u = x[0] / np.linalg.norm(x[0])
+    mu = np.array([[30.0, 20.0]])
+    cov = (1000.0**2 * np.outer(u, u))[None]
+    r, a = np.linalg.norm(x[0]), np.linalg.norm(mu[0])
+    want = norm.cdf((r - a) / 1000.0) - norm.cdf(-a / 1000.0)
+    assert round(want, 5) == 0.02876
+    q = occlusion_probability(x, cams, mu, cov, D)[0, 0, 0]
+    qf = occlusion_probability(x, cams, mu, cov, D, erf="fast")[0, 0, 0]
+    assert q == pytest.approx(want, rel=1e-9)
+    assert qf == pytest.approx(want, abs=ERF_FAST_MAX_ERROR)
+    for mode in ("exact", "fast"):
+        p = pattern_probability(x, [True], cams, mu, cov, D, erf=mode)[0]
+        assert round(p, 3) == 0.971
+        assert p == pytest.approx(1.0 - want, abs=ERF_FAST_MAX_ERROR)
+
+
+def _mc_rectangle_line_prior(rng, cam, x, mu, s_major, s_minor, axis, diameter, n=200_000):
+    """P(occluder centre in A_s(x)) for Σ = `_line_prior`, by Monte Carlo that samples the major
+    coordinate from its normal truncated to the rectangle's shadow on the major axis (the share
+    outside is exact, Φ), the minor one from its normal: (estimate, standard error)."""
+    u = np.array([np.cos(axis), np.sin(axis)])
+    w = np.array([-u[1], u[0]])
+    r = np.linalg.norm(x - cam)
+    e = (x - cam) / r
+    ep = np.array([-e[1], e[0]])
+    h = diameter / 2
+    corners = np.array([cam + a * e + s * h * ep for a in (0.0, r) for s in (-1.0, 1.0)])
+    shadow = (corners - mu) @ u / s_major
+    lo, hi = shadow.min(), shadow.max()
+    mass = norm.cdf(hi) - norm.cdf(lo) if lo < 0 else norm.sf(lo) - norm.sf(hi)
+    z = truncnorm.rvs(lo, hi, size=n, random_state=rng) * s_major
+    occ = mu + z[:, None] * u + rng.normal(0.0, 1.0, n)[:, None] * s_minor * w
+    a = (occ - cam) @ e
+    b = (occ - cam) @ ep
+    f = np.mean((a >= 0) & (a <= r) & (np.abs(b) <= h))
+    return mass * f, mass * np.sqrt(max(f * (1 - f), 1.0 / n) / n)
+
+
+LINE_PRIOR_CASES = [
+    # (σ_maj, σ_min, axis - bearing of the ray, mean: along share t of the ray, offset across it)
+    *[(s, 0.0, 0.0, t, 0.0) for s in (300.0, 1e3, 1e4, 1e6) for t in (0.5, 1.2, -0.3)],
+    *[(s, 0.5, 0.0, 0.5, 1.0) for s in (1e3, 1e6)],  # along the ray, off its centre line
+    # across it at an angle: the prior's line crosses the ray half-way (approximation (b) exact)
+    *[(s, m, tilt, 0.5, 0.0) for s in (1e3, 1e6) for m in (0.0, 0.1) for tilt in (0.3, 1.0, 1.57)],
+]
+
+
+@pytest.mark.parametrize("s_major, s_minor, tilt, t, off", LINE_PRIOR_CASES)
+def test_reference_and_kernels_match_monte_carlo_for_line_priors(s_major, s_minor, tilt, t, off):
+    """The reference (and the kernels, both erfs) against Monte Carlo for rank-1 and near-rank-1
+    priors up to σ = 1e6, the ray in 8 orientations, where eq. 4's approximation (b) is exact: the
+    prior's axis along the ray, or crossing it far from both ends."""
+    rng = np.random.default_rng(zlib.crc32(repr((s_major, s_minor, tilt, t, off)).encode()))
+    model = load_room("rooms/paper-sim-open.toml").camera_model
+    for k in range(8):
+        bearing = k * np.pi / 4 + 0.1
+        cam = rng.uniform(0, 100, 2)
+        e = np.array([np.cos(bearing), np.sin(bearing)])
+        x = cam + 80.0 * e
+        cams = Cameras.from_mounts([Mount("c", tuple(cam), bearing, model)])
+        axis = bearing + tilt
+        u = np.array([np.cos(axis), np.sin(axis)])
+        mu = cam + t * 80.0 * e + off * np.array([-e[1], e[0]]) + (0.3 * s_major * u if tilt else 0)
+        cov = _line_prior(s_major, s_minor, axis)[None]
+        p_mc, se = _mc_rectangle_line_prior(rng, cam, x, mu, s_major, s_minor, axis, D, n=50_000)
+        want = q_paper(x[None], cams, mu[None], cov, D)[0, 0, 0]
+        assert abs(want - p_mc) <= 5 * se + 1e-6 * p_mc + 1e-15, (k, want, p_mc, se)
+        for mode, tol in (("exact", 1e-9 * want), ("fast", 2 * ERF_FAST_MAX_ERROR)):
+            q = occlusion_probability(x[None], cams, mu[None], cov, D, erf=mode)[0, 0, 0]
+            assert abs(q - want) <= tol + 1e-15, (k, mode, q, want)
+
+
+_signs = st.sampled_from([-1.0, 1.0])
+_log = st.floats
+
+
+@st.composite
+def _line_prior_scene(draw):
+    """A ray in any orientation and length, a rank-1 or near-rank-1 prior (σ_maj 1 to 1e6, σ_min
+    0 or 1e-12 to 1e-2 of it) whose axis is along the ray, turned from it by 1e-12 to 0.1 rad, or
+    in any direction; its mean along the ray or beside it."""
+    cam = np.array([draw(st.floats(-50, 150)), draw(st.floats(-50, 150))])
+    bearing = draw(st.floats(-np.pi, np.pi))
+    r = 10 ** draw(_log(-0.3, 2.3))
+    e = np.array([np.cos(bearing), np.sin(bearing)])
+    s_major = 10 ** draw(_log(0, 6))
+    s_minor = draw(st.sampled_from([0.0, 1.0])) * s_major * 10 ** draw(_log(-12, -2))
+    tilt = draw(
+        st.one_of(
+            st.just(0.0),
+            st.builds(lambda s, p: s * 10**p, _signs, _log(-12, -1)),
+            st.floats(0, np.pi),
+        )
+    )
+    off = draw(st.one_of(st.just(0.0), st.builds(lambda s, p: s * 10**p, _signs, _log(-9, 0.5))))
+    mu = cam + draw(st.floats(-0.5, 1.5)) * r * e + off * np.array([-e[1], e[0]])
+    return cam, cam + r * e, mu, s_major, s_minor, bearing + tilt
+
+
+@settings(max_examples=300, deadline=None)
+@given(_line_prior_scene(), st.sampled_from([0.3, D]), st.sampled_from(["exact", "fast"]))
+def test_line_priors_up_to_sigma_1e6_match_the_reference(scene, diameter, mode):
+    """q (eq. 4) and p(η | x) (eq. 6) for rank-1 and near-rank-1 priors are probabilities, never
+    NaN, and equal the reference's eq. 4: to 1e-9 relative, or, where eq. 4 itself is
+    ill-conditioned (a prior that is a thin line nearly along the ray and beside it: conditioning
+    on the ray's centre line is then sensitive to the axis' last bits), within twice what the
+    reference moves when the prior's axis turns by 1e-13 rad."""
+    cam, x, mu, s_major, s_minor, axis = scene
+    model = load_room("rooms/paper-sim-open.toml").camera_model
+    cams = Cameras.from_mounts([Mount("c", tuple(cam), 0.0, model)])
+    ref_erf = scipy_erf if mode == "exact" else erf_fast_np
+
+    def ref(turn):
+        cov = _line_prior(s_major, s_minor, axis + turn)[None]
+        return q_paper(x[None], cams, mu[None], cov, diameter, ref_erf)[0, 0, 0]
+
+    cov = _line_prior(s_major, s_minor, axis)[None]
+    q = occlusion_probability(x[None], cams, mu[None], cov, diameter, erf=mode)[0, 0, 0]
+    assert 0.0 <= q <= 1.0
+    want = ref(0.0)
+    spread = max(abs(ref(d) - want) for d in (-1e-13, 1e-13))
+    assert abs(q - want) <= 1e-12 + 1e-9 * want + 2 * spread, (q, want, spread)
+    vis = np.ones((1, 1), bool)
+    for seen, p_want in (([True], 1.0 - q), ([False], q)):
+        p = pattern_probability(
+            x[None], seen, cams, mu[None], cov, diameter, visibility=vis, erf=mode
+        )
+        assert p[0] == pytest.approx(p_want, rel=1e-12, abs=1e-15)
 
 
 def test_all_clear_is_clamped_where_rectangles_overlap(open_room):

@@ -237,7 +237,8 @@ def test_track_command_json(capsys, tmp_path):
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {
         "rmse_tr", "rmse_tr_runs", "rmse_tr_ci95", "rmse_occ", "rmse_max", "prior", "cameras",
-        "occluders", "particles", "steps", "runs", "seed", "recoveries", "seconds", "ms_per_step",
+        "occluders", "particles", "steps", "runs", "seed", "derived_seeds", "recoveries", "seconds",
+        "ms_per_step",
     }  # fmt: skip
     assert len(out["rmse_tr_runs"]) == 2
     assert out["rmse_tr"] == pytest.approx(np.mean(out["rmse_tr_runs"]))

@@ -4,7 +4,7 @@ The readable statement of the model is in `occplan.tracking.likelihood`; this mo
 plain NumPy reference (tests/reference_likelihood.py, written from the paper's eigen-decomposition
 form of eq. 4) must agree with these kernels to 1e-9 relative.
 
-q_s^m(x) without an eigen-decomposition. Put the camera at the origin, let e be the unit vector of
+q_s^m(x) without a per-term eigen-decomposition. Put the camera at the origin, let e be the unit vector of
 the ray to the particle (length R) and e⊥ = (-e_y, e_x). Along/across coordinates of the occluder,
 a = e·x_m and b = e⊥·x_m, are jointly Gaussian. Eq. 4 (the paper's step (b), small D) is exactly
 
@@ -12,8 +12,12 @@ a = e·x_m and b = e⊥·x_m, are jointly Gaussian. Eq. 4 (the paper's step (b),
 
 with Var b = e⊥ᵀΣe⊥, E[a | b = 0] = eᵀ adj(Σ) μ / e⊥ᵀΣe⊥ and Var(a | b = 0) = det Σ / e⊥ᵀΣe⊥
 (for a 2x2 matrix eᵀ adj(Σ) e = e⊥ᵀ Σ e⊥): the paper's σ_m², α, v1, v2 and φ are this in Σ's
-eigenframe. Per term that is one square root, one division and four erfs, in a branch-free loop
-over occluders that LLVM vectorises.
+eigenframe. Both are evaluated from the eigenpairs (λ_min, λ_maj; major axis v, minor axis v⊥):
+with e_maj = e·v, e_min = e·v⊥, Var b = λ_maj e_min² + λ_min e_maj² and eᵀ adj(Σ) w =
+λ_maj e_min (v⊥·w) + λ_min e_maj (v·w). Summed from Σ's entries instead, the across-variance of a
+nearly rank-1 prior seen along its major axis cancels to the entries' round-off (~1e-16 λ_maj),
+far above λ_min, and goes negative (issue 12: q NaN). Per term that is one square root, one
+division and four erfs, in a branch-free loop over occluders that LLVM vectorises.
 
 erf. The fast rows use `occplan.tracking.erf.erf_fast` (Abramowitz & Stegun 7.1.28, error <= 3e-7,
 vectorisable); `exact=True` uses math.erf instead.
@@ -45,19 +49,21 @@ CX, CY, COS, SIN, FOCAL, SPOS, STHETA, SREAD, PDET = range(9)
 class PriorTables(NamedTuple):
     """The active occluder priors as the q rows read them (`prior_tables`): isotropic priors
     (Σ = σ² I) first, then general ones. Per camera i and prior m: μ_m - c_i (`*_dmx`, `*_dmy`,
-    (N, A)); general priors also adj(Σ_m)(μ_m - c_i) (`gen_wx`, `gen_wy`), Σ's entries and
-    1/sqrt(det Σ) (`isd`) per prior; isotropic ones k = 1/sqrt(2 σ²) (`iso_k`)."""
+    (N, A)); general priors also adj(Σ_m)(μ_m - c_i) in the eigenframe, λ_maj v⊥·w (`gen_w0`)
+    and λ_min v·w (`gen_w1`), w = μ_m - c_i; per prior the major axis v (`vx`, `vy`), the
+    eigenvalues (`lmin`, `lmaj`) and 1/sqrt(det Σ) (`isd`); isotropic ones k = 1/sqrt(2 σ²)."""
 
     iso_dmx: np.ndarray
     iso_dmy: np.ndarray
     iso_k: np.ndarray
     gen_dmx: np.ndarray
     gen_dmy: np.ndarray
-    gen_wx: np.ndarray
-    gen_wy: np.ndarray
-    sxx: np.ndarray
-    sxy: np.ndarray
-    syy: np.ndarray
+    gen_w0: np.ndarray
+    gen_w1: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    lmin: np.ndarray
+    lmaj: np.ndarray
     isd: np.ndarray
 
 
@@ -87,10 +93,10 @@ def log_detect_seen(seen, cams):
 def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
     # No array views in here: each view costs reference-count traffic per call.
     iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
-    gen_dmx, gen_dmy, gen_wx, gen_wy = tab.gen_dmx, tab.gen_dmy, tab.gen_wx, tab.gen_wy
-    sxx, sxy, syy, isd = tab.sxx, tab.sxy, tab.syy, tab.isd
+    gen_dmx, gen_dmy, gen_w0, gen_w1 = tab.gen_dmx, tab.gen_dmy, tab.gen_w0, tab.gen_w1
+    vx, vy, lmin, lmaj, isd = tab.vx, tab.vy, tab.lmin, tab.lmaj, tab.isd
     n_iso = iso_k.shape[0]
-    n_gen = sxx.shape[0]
+    n_gen = isd.shape[0]
     if not add:
         for m in range(out.shape[1]):
             out[o, m] = 0.0
@@ -126,8 +132,10 @@ def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
         dx = gen_dmx[i, m]
         dy = gen_dmy[i, m]
         b = ex * dy - ey * dx
-        sbb = sxx[m] * ey * ey - 2.0 * sxy[m] * ex * ey + syy[m] * ex * ex
-        ew = (ex * gen_wx[i, m] + ey * gen_wy[i, m]) * isd[m]  # = E sqrt(2 Var b)
+        e1 = ex * vx[m] + ey * vy[m]  # e·v
+        e0 = ey * vx[m] - ex * vy[m]  # e·v⊥
+        sbb = lmaj[m] * e0 * e0 + lmin[m] * e1 * e1
+        ew = (e0 * gen_w0[i, m] + e1 * gen_w1[i, m]) * isd[m]  # = E sqrt(2 Var b)
         cw = r * sbb * isd[m] - ew  # = C sqrt(2 Var b)
         d = abs(b) - half_d
         lim = c2 * sbb
@@ -154,8 +162,8 @@ def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
 def _q_row_exact(ex, ey, r, i, tab, half_d, out, o, add):
     """Every term with math.erf, general formula (isotropic priors included)."""
     iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
-    gen_dmx, gen_dmy, gen_wx, gen_wy = tab.gen_dmx, tab.gen_dmy, tab.gen_wx, tab.gen_wy
-    sxx, sxy, syy, isd = tab.sxx, tab.sxy, tab.syy, tab.isd
+    gen_dmx, gen_dmy, gen_w0, gen_w1 = tab.gen_dmx, tab.gen_dmy, tab.gen_w0, tab.gen_w1
+    vx, vy, lmin, lmaj, isd = tab.vx, tab.vy, tab.lmin, tab.lmaj, tab.isd
     n_iso = iso_k.shape[0]
     if not add:
         for m in range(out.shape[1]):
@@ -167,24 +175,24 @@ def _q_row_exact(ex, ey, r, i, tab, half_d, out, o, add):
         across = math.erf(k * (half_d - b)) + math.erf(k * (half_d + b))
         along = math.erf(k * (r - a)) + math.erf(k * a)
         out[o, m] += 0.25 * across * along
-    for m in range(sxx.shape[0]):
+    for m in range(isd.shape[0]):
         b = ex * gen_dmy[i, m] - ey * gen_dmx[i, m]
-        sbb = sxx[m] * ey * ey - 2.0 * sxy[m] * ex * ey + syy[m] * ex * ex
+        e1 = ex * vx[m] + ey * vy[m]
+        e0 = ey * vx[m] - ex * vy[m]
+        sbb = lmaj[m] * e0 * e0 + lmin[m] * e1 * e1
         k = 1.0 / math.sqrt(2.0 * sbb)
-        e_ = (ex * gen_wx[i, m] + ey * gen_wy[i, m]) * isd[m] * k  # E[a | b=0] / sqrt(2 Var(a|b))
+        e_ = (e0 * gen_w0[i, m] + e1 * gen_w1[i, m]) * isd[m] * k  # E[a|b=0] / sqrt(2 Var(a|b))
         c_ = r * sbb * isd[m] * k - e_
         across = math.erf(k * (half_d - b)) + math.erf(k * (half_d + b))
         along = math.erf(c_) + math.erf(e_)
         out[o, n_iso + m] += 0.25 * across * along
 
 
-# ---------------------------------------------------------------------------------------------
-# Prior tables
-# ---------------------------------------------------------------------------------------------
+# --- Prior tables -----------------------------------------------------------------------------
 
 
 @njit(cache=True)
-def prior_tables(cams, means, covs, det, iso, active):
+def prior_tables(cams, means, lam, major, iso, active):
     """Tables of the active occluders for the q rows: isotropic ones first, then general ones.
 
     Returns (tables, order): `PriorTables` of the Ai isotropic and Ag general priors, and order
@@ -211,20 +219,22 @@ def prior_tables(cams, means, covs, det, iso, active):
     iso_k = np.empty(n_iso)
     gen_dmx = np.empty((n, n_gen))
     gen_dmy = np.empty((n, n_gen))
-    gen_wx = np.empty((n, n_gen))
-    gen_wy = np.empty((n, n_gen))
-    sxx = np.empty(n_gen)
-    sxy = np.empty(n_gen)
-    syy = np.empty(n_gen)
+    gen_w0 = np.empty((n, n_gen))
+    gen_w1 = np.empty((n, n_gen))
+    vx = np.empty(n_gen)
+    vy = np.empty(n_gen)
+    lmin = np.empty(n_gen)
+    lmaj = np.empty(n_gen)
     isd = np.empty(n_gen)
     for j in range(n_iso):
-        iso_k[j] = 1.0 / math.sqrt(2.0 * covs[order[j], 0, 0])
+        iso_k[j] = 1.0 / math.sqrt(2.0 * lam[order[j], 1])
     for j in range(n_gen):
         m = order[n_iso + j]
-        sxx[j] = covs[m, 0, 0]
-        sxy[j] = covs[m, 0, 1]
-        syy[j] = covs[m, 1, 1]
-        isd[j] = 1.0 / math.sqrt(det[m])
+        vx[j] = major[m, 0]
+        vy[j] = major[m, 1]
+        lmin[j] = lam[m, 0]
+        lmaj[j] = lam[m, 1]
+        isd[j] = 1.0 / math.sqrt(lam[m, 0] * lam[m, 1])
     for i in range(n):
         for j in range(n_iso):
             m = order[j]
@@ -236,10 +246,10 @@ def prior_tables(cams, means, covs, det, iso, active):
             dy = means[m, 1] - cams[i, CY]
             gen_dmx[i, j] = dx
             gen_dmy[i, j] = dy
-            gen_wx[i, j] = syy[j] * dx - sxy[j] * dy
-            gen_wy[i, j] = -sxy[j] * dx + sxx[j] * dy
+            gen_w0[i, j] = lmaj[j] * (vx[j] * dy - vy[j] * dx)  # λ_maj v⊥·w
+            gen_w1[i, j] = lmin[j] * (vx[j] * dx + vy[j] * dy)  # λ_min v·w
     tables = PriorTables(
-        iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_wx, gen_wy, sxx, sxy, syy, isd
+        iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_w0, gen_w1, vx, vy, lmin, lmaj, isd
     )
     return tables, order
 
@@ -319,9 +329,7 @@ def active_occluders(points, visible, cams, means, sig_maj, sqrt_alpha, half_d, 
     return np.nonzero(keep)[0]
 
 
-# ---------------------------------------------------------------------------------------------
-# log p(η | x): Gaussian priors (eqs. 4-6 with the partitioning of 4.3 and p_detect)
-# ---------------------------------------------------------------------------------------------
+# --- log p(η | x): Gaussian priors (eqs. 4-6 with the partitioning of 4.3 and p_detect) -------
 
 
 @njit(cache=True, error_model="numpy")
@@ -334,7 +342,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     p_i = 1 this is the recursion of eq. 6. p = 0 (log -inf) when a camera of O cannot see x.
     Occluders are grouped by the unseen cameras their q touches (below); only those touching two or
     more need the subset sums acc_T = acc_{T minus its lowest camera} + q_lowest."""
-    a = tables.iso_k.shape[0] + tables.sxx.shape[0]
+    a = tables.iso_k.shape[0] + tables.isd.shape[0]
     n_p = points.shape[0]
     n = cams.shape[0]
     zlist = np.empty(n, dtype=np.int64)
@@ -465,9 +473,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
         out[l] = math.log(total) + log_pdet_o if total > 0.0 else -np.inf
 
 
-# ---------------------------------------------------------------------------------------------
-# log p(η | x): the two extremes of section 5 (no recursion)
-# ---------------------------------------------------------------------------------------------
+# --- log p(η | x): the two extremes of section 5 (no recursion) -------------------------------
 
 
 @njit(cache=True)
@@ -526,9 +532,7 @@ def log_pattern_none(points, visible, seen, cams, out):
         out[l] = log_pdet_o if ok else -np.inf
 
 
-# ---------------------------------------------------------------------------------------------
-# log f(Z | η, x): eq. 3's Gaussian product with σ_v from eq. 2
-# ---------------------------------------------------------------------------------------------
+# --- log f(Z | η, x): eq. 3's Gaussian product with σ_v from eq. 2 ----------------------------
 
 
 @njit(cache=True, error_model="numpy")
@@ -566,9 +570,7 @@ def log_measurement(points, seen, z, cams, out):
         out[l] = acc if acc == acc else -np.inf  # inf / inf (d underflowed): density 0
 
 
-# ---------------------------------------------------------------------------------------------
-# The public q_s^m(x) array (no skipping)
-# ---------------------------------------------------------------------------------------------
+# --- The public q_s^m(x) array (no skipping) --------------------------------------------------
 
 
 @njit(cache=True, error_model="numpy")

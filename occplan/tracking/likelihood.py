@@ -17,7 +17,10 @@ Conventions. η is derived from the measurements, η_i = 1 where z_i is finite (
 derives η from Z). "Camera i sees x" (the visibility region of 4.3) means through static occluders,
 walls, FOV and range: `VisibilityMap.sees`; without a visibility map only FOV and range count.
 Occluder priors are Gaussians (μ_m, Σ_m); Σ_m's eigenvalues are floored at (`SIGMA_FLOOR` D)² so
-that a perfect-looking prior (Σ = 0) is the limit of eq. 4 (the indicator of the rectangle).
+that a perfect-looking prior (Σ = 0) is the limit of eq. 4 (the indicator of the rectangle), and
+eq. 4 is evaluated from the eigenpairs, never from Σ rebuilt: a nearly rank-1 prior with a large σ
+along the line of sight keeps its tiny across-variance (its entries' round-off, ~1e-16 σ², would
+swamp it).
 
 Where eq. 4's small-D approximation breaks, and the clamps. (b) replaces the thin rectangle
 A_s(x) (width D, from the camera to x) by its centre line for the along-the-ray factor: exact for
@@ -91,6 +94,8 @@ class GaussianPriors:
 
     means: np.ndarray  # (K, 2)
     covs: np.ndarray  # (K, 2, 2), eigenvalues floored; isotropic ones exactly σ² I
+    lam: np.ndarray  # (K, 2) floored eigenvalues, ascending (the kernels read these, not covs)
+    major: np.ndarray  # (K, 2) unit eigenvector of the larger eigenvalue
     det: np.ndarray  # (K,) from the eigenvalues
     sigma_major: np.ndarray  # (K,) sqrt of the larger eigenvalue (the paper's σ_m)
     sqrt_alpha: np.ndarray  # (K,) sqrt(α), α = ratio of the eigenvalues >= 1
@@ -112,9 +117,13 @@ class GaussianPriors:
         lam[iso] = lam[iso].mean(axis=1, keepdims=True)
         cv = np.einsum("kij,kj,klj->kil", vec, lam, vec)
         cv[iso] = lam[iso, :1, None] * np.eye(2)
+        major = vec[:, :, 1] / np.linalg.norm(vec[:, :, 1], axis=1, keepdims=True)
+        major[iso] = (1.0, 0.0)
         return cls(
             means=mu,
             covs=np.ascontiguousarray(cv),
+            lam=np.ascontiguousarray(lam),
+            major=np.ascontiguousarray(major),
             det=lam[:, 0] * lam[:, 1],
             sigma_major=np.sqrt(lam[:, 1]),
             sqrt_alpha=np.sqrt(lam[:, 1] / lam[:, 0]),
@@ -128,7 +137,7 @@ class GaussianPriors:
         """(kernel tables, order) for the active occluders (default all); see kernels.prior_tables."""
         idx = np.arange(len(self)) if active is None else active
         return kernels.prior_tables(
-            cams, self.means, self.covs, self.det, self.iso, np.ascontiguousarray(idx)
+            cams, self.means, self.lam, self.major, self.iso, np.ascontiguousarray(idx)
         )
 
 
