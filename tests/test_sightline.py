@@ -171,7 +171,7 @@ def test_point_query_and_world_causes_agree_with_the_3d_oracle() -> None:
 
 @pytest.mark.slow
 def test_point_query_and_world_causes_agree_with_the_3d_oracle_at_scale() -> None:
-    assert check_rooms(n_rooms=30, n_points=250, seed=2) >= 100_000
+    assert check_rooms(n_rooms=40, n_points=250, seed=2) >= 100_000
 
 
 def test_the_oracle_sees_each_kind_of_case() -> None:
