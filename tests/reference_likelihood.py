@@ -7,6 +7,9 @@ the partitioning of 4.3), the measurement density from occplan.model.camera (eqs
 Broadcasting over (L, N, K); exponential in the number of unseen cameras, as the paper's recursion
 is. Slow by design.
 
+Mounting heights (issue 13): `span` = (t_lo, t_hi) per camera, the part c + t (x - c) of each sight
+line the people can block; A_s(x) is the rectangle over that part (None: all of it, the 2-D model).
+
 `erf` is either scipy.special.erf (compare with the kernels' exact mode) or `erf_fast_np`, the same
 polynomial as occplan.tracking.erf.erf_fast written in NumPy (compare with the fast mode): with a consistent erf
 the two implementations must agree to 1e-9 relative.
@@ -32,8 +35,16 @@ def erf_fast_np(x: np.ndarray) -> np.ndarray:
     return np.where(x >= 0, 1.0, -1.0) * (1.0 - 1.0 / p**16)
 
 
-def q_paper(points, cameras: Cameras, means, covs, diameter, erf=scipy_erf) -> np.ndarray:
-    """q_s^m(x), eq. 4, in the paper's notation: (L, N, K)."""
+def _span(cameras: Cameras, span):
+    n = len(cameras)
+    if span is None:
+        return np.zeros(n), np.ones(n)
+    return np.asarray(span[0], float).reshape(n), np.asarray(span[1], float).reshape(n)
+
+
+def q_paper(points, cameras: Cameras, means, covs, diameter, erf=scipy_erf, span=None):
+    """q_s^m(x), eq. 4, in the paper's notation: (L, N, K). With `span`, the along integral runs
+    over [t_lo |x|, t_hi |x|] instead of [0, |x|] (0 where t_lo >= t_hi)."""
     x = np.asarray(points, float).reshape(-1, 2)
     mu = np.asarray(means, float).reshape(-1, 2)
     cv = np.asarray(covs, float).reshape(-1, 2, 2)
@@ -60,7 +71,12 @@ def q_paper(points, cameras: Cameras, means, covs, diameter, erf=scipy_erf) -> n
     h = diameter / 2.0
     g = np.sqrt(alpha) / v1p_norm
     across = erf(g * (h - phi)) + erf(g * (h + phi))
-    along = erf((norm_x * v1_norm**2 - mu_v2) / v1p_norm) + erf(mu_v2 / v1p_norm)
+    t_lo, t_hi = _span(cameras, span)
+    r_lo, r_hi = t_lo[None, :, None] * norm_x, t_hi[None, :, None] * norm_x
+    along = erf((r_hi * v1_norm**2 - mu_v2) / v1p_norm) + erf(
+        (mu_v2 - r_lo * v1_norm**2) / v1p_norm
+    )
+    along = np.where(r_lo < r_hi, along, 0.0)
     return 0.25 * across * along
 
 
@@ -124,13 +140,20 @@ def segment_distance(p, a, b) -> np.ndarray:
     return np.sqrt(np.sum(d * d, axis=-1))
 
 
-def pattern_perfect(points, cameras, occ, diameter, visible, seen, p_detect) -> np.ndarray:
-    """Moving occluders at known positions treated as static: (L,)."""
+def pattern_perfect(
+    points, cameras, occ, diameter, visible, seen, p_detect, span=None
+) -> np.ndarray:
+    """Moving occluders at known positions treated as static: (L,). With `span`, a person blocks
+    only the part [t_lo, t_hi] of the sight line (none when t_lo >= t_hi)."""
     x = np.asarray(points, float).reshape(-1, 2)
     occ = np.asarray(occ, float).reshape(-1, 2)
     c = cameras.positions
-    d = segment_distance(occ[None, None, :, :], c[None, :, None, :], x[:, None, None, :])
-    clear = visible & ~np.any(d < diameter / 2.0, axis=2)  # (L, N)
+    t_lo, t_hi = _span(cameras, span)
+    a = c[None, :, :] + t_lo[None, :, None] * (x[:, None, :] - c[None, :, :])  # (L, N, 2)
+    b = c[None, :, :] + t_hi[None, :, None] * (x[:, None, :] - c[None, :, :])
+    d = segment_distance(occ[None, None, :, :], a[:, :, None, :], b[:, :, None, :])
+    block = np.any(d < diameter / 2.0, axis=2) & (t_lo < t_hi)[None, :]
+    clear = visible & ~block  # (L, N)
     seen = np.asarray(seen, bool)
     pd = np.asarray(p_detect, float)
     p_seen = np.where(clear, pd, 0.0)
@@ -157,7 +180,17 @@ def measurement_loglik(points, z, cameras) -> np.ndarray:
 
 
 def log_likelihood(
-    points, z, cameras, kind, means, covs, diameter, visible, erf=scipy_erf, return_scale=False
+    points,
+    z,
+    cameras,
+    kind,
+    means,
+    covs,
+    diameter,
+    visible,
+    erf=scipy_erf,
+    return_scale=False,
+    span=None,
 ):
     """log f(Z, η | x) = log p(η | x) + log f(Z | η, x), (L,); with return_scale also the log of
     the round-off scale (see pattern_gaussian; equal to the likelihood for the extremes)."""
@@ -167,9 +200,9 @@ def log_likelihood(
     if kind == "none":
         p = pattern_none(visible, seen, pd)
     elif kind == "perfect":
-        p = pattern_perfect(points, cameras, means, diameter, visible, seen, pd)
+        p = pattern_perfect(points, cameras, means, diameter, visible, seen, pd, span)
     else:
-        q = q_paper(points, cameras, means, covs, diameter, erf)
+        q = q_paper(points, cameras, means, covs, diameter, erf, span)
         p, scale = pattern_gaussian(q, visible, seen, pd, return_scale=True)
     if kind != "gaussian":
         scale = p

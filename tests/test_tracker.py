@@ -13,11 +13,13 @@ from occplan.engine.run import RunResult, run_detailed, run_once
 from occplan.errors import ParameterError
 from occplan.model.camera import in_field_of_view, measurement_std, project
 from occplan.model.motion import MotionParams
-from occplan.model.room import load_room
+from occplan.model.room import load_room, room_from_dict
 from occplan.model.scene import Scene
+from occplan.model.sightline import people_block_span
 from occplan.model.world import NaNCause, WorldTrace, resolve_cameras
 from occplan.priors.produce import make_priors
 from occplan.seeding import stream
+from occplan.tracking import kernels
 from occplan.tracking.filter import Tracker, TrackerSettings, track
 from occplan.tracking.likelihood import NoInformation
 
@@ -205,6 +207,43 @@ def test_one_scene_serves_the_whole_run_and_changes_no_number(room):
     assert scene.free_space(room.crowd.diameter / 2.0) is scene.free_space(room.crowd.diameter / 2)
     with pytest.raises(ParameterError, match="^scene: "):
         run_once(room, "n2", 10, "none", 20, 4, s, scene=scene)
+
+
+def _at_one_height(room, h: float):
+    """The room with cameras, people and the target's visible point all at height h: the 2.5-D
+    rule reduces to the paper's (people block the whole sight line, t0 = 0)."""
+    d = room.to_dict()
+    d["camera_model"]["height"] = h
+    d["crowd"]["height"] = h
+    d["target"]["height"] = h
+    d["target"]["visible_height"] = h
+    return room_from_dict(d)
+
+
+@pytest.mark.parametrize("prior", ["sigma-v=8", "perfect"])
+def test_heights_that_reduce_to_2d_track_the_same_numbers(room, prior):
+    """Mounting heights with t0 = 0 for every camera give the 2-D run's numbers, bit for bit."""
+    high = _at_one_height(room, 1.7)
+    assert room.is_2d and not high.is_2d
+    s = TrackerSettings(n_particles=100)
+    a = run_detailed(room, "n4", 10, prior, 40, 5, s)
+    b = run_detailed(high, "n4", 10, prior, 40, 5, s)
+    np.testing.assert_array_equal(a.track.estimates, b.track.estimates)
+    assert a.result.rmse_tr == b.result.rmse_tr
+
+
+def test_a_high_camera_tracker_lets_people_block_only_near_the_object():
+    """retail-store's cameras hang above the people: the tracker's likelihood uses the part of each
+    sight line below their heads (issue 13), the same span as the world's PEOPLE cause."""
+    room = load_room("rooms/retail-store.toml")
+    scene = Scene(room, 4)
+    tracker = Tracker(
+        room, scene.cameras, TrackerSettings(n_particles=50), stream(1, "tracker"), scene=scene
+    )
+    lo, hi = people_block_span(scene.cameras, room.crowd_height, room.visible_height)
+    assert np.all(lo > 0.5) and np.all(hi == 1.0)
+    np.testing.assert_array_equal(tracker.like.cams[:, kernels.TLO], lo)
+    np.testing.assert_array_equal(tracker.like.cams[:, kernels.THI], hi)
 
 
 def test_run_result_round_trips_and_run_once_is_picklable(room):

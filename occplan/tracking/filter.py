@@ -37,6 +37,7 @@ from occplan.model.camera import Cameras
 from occplan.model.motion import MotionParams
 from occplan.model.room import Room
 from occplan.model.scene import Scene
+from occplan.model.sightline import people_block_span
 from occplan.model.visibility import VisibilityMap
 from occplan.model.world import WorldTrace
 from occplan.priors.occluder_priors import OccluderPriors
@@ -123,7 +124,10 @@ class Tracker:
         self.rng = rng
         self.visibility = scene.visibility
         self.diameter = room.crowd.diameter if diameter is None else float(diameter)
-        self.like = Likelihood(cameras, self.diameter, self.visibility, erf=settings.erf)
+        # mounting heights (issue 13): people block only the part of each sight line below their
+        # heads; (0, 1) per camera in a 2-D room, the paper's model
+        span = people_block_span(cameras, room.crowd_height, room.visible_height)
+        self.like = Likelihood(cameras, self.diameter, self.visibility, erf=settings.erf, span=span)
         self.space = scene.object_space
         self.resample = get_resampler(settings.resampler)
         self.proposal = RandomWaypointProposal(

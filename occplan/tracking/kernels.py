@@ -1,32 +1,29 @@
 """Compiled kernels of the tracker's likelihood (paper eqs. 3-6 and 4.3), numba with cache=True.
 
-The readable statement of the model is in `occplan.tracking.likelihood`; this module is its fast form. The
-plain NumPy reference (tests/reference_likelihood.py, written from the paper's eigen-decomposition
-form of eq. 4) must agree with these kernels to 1e-9 relative.
+The readable statement of the model is in `occplan.tracking.likelihood`; this module is its fast
+form. The NumPy reference (tests/reference_likelihood.py, the paper's eigen form of eq. 4) must
+agree with these kernels to 1e-9 relative.
 
-q_s^m(x) without a per-term eigen-decomposition. Put the camera at the origin, let e be the unit vector of
-the ray to the particle (length R) and e⊥ = (-e_y, e_x). Along/across coordinates of the occluder,
-a = e·x_m and b = e⊥·x_m, are jointly Gaussian. Eq. 4 (the paper's step (b), small D) is exactly
+q_s^m(x) without a per-term eigen-decomposition. Put the camera at the origin, let e be the unit
+vector of the ray to the particle (length R) and e⊥ = (-e_y, e_x). Along/across coordinates of the
+occluder, a = e·x_m and b = e⊥·x_m, are jointly Gaussian. Eq. 4 (the paper's step (b), small D) is
 
-    q = P(|b| <= D/2) · P(0 <= a <= R | b = 0),
+    q = P(|b| <= D/2) · P(lo <= a <= hi | b = 0),   [lo, hi] = [t_lo R, t_hi R],
 
-with Var b = e⊥ᵀΣe⊥, E[a | b = 0] = eᵀ adj(Σ) μ / e⊥ᵀΣe⊥ and Var(a | b = 0) = det Σ / e⊥ᵀΣe⊥
-(for a 2x2 matrix eᵀ adj(Σ) e = e⊥ᵀ Σ e⊥): the paper's σ_m², α, v1, v2 and φ are this in Σ's
-eigenframe. Both are evaluated from the eigenpairs (λ_min, λ_maj; major axis v, minor axis v⊥):
-with e_maj = e·v, e_min = e·v⊥, Var b = λ_maj e_min² + λ_min e_maj² and eᵀ adj(Σ) w =
-λ_maj e_min (v⊥·w) + λ_min e_maj (v·w). Summed from Σ's entries instead, the across-variance of a
-nearly rank-1 prior seen along its major axis cancels to the entries' round-off (~1e-16 λ_maj),
-far above λ_min, and goes negative (issue 12: q NaN). Per term that is one square root, one
-division and four erfs, in a branch-free loop over occluders that LLVM vectorises.
+[t_lo, t_hi] the part of the sight line the people can block (issue 13; [0, 1] in 2-D, the TLO and
+THI columns), with Var b = e⊥ᵀΣe⊥, E[a | b = 0] = eᵀ adj(Σ) μ / e⊥ᵀΣe⊥ and Var(a | b = 0) =
+det Σ / e⊥ᵀΣe⊥ (for 2x2, eᵀ adj(Σ) e = e⊥ᵀ Σ e⊥): the paper's σ_m², α, v1, v2 and φ in Σ's
+eigenframe. Both come from the eigenpairs (λ_min, λ_maj; major axis v, minor v⊥): with e_maj = e·v,
+e_min = e·v⊥, Var b = λ_maj e_min² + λ_min e_maj², eᵀ adj(Σ) w = λ_maj e_min (v⊥·w) + λ_min e_maj
+(v·w). Summed from Σ's entries, Var b of a nearly rank-1 prior seen along its major axis cancels to
+the entries' round-off (~1e-16 λ_maj), far above λ_min, and goes negative (issue 12: q NaN). Per
+term: one square root, one division, four erfs, in a branch-free loop LLVM vectorises.
 
-erf. The fast rows use `occplan.tracking.erf.erf_fast` (Abramowitz & Stegun 7.1.28, error <= 3e-7,
-vectorisable); `exact=True` uses math.erf instead.
-
-Skipping. Before the loops, per camera, the wedge of rays from the camera to the particles it sees
-is bounded (bearing interval, maximum range); an occluder whose prior mean is farther from that
-wedge than sqrt((D/2 sqrt(α) + z σ_maj)² + (z σ_maj)²), z = `ZCUT` = 8.5, contributes
-q < 1e-16 (both factors' Gaussian tail bounds, see docs/tracker.md) and is dropped for the whole
-cloud.
+erf. The fast rows use `occplan.tracking.erf.erf_fast` (A&S 7.1.28, error <= 3e-7, vectorisable);
+`exact=True` uses math.erf. Skipping. Per camera, the wedge of rays from the camera to the particles
+it sees is bounded (bearing interval, maximum range); an occluder whose prior mean is farther from
+it than sqrt((D/2 sqrt(α) + z σ_maj)² + (z σ_maj)²), z = `ZCUT` = 8.5, contributes q < 1e-16 (both
+factors' Gaussian tails, docs/tracker.md) and is dropped for the whole cloud.
 """
 
 from __future__ import annotations
@@ -43,7 +40,8 @@ ZCUT = 8.5  # Gaussian tail of a skipped occluder: Φ̄(8.5) ≈ 1e-17
 LOG_2PI = math.log(2.0 * math.pi)
 
 # Camera table columns (one row per camera): see `camera_table` in occplan.tracking.likelihood.
-CX, CY, COS, SIN, FOCAL, SPOS, STHETA, SREAD, PDET = range(9)
+# TLO, THI: the part [t_lo, t_hi] of each sight line c + t (x - c) the people can block (issue 13).
+CX, CY, COS, SIN, FOCAL, SPOS, STHETA, SREAD, PDET, TLO, THI = range(11)
 
 
 class PriorTables(NamedTuple):
@@ -77,20 +75,16 @@ def log_detect_seen(seen, cams):
     return out
 
 
-# ---------------------------------------------------------------------------------------------
-# q_s^m(x) for one (particle, camera) pair and all (active) occluders
-#
+# --- q_s^m(x) for one (particle, camera) pair and all (active) occluders ----------------------
 # The fast row first screens, branch-free, the terms that are exactly 0 with erf_fast (across
-# factor: both arguments beyond ±ERF_CLIP with opposite signs; along factor: the prior's
-# conditional mean more than ERF_CLIP standard deviations behind the camera or beyond x), copies
-# the others into contiguous buffers, and evaluates those in a vectorised loop: the result is the
-# same as evaluating every term. Isotropic priors (Σ = σ² I, the Kalman filter's) need no square
-# root per term: their k = 1/(sqrt 2 σ) is per occluder.
-# ---------------------------------------------------------------------------------------------
+# factor: both arguments beyond ±ERF_CLIP with opposite signs; along factor: the conditional mean
+# more than ERF_CLIP standard deviations before lo or beyond hi), copies the others into contiguous
+# buffers and evaluates those in a vectorised loop: the same result as evaluating every term.
+# Isotropic priors (Σ = σ² I, the Kalman filter's) need no square root per term.
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
+def _q_row_fast(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf):
     # No array views in here: each view costs reference-count traffic per call.
     iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
     gen_dmx, gen_dmy, gen_w0, gen_w1 = tab.gen_dmx, tab.gen_dmy, tab.gen_w0, tab.gen_w1
@@ -101,7 +95,7 @@ def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
         for m in range(out.shape[1]):
             out[o, m] = 0.0
     clip = ERF_CLIP
-    # isotropic: across args k(D/2 ∓ b), along args k a and k (r - a)
+    # isotropic: across args k(D/2 ∓ b), along args k (a - lo) and k (hi - a)
     n = 0
     for m in range(n_iso):
         dx = iso_dmx[i, m]
@@ -109,19 +103,21 @@ def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
         b = ex * dy - ey * dx
         a = ex * dx + ey * dy
         k = iso_k[m]
-        keep = (k * (abs(b) - half_d) < clip) and (k * a > -clip) and (k * (r - a) > -clip)
+        al = a - lo
+        ah = hi - a
+        keep = (k * (abs(b) - half_d) < clip) and (k * al > -clip) and (k * ah > -clip)
         buf[0, n] = b
-        buf[1, n] = a
+        buf[1, n] = al
         buf[2, n] = k
+        buf[4, n] = ah
         ibuf[n] = m
         if keep:
             n += 1
     for j in range(n):
         k = buf[2, j]
         b = buf[0, j]
-        a = buf[1, j]
         na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
-        nc, dc = erf_sum_parts(k * (r - a), k * a)
+        nc, dc = erf_sum_parts(k * buf[4, j], k * buf[1, j])
         buf[3, j] = 0.25 * (na * nc) / (da * dc)
     for j in range(n):
         out[o, ibuf[j]] += buf[3, j]
@@ -136,7 +132,8 @@ def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
         e0 = ey * vx[m] - ex * vy[m]  # e·v⊥
         sbb = lmaj[m] * e0 * e0 + lmin[m] * e1 * e1
         ew = (e0 * gen_w0[i, m] + e1 * gen_w1[i, m]) * isd[m]  # = E sqrt(2 Var b)
-        cw = r * sbb * isd[m] - ew  # = C sqrt(2 Var b)
+        cw = hi * sbb * isd[m] - ew  # = (hi - E) sqrt(2 Var b) / sqrt(2 Var(a|b))
+        ew = ew - lo * sbb * isd[m]  # = (E - lo) sqrt(2 Var b), likewise
         d = abs(b) - half_d
         lim = c2 * sbb
         keep = (d < 0.0 or d * d < lim) and (ew > 0.0 or ew * ew < lim)
@@ -159,7 +156,7 @@ def _q_row_fast(ex, ey, r, i, tab, half_d, out, o, add, buf, ibuf):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _q_row_exact(ex, ey, r, i, tab, half_d, out, o, add):
+def _q_row_exact(ex, ey, lo, hi, i, tab, half_d, out, o, add):
     """Every term with math.erf, general formula (isotropic priors included)."""
     iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
     gen_dmx, gen_dmy, gen_w0, gen_w1 = tab.gen_dmx, tab.gen_dmy, tab.gen_w0, tab.gen_w1
@@ -173,7 +170,7 @@ def _q_row_exact(ex, ey, r, i, tab, half_d, out, o, add):
         a = ex * iso_dmx[i, m] + ey * iso_dmy[i, m]
         k = iso_k[m]
         across = math.erf(k * (half_d - b)) + math.erf(k * (half_d + b))
-        along = math.erf(k * (r - a)) + math.erf(k * a)
+        along = math.erf(k * (hi - a)) + math.erf(k * (a - lo))
         out[o, m] += 0.25 * across * along
     for m in range(isd.shape[0]):
         b = ex * gen_dmy[i, m] - ey * gen_dmx[i, m]
@@ -182,9 +179,9 @@ def _q_row_exact(ex, ey, r, i, tab, half_d, out, o, add):
         sbb = lmaj[m] * e0 * e0 + lmin[m] * e1 * e1
         k = 1.0 / math.sqrt(2.0 * sbb)
         e_ = (e0 * gen_w0[i, m] + e1 * gen_w1[i, m]) * isd[m] * k  # E[a|b=0] / sqrt(2 Var(a|b))
-        c_ = r * sbb * isd[m] * k - e_
+        c_ = hi * sbb * isd[m] * k - e_
         across = math.erf(k * (half_d - b)) + math.erf(k * (half_d + b))
-        along = math.erf(c_) + math.erf(e_)
+        along = math.erf(c_) + math.erf(e_ - lo * sbb * isd[m] * k)
         out[o, n_iso + m] += 0.25 * across * along
 
 
@@ -255,13 +252,14 @@ def prior_tables(cams, means, lam, major, iso, active):
 
 
 @njit(cache=True)
-def _point_segment_distance(px, py, ax, ay, bx, by):
+def _point_segment_distance(px, py, ax, ay, bx, by, lo=0.0, hi=1.0):
+    """Distance from p to the part a + t (b - a), t in [lo, hi], of the segment (the world's rule)."""
     vx, vy = bx - ax, by - ay
     wx, wy = px - ax, py - ay
     vv = vx * vx + vy * vy
-    t = 0.0
+    t = lo
     if vv > 0.0:
-        t = min(max((wx * vx + wy * vy) / vv, 0.0), 1.0)
+        t = min(max((wx * vx + wy * vy) / vv, lo), hi)
     dx, dy = wx - t * vx, wy - t * vy
     return math.sqrt(dx * dx + dy * dy)
 
@@ -389,25 +387,27 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
             rx = x - cams[i, CX]
             ry = y - cams[i, CY]
             r = math.hypot(rx, ry)  # no underflow for x within 1e-154 of the camera
-            if r == 0.0:
-                continue  # x at the camera: q = 0, as in occlusion_probability_all
+            lo, hi = cams[i, TLO] * r, cams[i, THI] * r
+            if r == 0.0 or lo >= hi:
+                continue  # x at the camera, or the sight line above the people: q = 0
             if exact:
-                _q_row_exact(rx / r, ry / r, r, i, tables, half_d, base2, 0, True)
+                _q_row_exact(rx / r, ry / r, lo, hi, i, tables, half_d, base2, 0, True)
             else:
-                _q_row_fast(rx / r, ry / r, r, i, tables, half_d, base2, 0, True, buf, ibuf)
+                _q_row_fast(rx / r, ry / r, lo, hi, i, tables, half_d, base2, 0, True, buf, ibuf)
         for j in range(nz):
             i = zlist[j]
             rx = x - cams[i, CX]
             ry = y - cams[i, CY]
             r = math.hypot(rx, ry)
-            if r == 0.0:
+            lo, hi = cams[i, TLO] * r, cams[i, THI] * r
+            if r == 0.0 or lo >= hi:
                 for m in range(a):
                     qz[j, m] = 0.0
                 continue
             if exact:
-                _q_row_exact(rx / r, ry / r, r, i, tables, half_d, qz, j, False)
+                _q_row_exact(rx / r, ry / r, lo, hi, i, tables, half_d, qz, j, False)
             else:
-                _q_row_fast(rx / r, ry / r, r, i, tables, half_d, qz, j, False, buf, ibuf)
+                _q_row_fast(rx / r, ry / r, lo, hi, i, tables, half_d, qz, j, False, buf, ibuf)
         # Group the occluders by the unseen cameras their q touches. Untouched: the same factor
         # for every subset T. Touching one camera j: factor (1 - base) when j is not in T and
         # (1 - base - q_j) when it is, so their product over T is Π_j (g1_j if j in T else g0_j).
@@ -480,7 +480,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
 def log_pattern_perfect(points, visible, seen, cams, occ, half_d, out):
     """Moving occluders at known positions `occ` (M, 2) act as static ones: camera i's view of x is
     clear when it sees x through static occluders and FOV and no occluder centre lies closer than
-    D/2 to the segment camera-x (the world's rule). p(η | x) = Π_{i∈O} p_i [clear_i] ·
+    D/2 to the part [t_lo, t_hi] of the segment camera-x (the world's rule; all of it in 2-D). p(η | x) = Π_{i∈O} p_i [clear_i] ·
     Π_{j∉O, j sees x} (1 - p_j [clear_j]): 0/1 consistency when every p_i = 1."""
     n_p = points.shape[0]
     n = cams.shape[0]
@@ -496,11 +496,10 @@ def log_pattern_perfect(points, visible, seen, cams, occ, half_d, out):
                     logp = -np.inf
                     break
                 continue
-            cx = cams[i, CX]
-            cy = cams[i, CY]
+            cx, cy, lo, hi = cams[i, CX], cams[i, CY], cams[i, TLO], cams[i, THI]
             clear = True
-            for m in range(k):
-                if _point_segment_distance(occ[m, 0], occ[m, 1], cx, cy, x, y) < half_d:
+            for m in range(k if lo < hi else 0):
+                if _point_segment_distance(occ[m, 0], occ[m, 1], cx, cy, x, y, lo, hi) < half_d:
                     clear = False
                     break
             if seen[i]:
@@ -588,12 +587,13 @@ def occlusion_probability_all(points, cams, tables, order, k_total, half_d, exac
             rx = points[l, 0] - cams[i, CX]
             ry = points[l, 1] - cams[i, CY]
             r = math.hypot(rx, ry)
-            if r == 0.0:
+            lo, hi = cams[i, TLO] * r, cams[i, THI] * r
+            if r == 0.0 or lo >= hi:
                 continue
             if exact:
-                _q_row_exact(rx / r, ry / r, r, i, tables, half_d, row, 0, False)
+                _q_row_exact(rx / r, ry / r, lo, hi, i, tables, half_d, row, 0, False)
             else:
-                _q_row_fast(rx / r, ry / r, r, i, tables, half_d, row, 0, False, buf, ibuf)
+                _q_row_fast(rx / r, ry / r, lo, hi, i, tables, half_d, row, 0, False, buf, ibuf)
             for j in range(a):
                 out[l, i, order[j]] = row[0, j]
     return out

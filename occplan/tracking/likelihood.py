@@ -22,6 +22,11 @@ eq. 4 is evaluated from the eigenpairs, never from Σ rebuilt: a nearly rank-1 p
 along the line of sight keeps its tiny across-variance (its entries' round-off, ~1e-16 σ², would
 swamp it).
 
+Mounting heights (issue 13). A camera above the people sees over them except near the object: a
+person blocks only the part [t_lo, t_hi] of the sight line c + t (x - c) below their heads
+(`occplan.model.sightline.people_block_span`), so A_s(x) is the rectangle of width D over that part
+and eqs. 4-6 keep their form (the `span` arguments; (0, 1) per camera is the 2-D model, bit for bit).
+
 Where eq. 4's small-D approximation breaks, and the clamps. (b) replaces the thin rectangle
 A_s(x) (width D, from the camera to x) by its centre line for the along-the-ray factor: exact for
 isotropic priors and whenever the ray is along an eigenvector of Σ_m, and accurate when D is small
@@ -65,8 +70,27 @@ __all__ = [
 SIGMA_FLOOR = 1e-6  # x D: smallest prior standard deviation used in eq. 4
 
 
-def camera_table(cameras: Cameras) -> np.ndarray:
-    """(N, 9) float array of the camera fields the kernels read (columns: kernels.CX..PDET)."""
+Span = tuple[np.ndarray, np.ndarray]  # (t_lo, t_hi) per camera
+
+
+def _span(cameras: Cameras, span: Span | None) -> Span:
+    if span is None:
+        return np.zeros(len(cameras)), np.ones(len(cameras))
+    lo, hi = (np.asarray(v, dtype=np.float64).reshape(-1) for v in span)
+    if lo.shape != (len(cameras),) or hi.shape != (len(cameras),):
+        raise ParameterError("span", f"needs (t_lo, t_hi) for each of {len(cameras)} cameras")
+    if not (np.all((lo >= 0) & (lo <= 1)) and np.all((hi >= 0) & (hi <= 1))):
+        raise ParameterError("span", "t_lo and t_hi must lie in [0, 1]")
+    return lo, hi
+
+
+def camera_table(cameras: Cameras, span: Span | None = None) -> np.ndarray:
+    """(N, 11) float array of the camera fields the kernels read (columns: kernels.CX..THI).
+
+    `span` = (t_lo, t_hi) per camera: the part c + t (x - c) of each sight line the people can
+    block, `occplan.model.sightline.people_block_span` (issue 13: the rectangle A_s(x) of eq. 4
+    runs from c + t_lo (x - c) to c + t_hi (x - c)); None: all of it, the 2-D model."""
+    t_lo, t_hi = _span(cameras, span)
     return np.ascontiguousarray(
         np.column_stack(
             [
@@ -79,6 +103,8 @@ def camera_table(cameras: Cameras) -> np.ndarray:
                 cameras.sigma_theta,
                 cameras.sigma_read,
                 cameras.p_detect,
+                t_lo,
+                t_hi,
             ]
         ),
         dtype=np.float64,
@@ -174,15 +200,17 @@ def occlusion_probability(
     diameter: float,
     *,
     erf: str = "exact",
+    span: Span | None = None,
 ) -> np.ndarray:
     """q_s^m(x) of eq. 4 for L points, N cameras and K occluder priors: (L, N, K).
 
     The probability that occluder m's centre lies in the rectangle A_s(x) of width D from camera s
-    to x, in the erf form of the paper (small-D approximation (b)). `erf="fast"` uses the tracker's
-    polynomial erf (error <= 3e-7)."""
+    to x, in the erf form of the paper (small-D approximation (b)); with mounting heights, `span`
+    (see `camera_table`) shortens it to the part of the sight line below the people's heads.
+    `erf="fast"` uses the tracker's polynomial erf (error <= 3e-7)."""
     pts = _points(points)
     pri = GaussianPriors.build(prior_means, prior_covs, diameter)
-    cams = camera_table(cameras)
+    cams = camera_table(cameras, span)
     if len(pri) == 0:
         return np.zeros((len(pts), len(cameras), 0))
     tables, order = pri.tables(cams)
@@ -200,11 +228,14 @@ def all_clear_probability(
     subset: Sequence[int] | np.ndarray | None = None,
     *,
     erf: str = "exact",
+    span: Span | None = None,
 ) -> np.ndarray:
     """p_S^mv(x) of eq. 5 for the cameras S = `subset` (indices or a bool mask; default all): (L,).
 
     Π_m max(0, 1 - Σ_{s∈S} q_s^m(x)), clamped at 0 where approximation (d) overshoots."""
-    q = occlusion_probability(points, cameras, prior_means, prior_covs, diameter, erf=erf)
+    q = occlusion_probability(
+        points, cameras, prior_means, prior_covs, diameter, erf=erf, span=span
+    )
     sel = np.arange(len(cameras)) if subset is None else np.asarray(subset)
     if sel.dtype == bool:
         sel = np.nonzero(sel)[0]
@@ -331,6 +362,7 @@ def pattern_probability(
     occlusion: type[OcclusionModel] = GaussianOccluders,
     visibility=None,
     erf: str = "exact",
+    span: Span | None = None,
 ) -> np.ndarray:
     """p(η | x) for L points and one occlusion pattern `seen` (N,) bool: (L,).
 
@@ -340,7 +372,8 @@ def pattern_probability(
     `NoInformation`. A camera that sees the object while x is outside its view gives 0.
     `KnownPositions`: `prior_means` are the exact occluder positions, treated as static.
     `NoInformation`: consistency with static occluders and FOV only. `visibility` is a
-    `VisibilityMap`, an (L, N) bool array, or None (FOV and range only)."""
+    `VisibilityMap`, an (L, N) bool array, or None (FOV and range only); `span` as in
+    `camera_table` (mounting heights: people block only the sight lines' low parts)."""
     pts = _points(points)
     seen = np.ascontiguousarray(np.asarray(seen, dtype=np.bool_).reshape(-1))
     if len(seen) != len(cameras):
@@ -358,7 +391,7 @@ def pattern_probability(
         )
     else:
         model = occlusion.of_step(prior_means, prior_covs, diameter, exact=exact)
-    return np.exp(model.log_pattern(pts, vis, seen, camera_table(cameras)))
+    return np.exp(model.log_pattern(pts, vis, seen, camera_table(cameras, span)))
 
 
 def measurement_log_likelihood(points: np.ndarray, z: np.ndarray, cameras: Cameras) -> np.ndarray:
@@ -377,7 +410,8 @@ class Likelihood:
     """log f(Z, η | x) for the tracker: one object per (camera set, occluder diameter).
 
     `erf="fast"` (default) uses the polynomial erf; `zcut` (default kernels.ZCUT) enables dropping
-    occluders that cannot reach any line of sight of the cloud (None: keep all)."""
+    occluders that cannot reach any line of sight of the cloud (None: keep all); `span` as in
+    `camera_table` (None: the 2-D model)."""
 
     def __init__(
         self,
@@ -387,13 +421,14 @@ class Likelihood:
         *,
         erf: str = "fast",
         zcut: float | None = kernels.ZCUT,
+        span: Span | None = None,
     ) -> None:
         self.cameras = cameras
         self.diameter = float(diameter)
         self.visibility = visibility
         self.exact = _exact(erf)
         self.zcut = zcut
-        self.cams = camera_table(cameras)
+        self.cams = camera_table(cameras, span)
 
     def visible(self, points: np.ndarray) -> np.ndarray:
         return _visible(_points(points), self.cameras, self.visibility)
