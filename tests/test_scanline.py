@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import shapely
@@ -147,8 +149,26 @@ def test_people_behind_the_partition_are_hidden_and_a_nearer_person_hides_a_fart
     assert ob2.any() and not ppl2.any()
 
 
+def _without_heights(path: str):
+    """The room of `path` as the paper's flat model (its mounting-height keys dropped): the scan
+    lines are a 2-D camera's (the visual hull does not yet model the vertical field of view)."""
+    import tomllib
+
+    from occplan.model.room import room_from_dict
+
+    doc = tomllib.loads(Path(path).read_text())
+    for table in [doc.get("camera_model", {}), doc.get("crowd", {}), doc.get("target", {})]:
+        for key in ("height", "tilt_deg", "image_height_px", "visible_height"):
+            table.pop(key, None)
+    for item in doc.get("mounts", []) + doc.get("static_occluders", []):
+        for key in ("height", "tilt_deg", "image_height_px"):
+            item.pop(key, None)
+    return room_from_dict(doc, source=path)
+
+
 def test_wall_depth_agrees_with_the_visibility_query():
-    room = load_room(f"{ROOMS}/l-shaped.toml")
+    room = _without_heights(f"{ROOMS}/l-shaped.toml")
+    assert room.is_2d
     cams = resolve_cameras(room, None)
     geom = scan_geometry(room, cams)
     vis = build_visibility(room, cams)

@@ -49,7 +49,9 @@ class Cameras:
     @property
     def has_height(self) -> bool:
         """True when the cameras have mounting heights (the 2.5-D model applies)."""
-        return bool(np.any(self.heights > 0.0))
+        heights = self.heights
+        assert heights is not None  # set in __post_init__
+        return bool(np.any(heights > 0.0))
 
     @classmethod
     def from_mounts(cls, mounts: Sequence[Mount]) -> Cameras:
