@@ -1002,3 +1002,34 @@ def test_two_d_cameras_reduce_to_the_flat_model(paper_sim) -> None:
     t0 = people_block_from(cams, paper_sim.crowd_height, paper_sim.visible_height)
     lo, hi = people_block_span(cams, paper_sim.crowd_height, paper_sim.visible_height)
     assert np.all(t0 == 0) and np.all(lo == 0) and np.all(hi == 1)
+
+
+def test_a_room_without_costs_gets_sensor_priors_scaled_to_its_size():
+    """The default sensors' sigma_v is 8% of the room's size, as the paper's 8 in 100 x 100 (issue 12):
+    a 20 m square room gets 1.6 m, not a meaningless 8 m."""
+    import tomllib
+
+    from occplan.prior_spec import PriorMode
+
+    def sigma_v(doc):
+        room = room_from_dict(doc, source="test.toml")
+        (mode,) = [p for p in room.costs.prior_modes if p.spec.mode is PriorMode.SIGMA_V]
+        return mode.spec.sigma_v
+
+    paper = tomllib.loads((ROOMS / "paper-sim-open.toml").read_text())
+    paper.pop("costs", None)
+    assert sigma_v(paper) == 8.0
+    square = {
+        "format": "occplan-room/1",
+        "name": "square",
+        "units": "m",
+        "floor": {"outline": [[0, 0], [20, 0], [20, 20], [0, 20]]},
+        "camera_model": {"fov_deg": 90},
+        "mounts": [
+            {"id": f"c{i}", "position": p, "heading_deg": h}
+            for i, (p, h) in enumerate(
+                [([0, 0], 45), ([20, 0], 135), ([20, 20], 225), ([0, 20], 315)]
+            )
+        ],
+    }
+    assert sigma_v(square) == 1.6

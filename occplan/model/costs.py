@@ -7,7 +7,8 @@ fixed cost plus a cost per installed camera; the planner prices a configuration 
 from __future__ import annotations
 
 import difflib
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from typing import Any
 
 from occplan.model.room_reader import RoomReader, type_name
@@ -53,6 +54,22 @@ DEFAULT_PRIOR_MODE_COSTS: tuple[PriorModeCost, ...] = (
 )
 
 
+#: σ_v of the default `sensors` prior mode as a share of the room's size (√ floor area): the
+#: paper's σ_v = 8 in its 100 x 100 room (section 5), so a default prior is as informative relative
+#: to the room (and to RMSE_max, which grows with it) as the paper's, whatever the units.
+SIGMA_V_SHARE = 0.08
+
+
+def default_prior_modes(floor_area: float) -> tuple[PriorModeCost, ...]:
+    """The default prior modes and costs with the sensors' σ_v scaled to the room: SIGMA_V_SHARE x
+    √ floor area, to two significant figures (8 in the paper's 100 x 100 room)."""
+    sigma_v = float(f"{SIGMA_V_SHARE * math.sqrt(floor_area):.2g}")
+    return tuple(
+        replace(p, spec=PriorSpec.sensors(sigma_v)) if p.spec.mode is PriorMode.SIGMA_V else p
+        for p in DEFAULT_PRIOR_MODE_COSTS
+    )
+
+
 @dataclass(frozen=True)
 class Costs:
     currency: str = "unit"
@@ -63,12 +80,13 @@ COST_KEYS = {"currency", "prior_modes"}
 PRIOR_COST_KEYS = {"mode", "cost", "cost_per_camera", "sigma_v"}
 
 
-def read_costs(r: RoomReader, raw: Any) -> Costs:
+def read_costs(r: RoomReader, raw: Any, floor_area: float) -> Costs:
+    """The `[costs]` table; without `prior_modes`, the default modes scaled to the room's size."""
     t = r.table(raw, "costs")
     r.keys(t, COST_KEYS, "costs")
     currency = r.string(t.get("currency", "unit"), "costs.currency")
     if "prior_modes" not in t:
-        return Costs(currency=currency)
+        return Costs(currency=currency, prior_modes=default_prior_modes(floor_area))
     modes_raw = t["prior_modes"]
     if not isinstance(modes_raw, list):
         raise r.fail("costs.prior_modes", f"expected a list, got {type_name(modes_raw)}")

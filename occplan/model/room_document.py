@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import math
 import re
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -17,11 +16,10 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from occplan.errors import InputError, ParameterError, RoomError
-from occplan.model.costs import DEFAULT_PRIOR_MODE_COSTS
+from occplan.model.costs import default_prior_modes
 from occplan.model.floor_plan import METRES_PER_UNIT, FloorPlan, ImportOptions, area, polygons
 from occplan.model.room_loader import room_from_dict
 from occplan.model.room_schema import FORMAT
-from occplan.prior_spec import PriorMode, PriorSpec
 
 # Defaults of an imported room (docs/import.md, "Defaults"). In physical units: the camera and
 # people model of the project's facility rooms (docs/room-format.md, "The facility rooms"), per
@@ -48,22 +46,11 @@ _PAPER = {
     "area_per_person": 100.0**2 / 40,
 }
 _CORNER_TURN_DEG = 30.0
-#: σ_v of the `sensors` prior mode as a share of the room's size (√ floor area): the paper's σ_v = 8
-#: in its 100 x 100 room (section 5), so an imported prior is as informative relative to the room
-#: (and to RMSE_max, which grows with it) as the paper's, whatever the units (docs/import.md).
-SIGMA_V_SHARE = 0.08
 
 
 def prior_mode_costs(floor_area: float) -> list[dict[str, Any]]:
-    """The default prior modes and costs with the sensors' σ_v scaled to the room: SIGMA_V_SHARE x
-    √ floor area, to two significant figures (8 in the paper's 100 x 100 room)."""
-    sigma_v = float(f"{SIGMA_V_SHARE * math.sqrt(floor_area):.2g}")
-    return [
-        (
-            replace(p, spec=PriorSpec.sensors(sigma_v)) if p.spec.mode is PriorMode.SIGMA_V else p
-        ).to_dict()
-        for p in DEFAULT_PRIOR_MODE_COSTS
-    ]
+    """The default prior modes and costs, the sensors' σ_v scaled to the room (`default_prior_modes`)."""
+    return [p.to_dict() for p in default_prior_modes(floor_area)]
 
 
 def candidate_mounts(

@@ -230,7 +230,7 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
     crowd = replace(crowd, speed=crowd.speed * time_step_s)
     target = replace(target, speed=target.speed * time_step_s)
     _check_heights(r, doc, mounts, occluders, crowd, target)
-    costs = read_costs(r, doc.get("costs", {}))
+    costs = read_costs(r, doc.get("costs", {}), outline.area)
 
     return Room(
         name=name,
