@@ -15,7 +15,7 @@ import trimesh
 from shapely.geometry import Point, Polygon, box
 
 from occplan.cli import main
-from occplan.errors import InputError
+from occplan.errors import InputError, ParameterError
 from occplan.model.importers import ImportOptions, import_room, room_toml, write_room
 from occplan.model.room import load_room
 
@@ -461,6 +461,13 @@ def test_cli_corrupt_files_exit_2_with_one_line(tmp_path, capsys, ext, how):
         (["ok.geojson", "--mount-spacing", "-1"], "--mount-spacing: must be a positive"),
         (["ok.dxf", "--wall-thickness", "0"], "--wall-thickness: must be positive"),
         (["ok.stl", "--up", "x"], "--up: expected z, y or auto"),
+        (["ok.dxf", "--camera-height", "-3"], "--camera-height: must be a positive"),
+        (["ok.stl", "--camera-height", "nan"], "--camera-height: must be a positive"),
+        (["ok.geojson", "--occluder-height", "1"], "--occluder-height: needs a camera height"),
+        (
+            ["ok.geojson", "--camera-height", "3", "--occluder-height", "0"],
+            "--occluder-height: must be a positive",
+        ),
     ],
 )
 def test_cli_bad_arguments_exit_2(tmp_path, capsys, args, match):
@@ -489,3 +496,163 @@ def test_imported_sensor_prior_sigma_v_scales_with_the_room(tmp_path, units, sid
     sensors = [p for p in room.costs.prior_modes if p.mode == "sensors"]
     assert [p.spec.sigma_v for p in sensors] == [pytest.approx(sigma_v)]
     assert sensors[0].spec.sigma_v == pytest.approx(0.08 * math.sqrt(room.outline.area), rel=0.05)
+
+
+# ---------------------------------------------------------------------------------------------
+# Heights (issue 13): --camera-height gives a 2.5-D room; the files' own heights are kept
+# ---------------------------------------------------------------------------------------------
+
+
+def make_extruded_dxf(path: Path, *, thickness: bool = True, scale: float = 1.0, insunits=6):
+    """make_dxf's room with a 1.1-high FURN polyline, a 0.6-radius pillar circle 2.5 high,
+    a 1.2-high partition line and the WALLS line without thickness (a wall)."""
+    doc = ezdxf.new("R2010")
+    doc.header["$INSUNITS"] = insunits
+    msp = doc.modelspace()
+
+    def s(pts):
+        return [(x * scale, y * scale) for x, y in pts]
+
+    def t(h):
+        return {"thickness": h * scale} if thickness else {}
+
+    msp.add_lwpolyline(
+        s([(0, 0), (W, 0), (W, D), (0, D)]), close=True, dxfattribs={"layer": "OUTLINE"}
+    )
+    msp.add_lwpolyline(s(FURN), close=True, dxfattribs={"layer": "FURN"} | t(1.1))
+    msp.add_circle((7.5 * scale, 6.0 * scale), 0.6 * scale, dxfattribs={"layer": "COL"} | t(2.5))
+    msp.add_line(*s(WALL), dxfattribs={"layer": "WALLS"})
+    msp.add_line(*s([(0.0, 6.0), (3.0, 6.0)]), dxfattribs={"layer": "PART"} | t(1.2))
+    doc.saveas(path)
+    return path
+
+
+def _heights(room) -> dict[str, float | None]:
+    return {o.name: o.height for o in room.static_occluders}
+
+
+def _no_height_keys(doc: dict) -> None:
+    text = room_toml(doc)
+    assert "height" not in text and "tilt_deg" not in text
+
+
+def test_dxf_thickness_gives_occluder_heights_with_a_camera_height(tmp_path):
+    path = make_extruded_dxf(tmp_path / "plan.dxf")
+    room = _import(path, tmp_path, camera_height=3.0)
+    assert not room.is_2d
+    assert room.camera_model.height == pytest.approx(3.0)
+    assert room.crowd.height == pytest.approx(1.75)
+    assert room.target.height == pytest.approx(1.75)
+    assert 0 < room.camera_model.tilt_deg < 45
+    h = _heights(room)
+    assert h["FURN 1"] == pytest.approx(1.1)
+    assert h["COL 1"] == pytest.approx(2.5)
+    assert h["PART wall 2"] == pytest.approx(1.2)
+    assert h["WALLS wall 1"] is None  # no thickness: floor to ceiling
+
+
+def test_dxf_heights_in_millimetres_and_the_occluder_height_option(tmp_path):
+    path = make_extruded_dxf(tmp_path / "mm.dxf", scale=1000.0, insunits=4)
+    room = _import(path, tmp_path, camera_height=3.0)
+    assert room.units == "mm"
+    assert room.camera_model.height == pytest.approx(3000.0)
+    assert room.crowd.height == pytest.approx(1750.0)
+    assert _heights(room)["FURN 1"] == pytest.approx(1100.0)
+    # without thickness: closed shapes take --occluder-height (metres), lines stay walls
+    plain = make_extruded_dxf(tmp_path / "plain.dxf", thickness=False)
+    h = _heights(_import(plain, tmp_path, camera_height=3.0, occluder_height=0.9))
+    assert h["FURN 1"] == pytest.approx(0.9) and h["COL 1"] == pytest.approx(0.9)
+    assert h["PART wall 2"] is None and h["WALLS wall 1"] is None
+    assert set(_heights(_import(plain, tmp_path, camera_height=3.0)).values()) == {None}
+
+
+def test_without_a_camera_height_the_import_is_the_2d_room(tmp_path):
+    """The drawing's thickness is not used without a camera height: the same document as the
+    drawing without thickness, with no height key at all."""
+    with_t = import_room(make_extruded_dxf(tmp_path / "a.dxf"))
+    without = import_room(make_extruded_dxf(tmp_path / "a.dxf", thickness=False))
+    _no_height_keys(with_t)
+    assert room_toml(with_t) == room_toml(without)
+    assert _load(with_t, tmp_path).is_2d
+    mesh = tmp_path / "m.stl"
+    height_room().export(mesh)
+    doc = import_room(mesh, ImportOptions(height=0.5))
+    _no_height_keys(doc)
+    assert _load(doc, tmp_path).is_2d
+
+
+def height_room() -> trimesh.Trimesh:
+    """A 10 x 8 room, walls 3 high (no floor slab): a 1 m counter, a 2 m gondola and a pillar
+    to the top of the walls."""
+    t, h = 0.2, 3.0
+    parts = [
+        trimesh.creation.box([W + 2 * t, t, h]).apply_translation([W / 2, -t / 2, h / 2]),
+        trimesh.creation.box([W + 2 * t, t, h]).apply_translation([W / 2, D + t / 2, h / 2]),
+        trimesh.creation.box([t, D, h]).apply_translation([-t / 2, D / 2, h / 2]),
+        trimesh.creation.box([t, D, h]).apply_translation([W + t / 2, D / 2, h / 2]),
+        trimesh.creation.box([2.0, 0.8, 1.0]).apply_translation([2.0, 2.0, 0.5]),
+        trimesh.creation.box([0.6, 4.0, 2.0]).apply_translation([5.0, 4.0, 1.0]),
+        trimesh.creation.box([0.5, 0.5, h]).apply_translation([8.0, 6.0, h / 2]),
+    ]
+    return trimesh.util.concatenate(parts)
+
+
+def test_mesh_obstacles_keep_their_heights_and_ceiling_height_ones_are_walls(tmp_path):
+    path = tmp_path / "room.obj"
+    height_room().export(path)
+    room = _import(path, tmp_path, camera_height=2.8, height=0.5)
+    assert not room.is_2d and room.camera_model.height == pytest.approx(2.8)
+    by_x = sorted(room.static_occluders, key=lambda o: o.polygon.centroid.x)
+    assert [o.polygon.area for o in by_x] == pytest.approx([1.6, 2.4, 0.25], rel=1e-6)
+    assert by_x[0].height == pytest.approx(1.0)
+    assert by_x[1].height == pytest.approx(2.0)
+    assert by_x[2].height is None  # reaches the top of the mesh: a wall
+    # the default cut (1.5 m) misses the counter; the gondola keeps its 2 m
+    room = _import(path, tmp_path, camera_height=2.8)
+    assert sorted(o.height or math.inf for o in room.static_occluders) == pytest.approx(
+        [2.0, math.inf]
+    )
+
+
+def test_geojson_height_property(tmp_path):
+    feats = [
+        feature(box(0, 0, W, D), "floor"),
+        feature(box(1, 1, 2, 2), "occluder", "counter")
+        | {"properties": {"role": "occluder", "name": "counter", "height": 0.9}},
+        feature(box(5, 5, 6, 6), "occluder", "cabinet"),
+    ]
+    path = write_geojson(tmp_path / "p.geojson", feats)
+    h = _heights(_import(path, tmp_path, camera_height=3.0))
+    assert h == {"counter": pytest.approx(0.9), "cabinet": None}
+    h = _heights(_import(path, tmp_path, camera_height=3.0, occluder_height=1.5))
+    assert h == {"counter": pytest.approx(0.9), "cabinet": pytest.approx(1.5)}
+    _no_height_keys(import_room(path))
+    feats[1]["properties"]["height"] = "tall"
+    with pytest.raises(InputError, match=r"features\[1\]\.properties\.height: must be a positive"):
+        import_room(write_geojson(tmp_path / "bad.geojson", feats))
+
+
+@pytest.mark.parametrize(
+    ("opts", "field"),
+    [
+        ({"camera_height": 0.0}, "camera_height"),
+        ({"camera_height": math.inf}, "camera_height"),
+        ({"occluder_height": 1.0}, "occluder_height"),
+        ({"camera_height": 3.0, "occluder_height": -1.0}, "occluder_height"),
+    ],
+)
+def test_bad_height_options_name_the_field(tmp_path, opts, field):
+    path = write_geojson(tmp_path / "p.geojson", [feature(box(0, 0, W, D), "floor")])
+    with pytest.raises(ParameterError) as info:
+        import_room(path, ImportOptions(**opts))
+    assert info.value.parameter == field
+
+
+def test_cli_import_with_camera_height_writes_a_25d_room(tmp_path, capsys):
+    out = tmp_path / "out.toml"
+    path = make_extruded_dxf(tmp_path / "plan.dxf")
+    code, _, err = run_cli(["import", path, "-o", out, "--camera-height", "3"], capsys)
+    assert code == 0, err
+    room = load_room(out)
+    assert not room.is_2d and _heights(room)["FURN 1"] == pytest.approx(1.1)
+    assert "--camera-height 3" in out.read_text().splitlines()[0]

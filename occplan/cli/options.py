@@ -77,6 +77,8 @@ PARAMETER_FLAGS: dict[str, str] = {
     "up": "--up",
     "mount_spacing": "--mount-spacing",
     "fov_deg": "--fov",
+    "camera_height": "--camera-height",
+    "occluder_height": "--occluder-height",
 }
 
 

@@ -155,6 +155,18 @@ def import_room_command(
         help="Candidate mounts every S room units along the outline (default: at its corners).",
     ),
     fov: float = typer.Option(90.0, "--fov", help="Camera field of view, degrees."),
+    camera_height: float | None = typer.Option(
+        None,
+        "--camera-height",
+        help="Cameras' mounting height, metres: a 2.5-D room with people 1.75 m tall "
+        "(default: none, the paper's flat 2-D room).",
+    ),
+    occluder_height: float | None = typer.Option(
+        None,
+        "--occluder-height",
+        help="With --camera-height: height, metres, of occluders the file gives none "
+        "(default: floor to ceiling).",
+    ),
 ) -> None:
     """Import a room from a DXF floor plan, a 3-D mesh or GeoJSON and write an occplan-room/1 file."""
     check_output_file(output, "-o", ROOM_SUFFIXES)  # before reading the file
@@ -173,6 +185,8 @@ def import_room_command(
         up=up,
         mount_spacing=mount_spacing,
         fov_deg=fov,
+        camera_height=camera_height,
+        occluder_height=occluder_height,
     )
     plan = read_floor_plan(file, opts)
     doc = room_document(plan, opts)
@@ -187,6 +201,8 @@ def import_room_command(
             ("--up", up if plan.kind == "mesh" else None),
             ("--mount-spacing", mount_spacing),
             ("--fov", fov),
+            ("--camera-height", camera_height),
+            ("--occluder-height", occluder_height),
         )
         if val is not None
     )

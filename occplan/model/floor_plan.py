@@ -17,7 +17,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
-from occplan.errors import InputError
+from occplan.errors import InputError, ParameterError
 
 METRES_PER_UNIT = {"m": 1.0, "cm": 0.01, "mm": 0.001, "ft": 0.3048, "in": 0.0254}
 
@@ -35,6 +35,35 @@ class ImportOptions:
     up: str = "auto"  # mesh: "z", "y" or "auto" (y for glTF/GLB, z otherwise)
     mount_spacing: float | None = None  # room units; None = mounts at the outline's corners
     fov_deg: float = 90.0
+    camera_height: float | None = None  # metres (room units if unitless); None = a 2-D room
+    occluder_height: float | None = None  # metres; occluders without a height of their own
+
+
+def check_height_options(opts: ImportOptions) -> None:
+    """The height options: finite and positive; an occluder height only with a camera height."""
+    for name in ("camera_height", "occluder_height"):
+        v = getattr(opts, name)
+        if v is not None and not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ParameterError(name, f"must be a positive number of metres, got {v!r}")
+    if opts.occluder_height is not None and opts.camera_height is None:
+        raise ParameterError(
+            "occluder_height",
+            "needs a camera height: without one the room is the paper's flat 2-D model",
+        )
+
+
+def in_units(metres: float, units: str) -> float:
+    """A length given in metres in a room's units (abstract units: the number itself)."""
+    per = METRES_PER_UNIT.get(units)
+    return metres / per if per else metres
+
+
+def default_height(opts: ImportOptions, units: str) -> float:
+    """The height of an occluder the file gives none: the occluder-height option (metres, in the
+    plan's units) or, without it, a wall (math.inf: floor to ceiling)."""
+    if opts.occluder_height is None:
+        return math.inf
+    return in_units(opts.occluder_height, units)
 
 
 @dataclass(frozen=True)
@@ -47,6 +76,12 @@ class FloorPlan:
     source: str
     kind: str  # "dxf", "mesh" or "geojson"
     notes: tuple[str, ...] = field(default=())
+    # the top of each occluder above the floor, in `units`, parallel to `occluders`; math.inf is a
+    # wall (floor to ceiling); () = every occluder a wall
+    heights: tuple[float, ...] = field(default=())
+
+    def height_of(self, i: int) -> float:
+        return self.heights[i] if self.heights else math.inf
 
     @property
     def free_floor(self) -> BaseGeometry:
@@ -80,11 +115,30 @@ def clean_plan(
     source: str,
     *,
     rename: str | None = None,
+    heights: Sequence[float] | None = None,
 ) -> tuple[Polygon, list[tuple[str, Polygon]], list[str]]:
     """Repair a raw plan: the floor as one simple polygon (its holes become occluders) and the
     occluders valid, hole-free, merged where they touch or overlap, clipped to the floor, with
-    tiny segments simplified away and slivers dropped. Returns (floor, occluders, notes)."""
+    tiny segments simplified away and slivers dropped. Returns (floor, occluders, notes).
+
+    With `heights` (one per input occluder, math.inf = a wall), each returned occluder's name is
+    paired with the tallest input it overlaps (holes in the floor are walls): use
+    `clean_plan_heights` to get them."""
+    return clean_plan_heights(floor, occluders, source, rename=rename, heights=heights)[:3]
+
+
+def clean_plan_heights(
+    floor: BaseGeometry,
+    occluders: Sequence[tuple[str, BaseGeometry]],
+    source: str,
+    *,
+    rename: str | None = None,
+    heights: Sequence[float] | None = None,
+) -> tuple[Polygon, list[tuple[str, Polygon]], list[str], list[float]]:
+    """`clean_plan` that also returns each cleaned occluder's height: merged occluders take the
+    tallest of the inputs they overlap (a wall among them makes a wall)."""
     notes: list[str] = []
+    given = list(heights) if heights is not None else [math.inf] * len(occluders)
     parts = polygons(shapely.make_valid(floor))
     if not parts:
         raise InputError(f"{source}: the floor outline has no area")
@@ -100,15 +154,20 @@ def clean_plan(
     main = max(polygons(shapely.make_valid(shapely.set_precision(main, grid))), key=area)
     items: list[tuple[str, BaseGeometry]] = list(occluders)
     items += [(f"hole {i + 1}", Polygon(r)) for i, r in enumerate(main.interiors)]
+    given += [math.inf] * len(main.interiors)
     outline = fill(main).simplify(length_tol, preserve_topology=True)
     outline = max(polygons(shapely.make_valid(outline)), key=area)
     outline = _start_low_left(orient(fill(outline), sign=1.0))
 
     named: list[tuple[str, Polygon]] = []
-    for name, geom in items:
+    named_h: list[float] = []
+    for (name, geom), h in zip(items, given, strict=True):
         geom = shapely.set_precision(shapely.make_valid(geom), grid)
-        named += [(name, fill(g)) for g in polygons(shapely.make_valid(geom))]
+        parts_ = [(name, fill(g)) for g in polygons(shapely.make_valid(geom))]
+        named += parts_
+        named_h += [h] * len(parts_)
     result: list[tuple[str, Polygon]] = []
+    tops: list[float] = []
     if named:
         merged = shapely.intersection(shapely.union_all([g for _, g in named]), outline)
         cands: list[Polygon] = []
@@ -127,9 +186,15 @@ def clean_plan(
                 dict.fromkeys(n for (n, _), hit in zip(named, overlap, strict=True) if hit)
             )
             result.append((_merged_name(names), shapely.normalize(g)))
+            hits = [h for h, hit in zip(named_h, overlap, strict=True) if hit]
+            tops.append(max(hits) if hits else math.inf)
         if dropped:
             notes.append(f"dropped {dropped} sliver occluder(s) (thinner than {width_tol:.3g})")
-    result.sort(key=lambda it: (it[1].bounds[1], it[1].bounds[0]))
+    order = sorted(
+        range(len(result)), key=lambda i: (result[i][1].bounds[1], result[i][1].bounds[0])
+    )
+    result = [result[i] for i in order]
+    tops = [tops[i] for i in order]
     if rename:
         result = [(f"{rename} {i + 1}", g) for i, (_, g) in enumerate(result)]
     else:
@@ -138,7 +203,7 @@ def clean_plan(
         covered = shapely.union_all([g for _, g in result]).area
         if covered >= outline.area * (1 - 1e-9):
             raise InputError(f"{source}: the occluders cover the whole floor")
-    return outline, result, notes
+    return outline, result, notes, tops
 
 
 def _start_low_left(poly: Polygon) -> Polygon:

@@ -5,6 +5,7 @@ the other closed shapes inside it are occluders, open lines become walls of a gi
 from __future__ import annotations
 
 import contextlib
+import math
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +19,8 @@ from occplan.model.floor_plan import (
     METRES_PER_UNIT,
     FloorPlan,
     ImportOptions,
-    clean_plan,
+    clean_plan_heights,
+    default_height,
     quiet_trimesh,
     why,
 )
@@ -83,6 +85,86 @@ def _dxf_polyline_layers(path: Path) -> list[tuple[str, tuple[float, float]]]:
     return out
 
 
+def _dxf_heights(path: Path) -> list[dict[str, Any]]:
+    """The extruded entities of the ENTITIES section: LWPOLYLINE, POLYLINE, LINE and CIRCLE with
+    a non-zero thickness (group 39), each as {kind, x, y, r, top}: the first vertex (a circle's
+    centre and radius) and the top above the floor, elevation (38 for LWPOLYLINE, the z of the
+    entity's point otherwise) plus the thickness (negative: extruded downwards). trimesh drops
+    thickness, so it is read from the group codes (docs/import.md, "Heights")."""
+    text = path.read_bytes().decode("utf-8", errors="replace")
+    lines = [s.strip() for s in text.splitlines()]
+    pairs = list(zip(lines[0::2], lines[1::2], strict=False))
+    out: list[dict[str, Any]] = []
+    in_entities = False
+    cur: dict[str, Any] | None = None
+    vertex = False  # reading a POLYLINE's first VERTEX
+
+    def num(v: str) -> float | None:
+        try:
+            x = float(v)
+        except ValueError:
+            return None
+        return x if math.isfinite(x) else None
+
+    def flush() -> None:
+        if cur is None:
+            return
+        thick, x, y = cur.get("39"), cur.get("vx", cur.get("10")), cur.get("vy", cur.get("20"))
+        if not thick or x is None or y is None:
+            return
+        elev = (cur.get("38") if cur["kind"] == "LWPOLYLINE" else cur.get("30")) or 0.0
+        top = max(elev, elev + thick)
+        if top > 0:
+            out.append({"kind": cur["kind"], "x": x, "y": y, "r": cur.get("40"), "top": top})
+
+    for i, (code, value) in enumerate(pairs):
+        if code == "0":
+            kind = value.upper()
+            if kind == "SECTION" and i + 1 < len(pairs):
+                in_entities = pairs[i + 1][1].upper() == "ENTITIES"
+                continue
+            if not in_entities:
+                continue
+            if kind == "VERTEX" and cur is not None and cur["kind"] == "POLYLINE":
+                vertex = "vx" not in cur
+                continue
+            if kind == "SEQEND":
+                continue
+            flush()
+            vertex = False
+            cur = {"kind": kind} if kind in ("LWPOLYLINE", "POLYLINE", "LINE", "CIRCLE") else None
+            continue
+        if cur is None:
+            continue
+        if vertex and code in ("10", "20"):
+            key = "vx" if code == "10" else "vy"
+            if key not in cur:
+                cur[key] = num(value)
+        elif not vertex and code in ("10", "20", "30", "38", "39", "40") and code not in cur:
+            cur[code] = num(value)
+    flush()
+    return out
+
+
+def _height_for(
+    geom: BaseGeometry, records: list[dict[str, Any]], kinds: tuple[str, ...], tol: float
+) -> float | None:
+    """The top of the first extruded entity of one of `kinds` that draws `geom`: a polyline or
+    line whose first vertex lies on its boundary, a circle whose centre is inside at its radius."""
+    edge = geom.boundary if isinstance(geom, Polygon) else geom
+    for rec in records:
+        if rec["kind"] not in kinds:
+            continue
+        pt = shapely.Point(rec["x"], rec["y"])
+        if rec["kind"] == "CIRCLE":
+            r = rec["r"] or 0.0
+            if geom.contains(pt) and abs(edge.distance(pt) - r) <= 1e-3 * r + tol:
+                return float(rec["top"])
+        elif edge.distance(pt) <= tol:
+            return float(rec["top"])
+    return None
+
+
 def _layer_for(geom: BaseGeometry, records: list[tuple[str, tuple[float, float]]], tol: float):
     """The layer of the first recovered polyline whose first vertex lies on `geom`'s boundary."""
     edge = geom.boundary if isinstance(geom, Polygon) else geom
@@ -144,8 +226,21 @@ def read_dxf(path: Path, opts: ImportOptions) -> FloorPlan:
             records = [(ly, (x * factor, y * factor)) for ly, (x, y) in _dxf_polyline_layers(path)]
         return _layer_for(geom, records, tol)
 
+    extruded = [
+        rec
+        | {"x": rec["x"] * factor, "y": rec["y"] * factor, "r": (rec["r"] or 0.0) * factor}
+        | {"top": rec["top"] * factor}
+        for rec in _dxf_heights(path)
+    ]
+    fallback = default_height(opts, units)
     closed: list[tuple[str, Polygon]] = []  # (layer, polygon)
+    closed_tops: list[float | None] = []  # the drawing's height of each, if it has one
     walls: list[tuple[str, LineString]] = []
+    wall_tops: list[float | None] = []
+
+    def top_of(geom: BaseGeometry, kinds: tuple[str, ...]) -> float | None:
+        return _height_for(geom, extruded, kinds, tol) if extruded else None
+
     by_layer: dict[Any, list[Any]] = {}
     for e in entities:
         if e.closed:
@@ -153,6 +248,7 @@ def read_dxf(path: Path, opts: ImportOptions) -> FloorPlan:
             if len(pts) >= 4:
                 poly = Polygon(pts)
                 closed.append((layer_of(e.layer, poly), poly))
+                closed_tops.append(top_of(poly, ("LWPOLYLINE", "POLYLINE", "CIRCLE")))
         else:
             by_layer.setdefault(e.layer, []).append(e)
     for layer, group in by_layer.items():
@@ -161,14 +257,18 @@ def read_dxf(path: Path, opts: ImportOptions) -> FloorPlan:
             if len(pts) >= 4:
                 poly = Polygon(pts)
                 closed.append((layer_of(layer, poly), poly))
+                closed_tops.append(top_of(poly, ("LINE", "LWPOLYLINE", "POLYLINE")))
         for i in sub.dangling:
             pts = sub.entities[i].discrete(sub.vertices)
             if len(pts) >= 2:
                 line = LineString(pts)
                 if line.length > 0:
                     walls.append((layer_of(layer, line), line))
+                    wall_tops.append(top_of(line, ("LINE", "LWPOLYLINE", "POLYLINE")))
 
-    closed = [(ly, p) for ly, p in closed if shapely.make_valid(p).area > 0]
+    keep = [shapely.make_valid(p).area > 0 for _, p in closed]
+    closed = [it for it, k in zip(closed, keep, strict=True) if k]
+    closed_tops = [t for t, k in zip(closed_tops, keep, strict=True) if k]
     layers_found = sorted({ly for ly, _ in closed})
     if opts.outline_layer is not None:
         cands = [(ly, p) for ly, p in closed if ly == opts.outline_layer]
@@ -196,6 +296,7 @@ def read_dxf(path: Path, opts: ImportOptions) -> FloorPlan:
 
     floor_geom = shapely.make_valid(outline)
     occluders: list[tuple[str, BaseGeometry]] = []
+    heights: list[float] = []
     counts: dict[str, int] = {}
     for i, (ly, p) in enumerate(closed):
         if i == outline_index or not wanted(ly):
@@ -205,7 +306,10 @@ def read_dxf(path: Path, opts: ImportOptions) -> FloorPlan:
             continue  # not inside the outline (a title-block frame, a neighbouring room)
         counts[ly] = counts.get(ly, 0) + 1
         occluders.append((f"{ly} {counts[ly]}", g))
-    chosen_walls = [(ly, w) for ly, w in walls if wanted(ly)]
+        top = closed_tops[i]
+        heights.append(fallback if top is None else top)
+    chosen = [k for k, (ly, _) in enumerate(walls) if wanted(ly)]
+    chosen_walls = [walls[k] for k in chosen]
     if chosen_walls:
         if opts.wall_thickness is not None:
             thickness = opts.wall_thickness * factor
@@ -216,11 +320,14 @@ def read_dxf(path: Path, opts: ImportOptions) -> FloorPlan:
         for k, (ly, w) in enumerate(chosen_walls):
             poly = w.buffer(thickness / 2, cap_style="square", join_style="mitre")
             occluders.append((f"wall {k + 1}" if ly == "0" else f"{ly} wall {k + 1}", poly))
+            wall_top = wall_tops[chosen[k]]
+            # a wall line without thickness: floor to ceiling
+            heights.append(math.inf if wall_top is None else wall_top)
         notes.append(
             f"buffered {len(chosen_walls)} open line(s) into walls {thickness:.3g} {units} thick"
         )
-    floor, occ, more = clean_plan(floor_geom, occluders, src)
+    floor, occ, more, tops = clean_plan_heights(floor_geom, occluders, src, heights=heights)
     notes = [f"outline: the largest closed polyline on layer {outline_layer!r}"] + notes + more
     if units == "unit" and code in (None, 0):
         notes.append("the DXF header states no units ($INSUNITS); coordinates kept as 'unit'")
-    return FloorPlan(floor, tuple(occ), units, src, "dxf", tuple(notes))
+    return FloorPlan(floor, tuple(occ), units, src, "dxf", tuple(notes), tuple(tops))

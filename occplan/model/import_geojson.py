@@ -5,6 +5,7 @@ those with role `occluder` (or `static_occluder`) the static occluders.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,14 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from occplan.errors import InputError
-from occplan.model.floor_plan import FloorPlan, ImportOptions, clean_plan, polygons, why
+from occplan.model.floor_plan import (
+    FloorPlan,
+    ImportOptions,
+    clean_plan_heights,
+    default_height,
+    polygons,
+    why,
+)
 from occplan.model.room_schema import UNITS
 
 FLOOR_ROLES = ("floor", "outline")
@@ -42,6 +50,7 @@ def read_geojson(path: Path, opts: ImportOptions) -> FloorPlan:
         raise InputError(f"{src}: features: expected a list of features")
     floors: list[BaseGeometry] = []
     occluders: list[tuple[str, BaseGeometry]] = []
+    tops: list[float | None] = []  # an occluder's `height` property (None: not given)
     for i, feat in enumerate(features):
         where = f"{src}: features[{i}]"
         if not isinstance(feat, dict) or feat.get("type") != "Feature":
@@ -78,6 +87,17 @@ def read_geojson(path: Path, opts: ImportOptions) -> FloorPlan:
         else:
             name = props.get("name")
             occluders.append((str(name) if name else f"occluder {len(occluders) + 1}", geom))
+            top = props.get("height")
+            if top is not None and not (
+                isinstance(top, int | float)
+                and not isinstance(top, bool)
+                and math.isfinite(top)
+                and top > 0
+            ):
+                raise InputError(
+                    f"{where}.properties.height: must be a positive number, got {top!r}"
+                )
+            tops.append(None if top is None else float(top))
     if not floors:
         raise InputError(f"{src}: no feature with role 'floor' (the floor outline)")
     floor = shapely.union_all(floors)
@@ -94,5 +114,7 @@ def read_geojson(path: Path, opts: ImportOptions) -> FloorPlan:
         units = member
     else:
         units = "m"
-    f, occ, notes = clean_plan(floor, occluders, src)
-    return FloorPlan(f, tuple(occ), units, src, "geojson", tuple(notes))
+    fallback = default_height(opts, units)  # the height property is in the file's units
+    heights = [fallback if t is None else t for t in tops]
+    f, occ, notes, cleaned = clean_plan_heights(floor, occluders, src, heights=heights)
+    return FloorPlan(f, tuple(occ), units, src, "geojson", tuple(notes), tuple(cleaned))

@@ -19,7 +19,8 @@ from occplan.model.floor_plan import (
     FloorPlan,
     ImportOptions,
     area,
-    clean_plan,
+    clean_plan_heights,
+    default_height,
     fill,
     polygons,
     quiet_trimesh,
@@ -89,6 +90,7 @@ def read_mesh(path: Path, opts: ImportOptions) -> FloorPlan:
         raise empty("the cut is above the mesh")
     loops: list[Polygon] = []
     material: list[BaseGeometry] = []
+    cut_vertices: list[np.ndarray] = []  # the vertices of the bodies the cut passes through
     to_plane = trimesh.transformations.translation_matrix([0.0, 0.0, -z])
     with quiet_trimesh():
         for body in mesh.split(only_watertight=False):
@@ -113,7 +115,10 @@ def read_mesh(path: Path, opts: ImportOptions) -> FloorPlan:
                 if g.area > 0
             ]
             loops += polys
-            if polys:  # the body's solid part at the cut: loops filled by parity (even-odd)
+            if polys:
+                cut_vertices.append(
+                    np.asarray(body.vertices, dtype=float)
+                )  # the body's solid part at the cut: loops filled by parity (even-odd)
                 material.append(functools.reduce(shapely.symmetric_difference, polys))
     if not loops:
         raise empty("no closed loop")
@@ -132,6 +137,36 @@ def read_mesh(path: Path, opts: ImportOptions) -> FloorPlan:
         floor = fill(loops[0])
         occluders = [("obstacle", g) for g in loops[1:]]
         notes.append("the outer loop of the cross-section is the floor")
-    floor, occ, more = clean_plan(floor, occluders, src, rename="obstacle")
+    floor, occ, more, _ = clean_plan_heights(floor, occluders, src, rename="obstacle")
     notes.append(f"cut at {opts.height:g}{' m' if metres else ''} above the mesh's lowest point")
-    return FloorPlan(floor, tuple(occ), units, src, "mesh", tuple(notes + more))
+    tops = obstacle_heights(
+        [g for _, g in occ], np.concatenate(cut_vertices), z0, z1, default_height(opts, units)
+    )
+    walls = sum(not math.isfinite(t) for t in tops)
+    if walls and len(tops) > walls:
+        notes.append(f"{walls} obstacle(s) reach the top of the mesh: walls")
+    return FloorPlan(floor, tuple(occ), units, src, "mesh", tuple(notes + more), tuple(tops))
+
+
+#: An obstacle whose top is within this share of the mesh's height of its highest point reaches
+#: the ceiling: a wall (docs/import.md, "Heights").
+CEILING_SHARE = 0.01
+
+
+def obstacle_heights(
+    obstacles: list[Polygon], vertices: np.ndarray, z0: float, z1: float, fallback: float
+) -> list[float]:
+    """The top of each obstacle above the mesh's lowest point z0: the highest vertex, among the
+    bodies the cut passes through, that lies over the obstacle's footprint (grown by a thousandth
+    of the footprint's size, so the corners of a box count). Tops within CEILING_SHARE of the
+    mesh's top z1 are walls (math.inf); an obstacle with no vertex over it takes `fallback`."""
+    out: list[float] = []
+    for g in obstacles:
+        grown = g.buffer(1e-3 * math.sqrt(g.area) + 1e-9 * max(1.0, abs(z1)))
+        over = shapely.contains_xy(grown, vertices[:, 0], vertices[:, 1])
+        if not over.any():
+            out.append(fallback)
+            continue
+        top = float(vertices[over, 2].max())
+        out.append(math.inf if top >= z1 - CEILING_SHARE * (z1 - z0) else top - z0)
+    return out

@@ -11,11 +11,19 @@ a bad option, a `ParameterError` naming the `ImportOptions` field. See docs/impo
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from pathlib import Path
 from typing import Any
 
 from occplan.errors import InputError, ParameterError
-from occplan.model.floor_plan import METRES_PER_UNIT, FloorPlan, ImportOptions, clean_plan
+from occplan.model.floor_plan import (
+    METRES_PER_UNIT,
+    FloorPlan,
+    ImportOptions,
+    check_height_options,
+    clean_plan,
+)
 from occplan.model.import_dxf import read_dxf
 from occplan.model.import_geojson import read_geojson
 from occplan.model.import_mesh import read_mesh
@@ -55,6 +63,7 @@ def read_floor_plan(path: str | Path, options: ImportOptions | None = None) -> F
     opts = options or ImportOptions()
     p = Path(path)
     src = str(path)
+    check_height_options(opts)
     if opts.wall_thickness is not None and not opts.wall_thickness > 0:
         raise ParameterError("wall_thickness", f"must be positive, got {opts.wall_thickness:g}")
     if opts.units is not None and opts.units not in UNITS:
@@ -73,7 +82,16 @@ def read_floor_plan(path: str | Path, options: ImportOptions | None = None) -> F
     if p.is_dir():
         raise InputError(f"{src}: is a directory, not a file")
     if suffix in DXF_SUFFIXES:
-        return read_dxf(p, opts)
-    if suffix in MESH_SUFFIXES:
-        return read_mesh(p, opts)
-    return read_geojson(p, opts)
+        plan = read_dxf(p, opts)
+    elif suffix in MESH_SUFFIXES:
+        plan = read_mesh(p, opts)
+    else:
+        plan = read_geojson(p, opts)
+    given = sum(math.isfinite(h) for h in plan.heights)
+    if opts.camera_height is None and given:
+        note = (
+            f"the file gives {given} occluder height(s); without a camera height the room is 2-D"
+            " and they are not used"
+        )
+        plan = dataclasses.replace(plan, notes=(*plan.notes, note))
+    return plan

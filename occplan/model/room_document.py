@@ -17,7 +17,15 @@ from shapely.geometry.base import BaseGeometry
 
 from occplan.errors import InputError, ParameterError, RoomError
 from occplan.model.costs import default_prior_modes
-from occplan.model.floor_plan import METRES_PER_UNIT, FloorPlan, ImportOptions, area, polygons
+from occplan.model.floor_plan import (
+    METRES_PER_UNIT,
+    FloorPlan,
+    ImportOptions,
+    area,
+    check_height_options,
+    in_units,
+    polygons,
+)
 from occplan.model.room_loader import room_from_dict
 from occplan.model.room_schema import FORMAT
 
@@ -46,6 +54,12 @@ _PAPER = {
     "area_per_person": 100.0**2 / 40,
 }
 _CORNER_TURN_DEG = 30.0
+# With a camera height (docs/import.md, "Heights"): people 1.75 m tall, as in the facility rooms;
+# in abstract units 3.5 diameters (the same 1.75 m / 0.5 m ratio). The target's visible point is
+# the room format's default, 2/3 of its height.
+_PERSON_HEIGHT_M = 1.75
+_PERSON_HEIGHT_DIAMETERS = 3.5
+_VISIBLE_SHARE = 2.0 / 3.0
 
 
 def prior_mode_costs(floor_area: float) -> list[dict[str, Any]]:
@@ -107,6 +121,7 @@ def room_document(plan: FloorPlan, options: ImportOptions | None = None) -> dict
     camera model with the options' field of view, crowd and target from the defaults in docs/import.md. Validated
     with `room_from_dict`."""
     opts = options or ImportOptions()
+    check_height_options(opts)
     if not 0 < opts.fov_deg < 180:
         raise ParameterError("fov_deg", f"must be in (0, 180) degrees, got {opts.fov_deg:g}")
     if opts.mount_spacing is not None and not (
@@ -167,6 +182,8 @@ def room_document(plan: FloorPlan, options: ImportOptions | None = None) -> dict
             "prior_modes": prior_mode_costs(plan.floor.area),
         },
     }
+    if opts.camera_height is not None:
+        _add_heights(doc, plan, opts.camera_height, mounts)
     if not doc["static_occluders"]:
         del doc["static_occluders"]
     try:
@@ -176,6 +193,33 @@ def room_document(plan: FloorPlan, options: ImportOptions | None = None) -> dict
             f"{plan.source}: the imported geometry is not a valid room ({exc.field}: {exc.reason})"
         ) from None
     return doc
+
+
+def _add_heights(
+    doc: dict[str, Any],
+    plan: FloorPlan,
+    camera_height_m: float,
+    mounts: list[tuple[tuple[float, float], tuple[float, float]]],
+) -> None:
+    """A 2.5-D room: the cameras' height and tilt, each occluder's height (walls have none), the
+    people's and the target's height. The tilt points the optical axis at the target's visible
+    point (2/3 of a person's height) at the median distance from a mount to its aim point (the
+    free floor's centroid), so the vertical field of view is centred on the middle of the room."""
+    height = in_units(camera_height_m, plan.units)
+    if plan.units in METRES_PER_UNIT:
+        person = _PERSON_HEIGHT_M / METRES_PER_UNIT[plan.units]
+    else:
+        person = _PERSON_HEIGHT_DIAMETERS * doc["crowd"]["diameter"]
+    dist = float(np.median([math.dist(pos, aim) for pos, aim in mounts]))
+    tilt = math.degrees(math.atan2(height - _VISIBLE_SHARE * person, dist))
+    doc["camera_model"]["height"] = height
+    doc["camera_model"]["tilt_deg"] = round(tilt, 1)
+    for i, occ in enumerate(doc["static_occluders"]):
+        top = plan.height_of(i)
+        if math.isfinite(top):
+            occ["height"] = float(top)
+    doc["crowd"]["height"] = person
+    doc["target"]["height"] = person
 
 
 def _ring(poly: Polygon) -> list[list[float]]:
