@@ -216,3 +216,63 @@ def test_cone_form_solves_the_same_relaxation_as_log_det():
         assert m.relaxed_objective(z) == pytest.approx(value_ref, abs=1e-5)
         assert m.relaxed_objective(z) >= m.relaxed_objective(pl._project(z_ref, n)) - 1e-5
         np.testing.assert_allclose(z, z_ref, atol=2e-3)
+
+
+def hall(count: int = 30) -> dict:
+    """A 20 m square with two mounts at the same spot on the west wall, 2.5-D (issue 13): one high
+    and tilted down, one at the people's height looking level."""
+    return {
+        "format": "occplan-room/1",
+        "name": "hall",
+        "floor": {"outline": [[0, 0], [20, 0], [20, 20], [0, 20]]},
+        "camera_model": {"fov_deg": 90, "max_range": 40},
+        "mounts": [
+            {"id": "high", "position": [0, 10], "aim_at": [20, 10], "height": 4.5, "tilt_deg": 20},
+            {"id": "low", "position": [0, 10], "aim_at": [20, 10], "height": 1.75},
+        ],
+        "crowd": {"count": count, "diameter": 0.5, "height": 1.75},
+    }
+
+
+def test_a_high_camera_predicts_a_lower_error_behind_the_crowd():
+    room = room_from_dict(hall())
+    m = pl.information_model(room, n_grid=200)
+    both = (m.visible > 0).all(axis=1)  # outside the high camera's blind zone
+    assert both.sum() > 100
+    high, low = (pl.predict(m, [i]).error[both] for i in ("high", "low"))
+    assert np.all(high < low)  # the same plan-view J, a better chance of seeing over the people
+    # the chance itself: the crowd blocks only the part of the sight line below their heads
+    dist = np.hypot(*(m.points[both] - [0, 10]).T)
+    rho_d = room.crowd.count / room.free_floor.area * room.crowd.diameter
+    t0 = (4.5 - 1.75) / (4.5 - room.visible_height)
+    np.testing.assert_allclose(m.visible[both, 0], np.exp(-rho_d * (1 - t0) * dist), rtol=1e-12)
+    np.testing.assert_allclose(m.visible[both, 1], np.exp(-rho_d * dist), rtol=1e-12)
+    # without people the two mounts are alike where both see
+    empty = pl.information_model(room, 0, n_grid=200)
+    np.testing.assert_array_equal(empty.visible[both, 0], empty.visible[both, 1])
+
+
+def test_the_blind_zone_below_a_camera_gets_no_information_from_it():
+    room = room_from_dict(hall())
+    m = pl.information_model(room, n_grid=400)
+    # 4.5 m up, tilted 20 deg, half vertical FOV atan(9/16): blind within (4.5 - 7/6) / tan(49.4 deg)
+    near = (4.5 - room.visible_height) / np.tan(np.radians(20) + np.arctan(9 / 16))
+    dist = np.hypot(*(m.points - [0, 10]).T)
+    blind = dist < near - 1e-9
+    assert blind.sum() >= 3
+    assert np.all(m.visible[blind, 0] == 0) and np.all(m.weighted[blind, 0] == 0)
+    assert np.all(pl.predict(m, ["high"]).error[blind] == pytest.approx(m.rmse_max))
+    in_fov = blind & (np.abs(m.points[:, 1] - 10) < m.points[:, 0])  # inside the 90 deg FOV
+    assert in_fov.sum() >= 2 and np.all(m.visible[in_fov, 1] > 0)  # the level camera sees them
+
+
+def test_clear_view_probability_in_a_2d_room_is_the_papers_formula_bit_for_bit():
+    for path in ROOMS:
+        room = load_room(path)
+        cams = Cameras.from_mounts(room.mounts)
+        pts = pl.floor_grid(room, 150)
+        dist = np.linalg.norm(pts[:, None, :] - cams.positions[None, :, :], axis=-1)
+        sees = pl.VisibilityMap(room, cams).sees(pts)
+        density = 40 / room.free_floor.area
+        paper = sees * cams.p_detect * np.exp(-density * room.crowd.diameter * dist)
+        assert np.array_equal(pl.clear_view_probability(room, cams, pts, 40), paper)

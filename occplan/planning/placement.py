@@ -6,10 +6,13 @@ the Fisher information
     J_i(g) = ∇z_i ∇z_iᵀ / σ_v_i(g)²,   ∇z_i = f / d² (d ∇h - h ∇d),   σ_v_i from eq. 2,
 
 about the object's position. Camera i delivers it with probability p_i(g): 0/1 from walls, static
-occluders, FOV and range (`VisibilityMap.sees`), times `p_detect`, times the chance that no person of
-the crowd blocks the line of sight, exp(-ρ D ℓ), with ρ = M / free floor area and ℓ the distance from
-the camera to g (people as a Poisson field: a cylinder of diameter D hides g when its centre lies in
-the D-wide strip along the line of sight, of area D ℓ).
+occluders, FOV and range (`VisibilityMap.sees`, the model's point query: with mounting heights also
+the vertical FOV, the blind zone below a camera and bounded shadows), times `p_detect`, times the
+chance that no person of the crowd blocks the line of sight, exp(-ρ D ℓ), with ρ = M / free floor
+area and ℓ the length of the sight line's part the people can block: the plan distance from the
+camera to g in a 2-D room, (t_hi - t_lo) x it with heights (`people_block_span`: the part lower than
+the people's heads). People are a Poisson field: a cylinder of diameter D hides g when its centre
+lies in the D-wide strip along that part, of area D ℓ. The noise σ_v stays eq. 2's plan-view model.
 
 The expected information of a camera set S at g is P0 + Σ_{i∈S} p_i(g) J_i(g), with the small prior
 information P0 = (2 / RMSE_max²) I, where RMSE_max is the RMS distance of the free floor from its
@@ -41,6 +44,7 @@ import shapely
 from occplan.errors import InputError, ParameterError
 from occplan.model.camera import Cameras, camera_frame, measurement_std
 from occplan.model.room import Mount, Room
+from occplan.model.sightline import people_block_span
 from occplan.model.visibility import VisibilityMap
 
 DEFAULT_GRID_POINTS = 200
@@ -88,12 +92,19 @@ def fisher_information(cameras: Cameras, points: np.ndarray) -> np.ndarray:
 def clear_view_probability(
     room: Room, cameras: Cameras, points: np.ndarray, n_occluders: int
 ) -> np.ndarray:
-    """p_i(g), (G, N): static visibility and FOV (0/1) x p_detect x exp(-ρ D ℓ), ρ = M / free area."""
+    """p_i(g), (G, N): static visibility and FOV (0/1) x p_detect x exp(-ρ D ℓ), ρ = M / free area.
+
+    The visibility is the model's point query (`VisibilityMap.sees`: with mounting heights it
+    follows the vertical FOV, the blind zone below a camera and the occluders' bounded shadows).
+    ℓ is the length of the part of the sight line the people can block, (t_hi - t_lo) x the plan
+    distance (`people_block_span`; the whole distance in a 2-D room, where the span is (0, 1))."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     sees = VisibilityMap(room, cameras).sees(pts)
     dist = np.linalg.norm(pts[:, None, :] - cameras.positions[None, :, :], axis=-1)
+    t_lo, t_hi = people_block_span(cameras, room.crowd_height, room.visible_height)
+    blocking = dist * np.maximum(t_hi - t_lo, 0.0)  # x 1.0 exactly in a 2-D room
     density = n_occluders / room.free_floor.area
-    no_person = np.exp(-density * room.crowd.diameter * dist)
+    no_person = np.exp(-density * room.crowd.diameter * blocking)
     return sees * cameras.p_detect * no_person
 
 
