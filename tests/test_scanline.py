@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import shapely
@@ -11,6 +9,7 @@ import shapely
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, measurement_std, project
 from occplan.model.room import load_room, room_from_dict
+from occplan.model.sightline import people_block_span
 from occplan.model.visibility import build_visibility
 from occplan.model.world import resolve_cameras
 from occplan.priors.scanline import (
@@ -149,26 +148,9 @@ def test_people_behind_the_partition_are_hidden_and_a_nearer_person_hides_a_fart
     assert ob2.any() and not ppl2.any()
 
 
-def _without_heights(path: str):
-    """The room of `path` as the paper's flat model (its mounting-height keys dropped): the scan
-    lines are a 2-D camera's (the visual hull does not yet model the vertical field of view)."""
-    import tomllib
-
-    from occplan.model.room import room_from_dict
-
-    doc = tomllib.loads(Path(path).read_text())
-    for table in [doc.get("camera_model", {}), doc.get("crowd", {}), doc.get("target", {})]:
-        for key in ("height", "tilt_deg", "image_height_px", "visible_height"):
-            table.pop(key, None)
-    for item in doc.get("mounts", []) + doc.get("static_occluders", []):
-        for key in ("height", "tilt_deg", "image_height_px"):
-            item.pop(key, None)
-    return room_from_dict(doc, source=path)
-
-
 def test_wall_depth_agrees_with_the_visibility_query():
-    room = _without_heights(f"{ROOMS}/l-shaped.toml")
-    assert room.is_2d
+    room = load_room(f"{ROOMS}/l-shaped.toml")  # 2.5-D: blind disks, far limits, bounded shadows
+    assert not room.is_2d
     cams = resolve_cameras(room, None)
     geom = scan_geometry(room, cams)
     vis = build_visibility(room, cams)
@@ -180,6 +162,62 @@ def test_wall_depth_agrees_with_the_visibility_query():
     seen = vis.sees(pts)
     agree = (col >= 0) == seen
     assert agree.mean() > 0.995  # disagreements only within a column of a shadow edge
+
+
+def _counter_room():
+    """A 20 m square, one camera at (0, 10) 3 m up, tilted 20 deg down, looking along +x, and a
+    1.5 m counter at x in [5, 6]: its shadow at the visible height (7/6 m) ends at 6 / t_lo =
+    7.33 m; the blind disk below the camera reaches 1.57 m; people block the last 40 % of a
+    sight line."""
+    d = {
+        "format": "occplan-room/1",
+        "name": "counter",
+        "units": "m",
+        "floor": {"outline": [[0, 0], [20, 0], [20, 20], [0, 20]]},
+        "camera_model": {"fov_deg": 90.0, "image_width_px": 640, "height": 3.0, "tilt_deg": 20},
+        "mounts": [{"id": "a", "position": [0, 10], "heading_deg": 0}],
+        "static_occluders": [
+            {"name": "counter", "height": 1.5, "polygon": [[5, 8], [6, 8], [6, 12], [5, 12]]}
+        ],
+        "crowd": {"count": 3, "diameter": 0.5, "height": 1.75},
+    }
+    room = room_from_dict(d)
+    cams = resolve_cameras(room, None)
+    return room, cams, scan_geometry(room, cams)
+
+
+def test_a_high_camera_does_not_see_its_blind_disk_and_sees_past_a_counters_bounded_shadow():
+    room, cams, geom = _counter_room()
+    vis = build_visibility(room, cams)
+    blind = np.array([[1.2, 10.0]])  # plan distance 0.95 < 1.57, in the horizontal FOV
+    assert not vis.sees(blind)[0, 0]
+    ppl, _ = render_scan_lines(geom, blind, 0.5)
+    assert not ppl.any()
+    in_shadow = np.array([[7.0, 10.0]])  # nearest point 6.75 m < 7.33 m
+    assert not render_scan_lines(geom, in_shadow, 0.5)[0].any()
+    past = np.array([[9.0, 10.0]])  # behind the counter, past its shadow: seen over it
+    assert vis.sees(past)[0, 0]
+    ppl, _ = render_scan_lines(geom, past, 0.5)
+    assert ppl.any()
+    cols = np.flatnonzero(ppl[0])
+    assert geom.column_of(past)[0, 0] in cols
+
+
+def test_a_person_hides_another_only_where_the_sight_line_is_below_the_heads():
+    room, cams, geom = _counter_room()
+    obj = np.array([12.0, 10.0])
+    t_lo = people_block_span(cams, room.crowd_height, room.visible_height)[0][0]
+    assert t_lo == pytest.approx((3 - 1.75) / (3 - 1.75 * 2 / 3))
+    near_camera = np.array(
+        [[3.0, 10.0]]
+    )  # on the sight line, but before t_lo: the camera sees over
+    ppl, ob = render_scan_lines(geom, near_camera, 0.5, obj)
+    assert ob.any() and ppl.any()
+    near_object = np.array(
+        [[11.0, 10.0]]
+    )  # inside [t_lo, 1] of the sight line: it hides the object
+    ppl, ob = render_scan_lines(geom, near_object, 0.5, obj)
+    assert not ob.any() and ppl.any()
 
 
 def test_blob_centre_and_width_noise_follow_eq2():

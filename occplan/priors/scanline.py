@@ -11,6 +11,16 @@ before the walls and static occluders is a person. Columns where the nearest thi
 object are reported apart (the node distinguishes the object, as the paper assumes in section 3).
 Blob edges carry the noise of eq. 2: a shift common to the blob with the pose part of σ_v
 (σ_θ, σ_pos) and independent read noise σ_read per edge.
+
+Cameras above the crowd (a room with mounting heights, issue 13, docs/visual-hull.md): the scan
+line is the image row through the people's visible band, at `Room.visible_height`. Column u sees
+the point at plan distance t along its ray when the 2.5-D rule of `occplan.model.sightline` says
+the camera sees that point: t lies in one of the column's seen intervals (`ScanGeometry.seen_lo`,
+`seen_hi`: the column ray cut by the camera's visible polygon, so the blind disk, the far limit
+and the bounded shadows of occluders with a top), and no other person's cylinder meets the part
+[t_lo t, t_hi t] of the ray below the heads (`people_block_span`). A column shows the object when
+it sees the object, else the nearest person it sees. With span (0, 1) and one interval [0, wall
+depth] this is the z-buffer of the flat model, which a 2-D room keeps (bit for bit).
 """
 
 from __future__ import annotations
@@ -24,6 +34,8 @@ from numba import njit
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, measurement_std
 from occplan.model.room import Room
+from occplan.model.sightline import people_block_span
+from occplan.model.visibility import build_visibility
 from occplan.model.world import WorldTrace
 from occplan.seeding import camera_streams
 
@@ -117,12 +129,20 @@ class ScanGeometry:
 
     `ray_dirs[i, u]` is the unit direction of column u of camera i; `wall_depth[i, u]` is how far that
     ray runs on the free floor before a wall or static occluder (or the camera's range) stops it; 0 for
-    columns beyond camera i's width."""
+    columns beyond camera i's width.
+
+    With mounting heights (`cameras.has_height`), `seen_lo[i, u, k]`, `seen_hi[i, u, k]` are the
+    plan-distance intervals along the ray where camera i sees a point at the visible height (padded
+    with empty intervals, lo = inf); `wall_depth` is then the far end of the last one, and `span`
+    (N, 2) the part [t_lo, t_hi] of a sight line where people can block it. None in a 2-D room."""
 
     cameras: Cameras
     widths: np.ndarray  # (N,) int, image width in pixels
     ray_dirs: np.ndarray  # (N, W_max, 2)
     wall_depth: np.ndarray  # (N, W_max)
+    seen_lo: np.ndarray | None = None  # (N, W_max, K) with heights
+    seen_hi: np.ndarray | None = None
+    span: np.ndarray | None = None  # (N, 2)
 
     @property
     def max_width(self) -> int:
@@ -144,8 +164,12 @@ class ScanGeometry:
         ok = (depth > 0) & (col >= 0) & (col <= self.widths - 1)
         col = np.where(ok, col, 0).astype(np.int64)
         dist = np.hypot(rx, ry)
-        wall = self.wall_depth[np.arange(len(cams))[None, :], col]
-        ok &= dist <= wall
+        cam = np.arange(len(cams))[None, :]
+        if self.seen_lo is None:
+            ok &= dist <= self.wall_depth[cam, col]
+        else:
+            d = dist[..., None]
+            ok &= ((d >= self.seen_lo[cam, col]) & (d <= self.seen_hi[cam, col])).any(axis=-1)
         return np.where(ok, col, -1)
 
 
@@ -173,7 +197,48 @@ def scan_geometry(room: Room, cameras: Cameras) -> ScanGeometry:
     depth = depth.reshape(n, w_max)
     depth = np.minimum(depth, cameras.max_range[:, None])
     depth[cols[None, :] >= widths[:, None]] = 0.0
-    return ScanGeometry(cameras, widths, dirs, depth)
+    if not cameras.has_height:
+        return ScanGeometry(cameras, widths, dirs, depth)
+    return _seen_intervals(room, cameras, widths, dirs, rays)
+
+
+def _seen_intervals(room, cameras, widths, dirs, rays) -> ScanGeometry:
+    """The 2.5-D scan geometry: each column ray cut by the camera's visible polygon (the point
+    query's own polygons: FOV, range, vertical field of view, walls and bounded shadows)."""
+    n, w_max = dirs.shape[:2]
+    vis = build_visibility(room, cameras)
+    owner_cam = np.repeat(np.arange(n), w_max)
+    polys = np.asarray(vis.visible_polygons, dtype=object)[owner_cam]
+    parts, owner = shapely.get_parts(shapely.intersection(rays, polys), return_index=True)
+    keep = shapely.get_type_id(parts) == 1  # LineStrings; points where a ray grazes a corner
+    parts, owner = parts[keep], owner[keep]
+    cam_pts = shapely.points(cameras.positions[owner_cam[owner]])
+    lo = shapely.distance(parts, cam_pts)
+    hi = shapely.hausdorff_distance(parts, cam_pts)
+    col = owner % w_max
+    ok = col < widths[owner_cam[owner]]
+    owner, lo, hi = owner[ok], lo[ok], hi[ok]
+    order = np.lexsort((lo, owner))
+    owner, lo, hi = owner[order], lo[order], hi[order]
+    counts = np.bincount(owner, minlength=n * w_max)
+    k_max = max(int(counts.max()) if len(counts) else 0, 1)
+    first = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    rank = np.arange(len(owner)) - first[owner]
+    seen_lo = np.full((n * w_max, k_max), np.inf)
+    seen_hi = np.full((n * w_max, k_max), -np.inf)
+    seen_lo[owner, rank] = lo
+    seen_hi[owner, rank] = hi
+    depth = np.clip(seen_hi.max(axis=1), 0.0, None).reshape(n, w_max)
+    t_lo, t_hi = people_block_span(cameras, room.crowd_height, room.visible_height)
+    return ScanGeometry(
+        cameras,
+        widths,
+        dirs,
+        depth,
+        seen_lo.reshape(n, w_max, k_max),
+        seen_hi.reshape(n, w_max, k_max),
+        np.stack([t_lo, t_hi], axis=1),
+    )
 
 
 @njit(cache=True)
@@ -232,6 +297,95 @@ def _render(cam_pos, headings, focal, widths, ray_dirs, wall_depth, people, radi
     return label
 
 
+@njit(cache=True)
+def _extent(cx, cy, ch, sh, f, w, px, py, radius, nz):
+    """Columns [u0, u1] of a cylinder at camera-relative (px, py) with edge noise `nz` (the flat
+    renderer's rule); u0 > u1 when it is not drawn."""
+    dist2 = px * px + py * py
+    if not (np.isfinite(px) and np.isfinite(py)) or dist2 <= radius * radius:
+        return 1, 0
+    centre = (w - 1) / 2.0
+    d = ch * px + sh * py
+    h = -sh * px + ch * py
+    beta = np.arctan2(h, d)
+    alpha = np.arcsin(radius / np.sqrt(dist2))
+    lo = beta - alpha
+    hi = beta + alpha
+    lim = np.arctan((centre + 0.5) / f)
+    if hi <= -lim or lo >= lim:
+        return 1, 0
+    lo = max(lo, -lim)
+    hi = min(hi, lim)
+    z_lo = f * np.tan(lo) + nz[0] + nz[1]
+    z_hi = f * np.tan(hi) + nz[0] + nz[2]
+    if z_hi <= z_lo:
+        return 1, 0
+    return max(int(np.ceil(centre - z_hi)), 0), min(int(np.floor(centre - z_lo)), w - 1)
+
+
+@njit(cache=True)
+def _render_heights(cam_pos, headings, focal, widths, ray_dirs, seen_lo, seen_hi, span, people,
+                    radius, noise, obj):  # fmt: skip
+    """The 2.5-D scan lines (module docstring): per column, the person (or object) k is seen when
+    its ray hit t_k lies in a seen interval and no other person drawn in the column meets the ray
+    on [t_lo t_k, t_hi t_k]; the object wins the column when seen, else the nearest seen person."""
+    n = cam_pos.shape[0]
+    k_count = people.shape[0]
+    w_max = ray_dirs.shape[1]
+    label = np.full((n, w_max), -1, dtype=np.int32)
+    r2 = radius * radius
+    u0 = np.empty(k_count, dtype=np.int64)
+    u1 = np.empty(k_count, dtype=np.int64)
+    near = np.empty(k_count)
+    farr = np.empty(k_count)
+    cand = np.empty(k_count, dtype=np.int64)
+    for i in range(n):
+        cx, cy = cam_pos[i, 0], cam_pos[i, 1]
+        ch, sh = np.cos(headings[i]), np.sin(headings[i])
+        t_lo, t_hi = span[i, 0], span[i, 1]
+        for k in range(k_count):
+            u0[k], u1[k] = _extent(
+                cx, cy, ch, sh, focal[i], widths[i], people[k, 0] - cx, people[k, 1] - cy,
+                radius, noise[i, k],
+            )  # fmt: skip
+        for u in range(widths[i]):
+            dx, dy = ray_dirs[i, u, 0], ray_dirs[i, u, 1]
+            m = 0
+            for k in range(k_count):
+                if u0[k] <= u <= u1[k]:
+                    px, py = people[k, 0] - cx, people[k, 1] - cy
+                    t = dx * px + dy * py
+                    disc = r2 - (px * px + py * py - t * t)
+                    root = np.sqrt(disc) if disc > 0.0 else 0.0
+                    near[m], farr[m], cand[m] = t - root, t + root, k
+                    m += 1
+            best = -1
+            best_t = np.inf
+            for a in range(m):
+                t = near[a]
+                ok = False
+                for j in range(seen_lo.shape[2]):
+                    if seen_lo[i, u, j] <= t <= seen_hi[i, u, j]:
+                        ok = True
+                        break
+                if not ok:
+                    continue
+                if t_lo < t_hi:
+                    for b in range(m):
+                        if b != a and near[b] <= t_hi * t and farr[b] >= t_lo * t:
+                            ok = False
+                            break
+                if not ok:
+                    continue
+                if cand[a] == obj:
+                    best = obj
+                    break
+                if t < best_t:
+                    best, best_t = cand[a], t
+            label[i, u] = best
+    return label
+
+
 def render_scan_lines(
     geometry: ScanGeometry,
     people: np.ndarray,
@@ -251,6 +405,23 @@ def render_scan_lines(
     cams = geometry.cameras
     if edge_noise is None:
         edge_noise = np.zeros((len(cams), len(pts), 3))
+    if geometry.seen_lo is not None:
+        label = _render_heights(
+            cams.positions,
+            cams.headings,
+            cams.focal_px,
+            geometry.widths,
+            geometry.ray_dirs,
+            geometry.seen_lo,
+            geometry.seen_hi,
+            geometry.span,
+            pts,
+            0.5 * float(diameter),
+            np.ascontiguousarray(edge_noise[:, : len(pts)], dtype=float),
+            m if object_position is not None else -1,
+        )
+        obj = label == m if object_position is not None else np.zeros(label.shape, dtype=bool)
+        return (label >= 0) & ~obj, obj
     label = _render(
         cams.positions,
         cams.headings,
