@@ -174,3 +174,69 @@ def test_track_prints_the_seed_given_and_the_run_index(capsys) -> None:
     code, out, _ = run(capsys, *args, "--json")
     doc = json.loads(out)
     assert doc["seed"] == 7 and doc["derived_seeds"] == derived
+
+
+# -- mounting heights (issue 13): blind zones, low occluders' shadows, camera heights ----------
+
+
+def _legend_labels(room, cameras: str | None) -> list[str]:
+    from occplan.output.plot import plan_figure
+
+    cams = Cameras.from_mounts(select_mounts(room, cameras))
+    fig = plan_figure(room, cams)
+    return [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+
+
+def test_show_draws_blind_zones_and_low_shadows_only_in_a_room_with_heights() -> None:
+    from occplan.output.plot import BLIND_LABEL, SHADOW_LABEL
+
+    labels = _legend_labels(load_room(ROOMS / "retail-store.toml"), "n4")
+    assert BLIND_LABEL in labels and SHADOW_LABEL in labels
+    flat = _legend_labels(load_room(ROOMS / "paper-sim.toml"), None)
+    assert BLIND_LABEL not in flat and SHADOW_LABEL not in flat
+
+
+def test_drawn_blind_zones_and_shadows_are_floor_the_camera_does_not_see() -> None:
+    """Points in a camera's drawn blind zone or low-occluder shadow are not seen by it; the blind
+    zone's edge is where the depression angle of the visible point reaches tilt + vfov/2."""
+    from occplan.output.plot import blind_zones, low_occluder_shadows
+
+    room = load_room(ROOMS / "retail-store.toml")
+    cams = Cameras.from_mounts(select_mounts(room, "n4"))
+    vis = build_visibility(room, cams)
+    rng = np.random.default_rng(3)
+    blind, shadows = blind_zones(room, cams), low_occluder_shadows(room, cams, vis)
+    for i in range(len(cams)):
+        m = room.mount(cams.ids[i]).model
+        top = np.radians(m.tilt_deg + m.vfov_deg / 2)
+        radius = (m.height - room.visible_height) / np.tan(top)
+        c = shapely.Point(*cams.positions[i])
+        disk = shapely.intersection(c.buffer(radius, quad_segs=256), room.free_floor)
+        assert blind[i].area == pytest.approx(disk.area, rel=1e-3)
+        for zone in (blind[i], shadows[i]):
+            assert zone.area > 0.05
+            minx, miny, maxx, maxy = zone.bounds
+            pts = rng.uniform((minx, miny), (maxx, maxy), size=(4000, 2))
+            inside = pts[shapely.contains_xy(zone.buffer(-1e-6), pts[:, 0], pts[:, 1])]
+            assert len(inside) > 20
+            assert not vis.sees(inside)[:, i].any()
+
+
+def test_regions_give_each_camera_its_height_and_tilt_only_with_heights(capsys) -> None:
+    room = load_room(ROOMS / "retail-store.toml")
+    code, out, _ = run(capsys, "regions", str(ROOMS / "retail-store.toml"), "-c", "n4", "--json")
+    assert code == 0
+    doc = json.loads(out)
+    got = {h["id"]: h for h in doc["camera_heights"]}
+    assert list(got) == doc["cameras"]
+    for cid, h in got.items():
+        m = room.mount(cid).model
+        assert (h["height"], h["tilt_deg"]) == (m.height, m.tilt_deg)
+        angle = np.degrees(np.arctan2(m.height - room.visible_height, h["blind_radius"]))
+        assert angle == pytest.approx(m.tilt_deg + m.vfov_deg / 2)
+    code, out, _ = run(capsys, "regions", str(ROOMS / "retail-store.toml"), "-c", "n4")
+    assert "camera heights" in out and "height (m)" in out and "tilt" in out
+    code, out, _ = run(capsys, "regions", str(ROOMS / "paper-sim.toml"), "--json")
+    assert "camera_heights" not in json.loads(out)
+    code, out, _ = run(capsys, "regions", str(ROOMS / "paper-sim.toml"))
+    assert "camera heights" not in out

@@ -261,3 +261,25 @@ def test_every_face_writes_an_interval_one_way_with_an_en_dash(feasible, capsys)
     found = re.search(rf"95% CI (\d+\.\d{{3}}){DASHED}(\d+\.\d{{3}}) over 2 runs", line)
     assert found, line
     assert 0 <= float(found[1]) < float(found[2]) and not OLD_INTERVALS.search(line)
+
+
+def test_placement_says_each_mounts_height_and_tilt_only_with_heights(feasible, tmp_path):
+    """Issue 13: placement.csv and the placement section give height and tilt in a room with
+    mounting heights; a 2-D room's placement.csv keeps its columns."""
+    _, out2d, _ = feasible
+    with (out2d / "placement.csv").open(encoding="utf-8") as fh:
+        assert csv.DictReader(fh).fieldnames == ["mount", "x", "y", "heading_deg", "fov_deg"]
+    room = load_room("rooms/retail-store.toml")
+    p = plan(room, 4.5, "20:60", evaluator=FakeEvaluator(rmse_max=2.0), **FAST)
+    report.write_report(p, tmp_path)
+    with (tmp_path / "placement.csv").open(encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows and [r["mount"] for r in rows] == list(p.chosen.mounts)
+    for r in rows:
+        m = p.room.mount(r["mount"]).model
+        assert (float(r["height"]), float(r["tilt_deg"])) == (m.height, m.tilt_deg)
+    md = (tmp_path / "report.md").read_text(encoding="utf-8")
+    section = md.split("Placement by convex optimisation")[1]
+    assert "height (m)" in section and "tilt" in section
+    for mid in p.chosen.mounts:
+        assert f"| {mid} | 3 | 15 |" in section

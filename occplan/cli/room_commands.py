@@ -238,6 +238,31 @@ def _visibility_for(room_path: Path, cameras: str | None):
     return room, build_visibility(room, cams)
 
 
+def _mount_heights(room, vis) -> list[dict]:
+    """Per selected camera of a room with mounting heights: its height (room units), tilt
+    (degrees below horizontal) and near blind-zone radius (None: it sees no floor); [] in 2-D."""
+    import math
+
+    from occplan.model.sightline import vertical_limits
+
+    if room.is_2d:
+        return []
+    near, far = vertical_limits(vis.cameras, room.visible_height)
+    out = []
+    for i, cid in enumerate(vis.cameras.ids):
+        model = room.mount(cid).model
+        sees = float(far[i]) >= float(near[i]) and math.isfinite(float(near[i]))
+        out.append(
+            {
+                "id": cid,
+                "height": model.height,
+                "tilt_deg": model.tilt_deg,
+                "blind_radius": float(near[i]) if sees else None,
+            }
+        )
+    return out
+
+
 def _coverage_totals(vis) -> dict:
     """Free floor area, area seen by 0, 1, 2, 3+ cameras, region and camera-set counts."""
     areas = vis.coverage_areas()
@@ -266,7 +291,8 @@ def show(
     ),
 ) -> None:
     """Draw the plan: floor, static occluders, mounts with FOV wedges, and the regions shaded by
-    how many cameras see them, with legend and scale bar."""
+    how many cameras see them, with legend and scale bar. In a room with mounting heights, also
+    each camera's near blind zone and the shadows of the occluders with a top."""
     check_output_file(output, "-o", FIGURE_SUFFIXES)  # before any work
     from occplan.errors import InputError
     from occplan.output.plot import plan_figure
@@ -305,7 +331,8 @@ def regions(
     ),
 ) -> None:
     """List the visibility regions (paper 4.3): each a connected part of the free floor seen by
-    exactly one set of cameras; with totals of the area seen by 0, 1, 2 and 3+ cameras."""
+    exactly one set of cameras; with totals of the area seen by 0, 1, 2 and 3+ cameras, and (in a
+    room with mounting heights) each camera's height, tilt and near blind-zone radius."""
     import json
     import sys
 
@@ -341,6 +368,9 @@ def regions(
             ],
             "totals": totals,
         }
+        heights = _mount_heights(room, vis)
+        if heights:  # only with mounting heights: a 2-D room's JSON stays as it was
+            doc["camera_heights"] = heights
         sys.stdout.write(json.dumps(doc, indent=1) + "\n")
         return
 
@@ -372,3 +402,19 @@ def regions(
     summary.add_row("regions", str(totals["region_count"]), "")
     summary.add_row("distinct camera sets", str(totals["camera_set_count"]), "")
     console.print(summary)
+    heights = _mount_heights(room, vis)
+    if heights:
+        mounts = Table(title="camera heights")
+        mounts.add_column("camera")
+        mounts.add_column(f"height ({room.units})", justify="right")
+        mounts.add_column("tilt (°)", justify="right")
+        mounts.add_column(f"blind radius ({room.units})", justify="right")
+        for h in heights:
+            r = h["blind_radius"]
+            mounts.add_row(
+                escape(h["id"]),
+                f"{h['height']:.4g}",
+                f"{h['tilt_deg']:.4g}",
+                "sees no floor" if r is None else f"{r:.3g}",
+            )
+        console.print(mounts)

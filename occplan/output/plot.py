@@ -1,6 +1,11 @@
 """Plan drawings with matplotlib: floor, static occluders, camera mounts with their FOV wedges, and
 the visibility regions (paper 4.3) shaded by how many cameras see them. Reused by later figures.
 
+With mounting heights (2.5-D rooms, docs/geometry.md) two more layers: each camera's near blind
+zone (the disk below it its vertical FOV misses, radius from `sightline.vertical_limits`) and the
+bounded shadows of the static occluders with a top (what they cut from each camera's visible
+polygon). A 2-D room draws exactly as before.
+
     fig = plan_figure(room, cameras, visibility)        # a Figure, no pyplot state
     draw_plan(ax, room, cameras, visibility)            # or draw into your own axes
 """
@@ -20,13 +25,19 @@ from matplotlib.path import Path as MplPath
 
 from occplan.model.camera import Cameras
 from occplan.model.room import Room
-from occplan.model.visibility import VisibilityMap, build_visibility
+from occplan.model.sightline import bounded_shadow, occluder_spans, vertical_limits
+from occplan.model.visibility import RANGE_QUAD_SEGS, VisibilityMap, build_visibility
 
 # Coverage classes: seen by 0 cameras (blind), 1 (bearing only), 2 (triangulated), 3+.
 COVERAGE_COLORS = ("#f4cccc", "#cfe2f3", "#9fc5e8", "#6fa8dc", "#3d85c6", "#1c5a99")
 OCCLUDER_COLOR = "#5f6368"
 CAMERA_COLOR = "#e69138"
 MOUNT_COLOR = "#9e9e9e"
+BLIND_COLOR = "#a61c00"  # near blind zone under a camera looking down (2.5-D)
+SHADOW_COLOR = "#38761d"  # bounded shadows of occluders with a top (2.5-D)
+BLIND_LABEL = "blind zone below camera"
+SHADOW_LABEL = "shadow of a low occluder"
+MAX_SHADOW_CAMERAS = 8  # more cameras: their shadows drawn as one union
 
 
 def draw_plan(
@@ -74,6 +85,8 @@ def draw_plan(
     if room.static_occluders:
         legend.append(Patch(facecolor=OCCLUDER_COLOR, edgecolor="#202124", label="static occluder"))
     ax.add_patch(_patch(room.outline, facecolor="none", edgecolor="black", linewidth=1.6, zorder=4))
+    if cameras is not None and len(cameras) and cameras.has_height:
+        legend += _draw_heights(ax, room, cameras, visibility)
 
     selected = set(cameras.ids) if cameras is not None else set()
     if show_mounts:
@@ -183,6 +196,130 @@ def _draw_regions(ax: Axes, vis: VisibilityMap, max_count_class: int) -> list:
         )
         for k in range(shown + 1)
     ]
+
+
+def blind_zones(room: Room, cameras: Cameras) -> list[shapely.Geometry]:
+    """Per camera, the free floor in its near blind zone: the disk of radius `near` from
+    `sightline.vertical_limits` (where the depression angle of the target's visible point leaves
+    tilt +- vfov/2), empty when near is 0; the whole free floor for a camera that sees no floor."""
+    near, far = vertical_limits(cameras, room.visible_height)
+    free = room.free_floor
+    out = []
+    for i in range(len(cameras)):
+        r = float(near[i])
+        if not float(far[i]) >= r or not np.isfinite(r):
+            out.append(free)
+        elif r > 0.0:
+            disk = shapely.Point(*cameras.positions[i]).buffer(r, quad_segs=RANGE_QUAD_SEGS)
+            out.append(shapely.intersection(disk, free))
+        else:
+            out.append(shapely.Polygon())
+    return out
+
+
+def low_occluder_shadows(
+    room: Room, cameras: Cameras, visibility: VisibilityMap
+) -> list[shapely.Geometry]:
+    """Per camera, the free floor hidden from it by the static occluders with a top: their bounded
+    shadows (`sightline.bounded_shadow` over `sightline.occluder_spans`, as the visibility map
+    cuts them) inside the camera's FOV wedge, range and vertical limits, minus what the camera's
+    visible polygon still holds. Empty polygons when no occluder has a top."""
+    finite = [o for o in room.static_occluders if o.height is not None]
+    n = len(cameras)
+    if not finite:
+        return [shapely.Polygon()] * n
+    free = room.free_floor
+    size = _size(room)
+    grid = 10.0 ** round(math.log10(1e-11 * size))
+    tops = np.array([o.height for o in finite], dtype=float)
+    lo, hi = occluder_spans(cameras, tops, room.visible_height)
+    near, far = vertical_limits(cameras, room.visible_height)
+    out = []
+    for i in range(n):
+        c = cameras.positions[i]
+        parts = [
+            bounded_shadow(c, o.polygon, lo[i, k], hi[i, k], 2.0 * size, grid)
+            for k, o in enumerate(finite)
+            if lo[i, k] < hi[i, k]
+        ]
+        if not parts or not float(far[i]) >= float(near[i]):
+            out.append(shapely.Polygon())
+            continue
+        view = shapely.intersection(
+            _wedge(c, cameras, i, size, min(float(cameras.max_range[i]), float(far[i]))), free
+        )
+        if near[i] > 0.0:
+            view = shapely.difference(
+                view, shapely.Point(*c).buffer(float(near[i]), quad_segs=RANGE_QUAD_SEGS)
+            )
+        hidden = shapely.difference(
+            shapely.intersection(view, shapely.union_all(parts)), visibility.visible_polygons[i]
+        )
+        out.append(_polygonal(hidden, 1e-9 * size * size))
+    return out
+
+
+def _wedge(c: np.ndarray, cams: Cameras, i: int, size: float, reach: float) -> shapely.Geometry:
+    """Camera i's horizontal FOV wedge out to `reach` (past the room when infinite)."""
+    r = reach if np.isfinite(reach) else 3.0 * size
+    psi, hf = float(cams.headings[i]), float(cams.half_fov[i])
+    ang = np.linspace(psi - hf, psi + hf, 2 + int(math.ceil(2 * hf / (math.pi / 64))))
+    return shapely.Polygon(np.vstack([c, c + r * np.column_stack([np.cos(ang), np.sin(ang)])]))
+
+
+def _polygonal(geom: shapely.Geometry, min_area: float) -> shapely.Geometry:
+    polys = [
+        p for p in shapely.get_parts(geom) if isinstance(p, shapely.Polygon) and p.area > min_area
+    ]
+    return shapely.MultiPolygon(polys) if polys else shapely.Polygon()
+
+
+def _draw_heights(ax: Axes, room: Room, cams: Cameras, vis: VisibilityMap | None) -> list:
+    """The 2.5-D layers: near blind zones (dashed outline, hatched) and bounded shadows of low
+    occluders (hatched), with their legend entries when anything is drawn."""
+    legend: list = []
+    blind = [b for b in blind_zones(room, cams) if not b.is_empty]
+    for b in blind:
+        ax.add_patch(
+            _patch(
+                b,
+                facecolor="none",
+                edgecolor=BLIND_COLOR,
+                hatch="xxxx",
+                linewidth=0.8,
+                linestyle="--",
+                alpha=0.8,
+                zorder=7.5,  # over the FOV fan, which covers most of the disk
+            )
+        )
+    if blind:
+        legend.append(
+            Patch(
+                facecolor="white", edgecolor=BLIND_COLOR, hatch="xxxx", ls="--", label=BLIND_LABEL
+            )
+        )
+    if vis is None:
+        return legend
+    shadows = [s for s in low_occluder_shadows(room, cams, vis) if not s.is_empty]
+    if len(shadows) > MAX_SHADOW_CAMERAS:  # one hatch per camera would cover the plan
+        shadows = [shapely.union_all(shadows)]
+    for s in shadows:
+        ax.add_patch(
+            _patch(
+                s,
+                facecolor="none",
+                edgecolor=SHADOW_COLOR,
+                hatch="////",
+                linewidth=0.5,
+                alpha=0.6,
+                zorder=2,
+            )
+        )
+    if shadows:
+        legend.append(
+            Patch(facecolor="white", edgecolor=SHADOW_COLOR, hatch="////", label=SHADOW_LABEL)
+        )
+    return legend
 
 
 def _draw_cameras(

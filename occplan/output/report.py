@@ -359,7 +359,18 @@ def _placement(plan: Plan, wording: Wording) -> list[Block]:
             "optimal for this criterion."
         )
     )
+    if not plan.room.is_2d:
+        out += _mount_heights(plan)
     return out
+
+
+def _mount_heights(plan: Plan) -> list[Block]:
+    """Height and tilt of every mount the placement or the recommendation names (2.5-D rooms)."""
+    named = [m for _, s in sorted(plan.selections.items()) for m in s.mount_ids]
+    ids = dict.fromkeys(named + list(plan.chosen.mounts if plan.chosen is not None else ()))
+    models = {mid: plan.room.mount(mid).model for mid in ids}
+    rows = tuple((i, format_number(m.height), format_number(m.tilt_deg)) for i, m in models.items())
+    return [Table(("mount", f"height ({plan.room.units})", "tilt (° down)"), rows)]
 
 
 def _configurations(plan: Plan, wording: Wording) -> list[Block]:
@@ -574,7 +585,10 @@ def write_report(
     files["report.json"].write_text(plan_json(plan, wording), encoding="utf-8")
     files["placement.csv"] = out / "placement.csv"
     with files["placement.csv"].open("w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=["mount", "x", "y", "heading_deg", "fov_deg"])
+        fields = ["mount", "x", "y", "heading_deg", "fov_deg"]
+        if not plan.room.is_2d:  # mounting heights (issue 13); a 2-D room's file is as it was
+            fields += ["height", "tilt_deg"]
+        w = csv.DictWriter(fh, fieldnames=fields)
         w.writeheader()
         w.writerows(placement_rows(plan))
     for name, v in figs.items():

@@ -196,7 +196,8 @@ def plan_json(plan: Plan, wording: Wording = API_WORDING) -> str:
 
 
 def placement_rows(plan: Plan) -> list[dict[str, Any]]:
-    """The chosen cameras: mount id, x, y, heading (degrees CCW from +x), FOV (degrees)."""
+    """The chosen cameras: mount id, x, y, heading (degrees CCW from +x), FOV (degrees); in a room
+    with mounting heights also height (room units) and tilt_deg (below horizontal)."""
     ch = plan.chosen
     if ch is None:
         return []
@@ -212,4 +213,6 @@ def placement_rows(plan: Plan) -> list[dict[str, Any]]:
                 "fov_deg": m.model.fov_deg,
             }
         )
+        if not plan.room.is_2d:
+            rows[-1] |= {"height": m.model.height, "tilt_deg": m.model.tilt_deg}
     return rows
