@@ -333,3 +333,35 @@ def test_grid_uniform_q_agrees_with_the_polygon_form(open_room):
     qp = occlusion_probability_uniform(polys[order], cams.positions, pts, D)
     assert qp.max() > 0.3
     np.testing.assert_allclose(qg, qp, atol=0.08)
+
+
+def test_a_high_cameras_object_columns_keep_the_people_it_sees_over():
+    """With mounting heights a person near camera a, on its sight line to the object but before
+    t_lo (the part above the heads), does not hide the object: a's object columns must not empty
+    that person's cell (the flat rule empties everything up to the object's far side)."""
+    from occplan.model.room import room_from_dict
+
+    room = room_from_dict(
+        {
+            "format": "occplan-room/1",
+            "name": "two high cameras",
+            "units": "m",
+            "floor": {"outline": [[0, 0], [20, 0], [20, 20], [0, 20]]},
+            "camera_model": {"fov_deg": 90.0, "image_width_px": 640, "height": 3.0, "tilt_deg": 20},
+            "mounts": [
+                {"id": "a", "position": [0, 10], "heading_deg": 0},
+                {"id": "b", "position": [10, 0], "heading_deg": 90},
+            ],
+            "crowd": {"count": 1, "diameter": 0.5, "height": 1.75},
+        }
+    )
+    cams = resolve_cameras(room, None)
+    geom = scan_geometry(room, cams)
+    grid = hull_grid(room, cams, 0.5, EXACT, geometry=geom)
+    person, obj = np.array([[4.0, 10.0]]), np.array([12.0, 10.0])
+    ppl, ob = render_scan_lines(geom, person, 0.5, obj)
+    assert ob[0].any() and ob[1].any()  # both cameras see the object, a over the person's head
+    col = geom.column_of(person)[0, 0]
+    assert ob[0, col] and not ppl[0, col]  # the person's centre column in a shows the object
+    occ = hull_occupancy(grid, ppl, ob).ravel()
+    assert occ[grid.cell_of(person)[0]]

@@ -196,12 +196,15 @@ def hull_grid(
 
 
 @njit(cache=True)
-def _occupancy(lo, hi, olo, ohi, dist, pcs, ocs, obj_cams, mode):
+def _occupancy(lo, hi, olo, ohi, dist, pcs, ocs, obj_cams, mode, t_lo):
     """Hull cells (C,) bool. Per camera a cell is ruled out when the camera sees it (lo >= 0) and
     its column window [lo, hi] holds no people column and, for object columns, the cell is nearer
     the camera than the object's far side (mode 0 "depth": the farthest cell of the object's own
     hull; 1 "carve": at any depth; 2 "unknown": never). Cells of the object's own hull (every camera that sees the
-    object sees the cell in its object window; at least two such cameras) are left out."""
+    object sees the cell in its object window; at least two such cameras) are left out. With
+    mounting heights, "depth" empties only [t_lo[i] x reach, reach): a person nearer camera i than
+    that is under its sight line to the object and would not hide it (`people_block_span`; t_lo = 0
+    in a 2-D room)."""
     c_count, n = lo.shape
     n_obj = 0
     for i in range(n):
@@ -230,6 +233,11 @@ def _occupancy(lo, hi, olo, ohi, dist, pcs, ocs, obj_cams, mode):
             for i in range(n):
                 if obj_cams[i] and np.isfinite(far[i]):
                     reach[i] = far[i]
+    lower = np.zeros(n)  # object columns are empty from here on (to `reach`)
+    if mode == 0:
+        for i in range(n):
+            if t_lo[i] > 0.0:
+                lower[i] = t_lo[i] * reach[i]
     out = np.empty(c_count, dtype=np.bool_)
     for c in range(c_count):
         inside = not own[c]
@@ -241,12 +249,19 @@ def _occupancy(lo, hi, olo, ohi, dist, pcs, ocs, obj_cams, mode):
                 b = hi[c, i] + 1
                 if pcs[i, b] - pcs[i, a] > 0:
                     continue
-                if ocs[i, b] - ocs[i, a] > 0 and dist[c, i] >= reach[i]:
+                if ocs[i, b] - ocs[i, a] > 0 and (dist[c, i] >= reach[i] or dist[c, i] < lower[i]):
                     continue
                 inside = False
                 break
         out[c] = inside
     return out
+
+
+def _people_block_from(geometry: ScanGeometry) -> np.ndarray:
+    """t_lo per camera (N,): where people start to block a sight line; 0 in a 2-D room."""
+    if geometry.span is None:
+        return np.zeros(len(geometry.cameras))
+    return np.ascontiguousarray(geometry.span[:, 0], dtype=float)
 
 
 def _prefix(mask: np.ndarray) -> np.ndarray:
@@ -275,6 +290,7 @@ def hull_occupancy(
         _prefix(obj),
         obj.any(axis=1),
         OBJECT_BLOB_MODES.index(grid.settings.object_blob),
+        _people_block_from(grid.geometry),
     )
     return occ.reshape(grid.shape)
 
