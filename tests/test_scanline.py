@@ -298,3 +298,34 @@ def test_someone_beside_a_camera_outside_its_fov_does_not_blank_its_scan_line():
     for t in range(50):
         assert not lines.object(t).any()
         assert len(lines.blobs(t, 0)) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["retail-store", "l-shaped", "paper-sim"])
+def test_the_object_is_in_a_scan_line_whenever_the_world_sees_it(name):
+    """The scan line shows the object when the world's 2.5-D rule sees it (up to grazing rays); it
+    also shows a partly hidden object the rule (centre line) calls hidden, as in the flat model."""
+    from occplan.model.world import NaNCause, measure
+
+    room = load_room(f"{ROOMS}/{name}.toml")
+    cams = resolve_cameras(room, None)
+    geom = scan_geometry(room, cams)
+    rng = np.random.default_rng(1)
+    lo, hi = np.array(room.outline.bounds[:2]), np.array(room.outline.bounds[2:])
+
+    def sample(k):
+        p = lo + rng.uniform(0, 1, (k * 4, 2)) * (hi - lo)
+        return p[shapely.contains_xy(room.free_floor, *p.T)][:k]
+
+    steps, m, d = 300, room.crowd.count, room.crowd.diameter
+    obj = sample(steps)
+    occ = np.stack([sample(m) for _ in range(steps)])
+    _, causes = measure(room, cams, obj, occ, d, 0)
+    world = (causes == NaNCause.SEEN) | (causes == NaNCause.MISSED)
+    line = np.array(
+        [render_scan_lines(geom, occ[t], d, obj[t])[1].any(axis=1) for t in range(steps)]
+    )
+    only_world, only_line = (world & ~line).mean(), (line & ~world).mean()
+    print(f"{name}: world only {only_world:.4f}, scan line only {only_line:.4f}")
+    assert only_world < 0.002
+    assert only_line < 0.15

@@ -30,7 +30,9 @@ __all__ = [
 
 
 def fan_polygons(geometry: ScanGeometry) -> list[shapely.Geometry]:
-    """Each camera's visible floor at column resolution: the fan of its column rays (wall depths)."""
+    """Each camera's visible floor at column resolution: the fan of its column rays (wall depths).
+    With mounting heights each ray runs to its last seen point: the fan includes the blind disk and
+    the bounded shadows (the visible polygons have them exactly)."""
     out = []
     for i in range(len(geometry.cameras)):
         w = int(geometry.widths[i])
