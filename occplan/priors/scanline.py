@@ -165,11 +165,12 @@ class ScanGeometry:
         col = np.where(ok, col, 0).astype(np.int64)
         dist = np.hypot(rx, ry)
         cam = np.arange(len(cams))[None, :]
-        if self.seen_lo is None:
+        seen_lo, seen_hi = self.seen_lo, self.seen_hi
+        if seen_lo is None or seen_hi is None:
             ok &= dist <= self.wall_depth[cam, col]
         else:
             d = dist[..., None]
-            ok &= ((d >= self.seen_lo[cam, col]) & (d <= self.seen_hi[cam, col])).any(axis=-1)
+            ok &= ((d >= seen_lo[cam, col]) & (d <= seen_hi[cam, col])).any(axis=-1)
         return np.where(ok, col, -1)
 
 
@@ -188,7 +189,7 @@ def scan_geometry(room: Room, cameras: Cameras) -> ScanGeometry:
     rays = shapely.linestrings(np.stack([start, start + far * dirs], axis=2).reshape(-1, 2, 2))
     inside = shapely.intersection(rays, room.free_floor)
     cam_pts = shapely.points(start.reshape(-1, 2))
-    depth = np.zeros(n * w_max)
+    depth: np.ndarray = np.zeros(n * w_max)
     parts, owner = shapely.get_parts(inside, return_index=True)
     if len(parts):
         touching = shapely.distance(parts, cam_pts[owner]) < 1e-7
