@@ -21,7 +21,7 @@ from enum import StrEnum
 
 from occplan.errors import ParameterError
 
-__all__ = ["PriorMode", "PriorSpec", "parse_prior"]
+__all__ = ["NO_PRIORS", "PERFECT_PRIORS", "PriorMode", "PriorSpec", "parse_prior"]
 
 
 class PriorMode(StrEnum):
@@ -78,6 +78,10 @@ class PriorSpec:
     def sensors(cls, sigma_v: float) -> PriorSpec:
         """The costs table's `sensors` mode with noise `sigma_v`."""
         return cls(PriorMode.SIGMA_V, sigma_v)
+
+
+NO_PRIORS = PriorSpec(PriorMode.NONE)
+PERFECT_PRIORS = PriorSpec(PriorMode.PERFECT)
 
 
 def parse_prior(text: str) -> PriorSpec:

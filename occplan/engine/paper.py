@@ -46,6 +46,7 @@ from occplan.model.bundled import rooms_dir
 from occplan.model.room import Room, load_room, select_mounts
 from occplan.model.scene import Scene
 from occplan.model.world import simulate_motion, simulate_world
+from occplan.prior_spec import NO_PRIORS, PERFECT_PRIORS, PriorSpec
 from occplan.priors.produce import make_priors
 from occplan.seeding import run_seed, stream
 
@@ -90,7 +91,7 @@ class PaperExperiments:
         self,
         room: Room,
         n_cameras: Sequence[int],
-        priors: Sequence[str],
+        priors: Sequence[PriorSpec],
         crowd_sizes: Sequence[int],
         *,
         runs: int | None = None,
@@ -129,9 +130,9 @@ class PaperExperiments:
         )
 
 
-def sigma_priors(levels: Sequence[float]) -> tuple[str, ...]:
+def sigma_priors(levels: Sequence[float]) -> tuple[PriorSpec, ...]:
     """Fig. 10's x axis: perfect, sensors at each σ_v level, none."""
-    return ("perfect", *(f"sigma-v={s:g}" for s in levels), "none")
+    return (PERFECT_PRIORS, *(PriorSpec.sensors(s) for s in levels), NO_PRIORS)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -153,7 +154,7 @@ def no_tracking_rmse(room: Room, n_occluders: int, steps: int, seeds: Sequence[i
 def fig9_sweep(exp: PaperExperiments, **effort: int) -> Sweep:
     """N = the fidelity's camera counts, perfect / σ_v = 8 / none, M = 40, static occluder."""
     room = exp.room("paper-sim")
-    priors = ("perfect", "sigma-v=8", "none")
+    priors = (PERFECT_PRIORS, PriorSpec.sensors(8.0), NO_PRIORS)
     return exp.sweep(room, exp.fidelity.figures.n_cameras, priors, (40,), **effort)
 
 
@@ -203,7 +204,7 @@ def fig11(exp: PaperExperiments) -> Fig11Result:
 def fig12(exp: PaperExperiments) -> Fig12Result:
     """Fig. 12: RMSE_tr vs M, perfect and no priors (N = 4, no static occluder)."""
     f = exp.fidelity.figures
-    sw = exp.sweep(exp.room("paper-sim-open"), (4,), ("perfect", "none"), f.crowd_sizes)
+    sw = exp.sweep(exp.room("paper-sim-open"), (4,), (PERFECT_PRIORS, NO_PRIORS), f.crowd_sizes)
     return analyse_fig12(sw, exp.run(sw, "fig12").summaries(), exp.fidelity)
 
 
@@ -238,7 +239,9 @@ def calibrate_sigma_v(
     for seed in seeds:
         trace = simulate_world(room, scene.cameras, n_occluders, steps, seed, scene=scene)
         for i, s in enumerate(grid):
-            priors = make_priors(trace, f"sigma-v={s:g}", room, stream(seed, "priors"), scene=scene)
+            priors = make_priors(
+                trace, PriorSpec.sensors(s), room, stream(seed, "priors"), scene=scene
+            )
             occ[i] += priors.rmse_occ
     occ /= len(seeds)
     order = np.argsort(occ)
@@ -258,7 +261,7 @@ def fig15(exp: PaperExperiments) -> Fig15Result:
     sw = exp.sweep(
         room,
         f.fig15_n_cameras,
-        ("perfect", f"sigma-v={sigma:g}", "none"),
+        (PERFECT_PRIORS, PriorSpec.sensors(sigma), NO_PRIORS),
         (20,),
         runs=f.fig15_runs,
         steps=FIG15_STEPS,

@@ -17,7 +17,7 @@ import numpy as np
 from occplan.engine.fidelity import Fidelity
 from occplan.engine.stats import largest_meeting
 from occplan.engine.sweep import ConfigSummary, Sweep
-from occplan.prior_spec import PriorSpec
+from occplan.prior_spec import NO_PRIORS, PERFECT_PRIORS, PriorMode, PriorSpec
 
 __all__ = [
     "FIG11_READINGS",
@@ -87,10 +87,12 @@ def prior_of(s: ConfigSummary) -> str:
 
 
 def select(summaries: Sequence[ConfigSummary], **match: Any) -> list[ConfigSummary]:
-    """The summaries whose attributes equal `match` (`prior` compared by its spelling)."""
+    """The summaries whose attributes equal `match` (`prior`: a PriorSpec, or its spelling)."""
+    if "prior" in match:
+        match = {**match, "prior": PriorSpec.of(match["prior"])}
     out = []
     for s in summaries:
-        if all((prior_of(s) if k == "prior" else getattr(s, k)) == v for k, v in match.items()):
+        if all(getattr(s, k) == v for k, v in match.items()):
             out.append(s)
     return out
 
@@ -103,12 +105,14 @@ def one(summaries: Sequence[ConfigSummary], **match: Any) -> ConfigSummary:
     return found[0]
 
 
-def series(summaries: Sequence[ConfigSummary], prior: str, by: str) -> list[ConfigSummary]:
+def series(
+    summaries: Sequence[ConfigSummary], prior: PriorSpec | str, by: str
+) -> list[ConfigSummary]:
     """One prior's configurations sorted by `by` (`n_cameras` or `n_occluders`): a curve."""
     return sorted(select(summaries, prior=prior), key=lambda s: getattr(s, by))
 
 
-def mean_rmse_occ(summaries: Sequence[ConfigSummary], prior: str) -> float:
+def mean_rmse_occ(summaries: Sequence[ConfigSummary], prior: PriorSpec | str) -> float:
     """Mean RMSE_occ of one prior's configurations (its curve's legend)."""
     return float(np.mean([s.rmse_occ for s in select(summaries, prior=prior)]))
 
@@ -116,13 +120,13 @@ def mean_rmse_occ(summaries: Sequence[ConfigSummary], prior: str) -> float:
 def occ_of(s: ConfigSummary) -> float:
     """Where a configuration sits on Fig. 10's x axis: 0 for `perfect`, RMSE_max for `none`, else
     its RMSE_occ."""
-    if prior_of(s) == "perfect":
+    if s.prior.mode is PriorMode.PERFECT:
         return 0.0
-    return s.rmse_max if prior_of(s) == "none" else s.rmse_occ
+    return s.rmse_max if s.prior.mode is PriorMode.NONE else s.rmse_occ
 
 
 def _sigma_v(s: ConfigSummary) -> float | None:
-    return PriorSpec.of(prior_of(s)).equivalent_sigma_v
+    return s.prior.equivalent_sigma_v
 
 
 def on_occ_axis(summaries: Sequence[ConfigSummary]) -> list[ConfigSummary]:
@@ -203,7 +207,7 @@ class CurveRow:
             s.rmse_tr,
             s.rmse_tr_ci95[0],
             s.rmse_tr_ci95[1],
-            0.0 if prior_of(s) == "perfect" else s.rmse_occ,
+            0.0 if s.prior.mode is PriorMode.PERFECT else s.rmse_occ,
             s.rmse_max,
             s.runs,
         )
@@ -236,7 +240,7 @@ def analyse_fig9(
         fidelity=fidelity,
         rows=tuple(rows),
         no_tracking=no_tracking,
-        rmse_occ_sigma8=mean_rmse_occ(summaries, "sigma-v=8"),
+        rmse_occ_sigma8=mean_rmse_occ(summaries, PriorSpec.sensors(8.0)),
         rmse_max=float(np.mean([s.rmse_max for s in summaries])),
     )
 
@@ -272,8 +276,8 @@ def analyse_fig10(
     sweep: Sweep, summaries: Sequence[ConfigSummary], fidelity: Fidelity
 ) -> Fig10Result:
     x, y = curve_points(summaries)
-    perfect = one(summaries, prior="perfect")
-    none = one(summaries, prior="none")
+    perfect = one(summaries, prior=PERFECT_PRIORS)
+    none = one(summaries, prior=NO_PRIORS)
     cross = crossing_with_diagonal(x, y)
     rows = [
         Fig10Row(
@@ -350,7 +354,7 @@ def analyse_fig11(
             ss = select(summaries, n_cameras=n)
             x, y = curve_points(ss)
             req, status = required_rmse_occ(x, y, target * scale)
-            none = one(ss, prior="none")
+            none = one(ss, prior=NO_PRIORS)
             rows.append(
                 Fig11Row(
                     reading,
@@ -358,7 +362,7 @@ def analyse_fig11(
                     n,
                     req,
                     status,
-                    one(ss, prior="perfect").rmse_tr,
+                    one(ss, prior=PERFECT_PRIORS).rmse_tr,
                     none.rmse_tr,
                     none.rmse_max,
                 )
@@ -405,12 +409,14 @@ def analyse_fig12(
 ) -> Fig12Result:
     rows = [
         CurveRow.of(s)
-        for s in sorted(summaries, key=lambda s: (s.n_occluders, prior_of(s) != "perfect"))
+        for s in sorted(
+            summaries, key=lambda s: (s.n_occluders, s.prior.mode is not PriorMode.PERFECT)
+        )
     ]
     gains = []
     for m in sorted({s.n_occluders for s in summaries}):
-        p = one(summaries, n_occluders=m, prior="perfect").rmse_tr
-        n = one(summaries, n_occluders=m, prior="none").rmse_tr
+        p = one(summaries, n_occluders=m, prior=PERFECT_PRIORS).rmse_tr
+        n = one(summaries, n_occluders=m, prior=NO_PRIORS).rmse_tr
         gains.append(Fig12Gain(m, p, n, n - p))
     k = int(np.argmax([g.gain for g in gains]))
     return Fig12Result(
@@ -474,8 +480,9 @@ class Fig13Result(FigureResult):
             r.relative_time for r in self.rows if r.n_cameras == n_cameras and r.prior == prior
         )
 
-    def growth(self, prior: str) -> float:
-        return next((s.growth for s in self.slopes if s.prior == prior), math.nan)
+    def growth(self, prior: PriorSpec | str) -> float:
+        label = str(PriorSpec.of(prior))
+        return next((s.growth for s in self.slopes if s.prior == label), math.nan)
 
 
 def analyse_fig13(
@@ -483,7 +490,7 @@ def analyse_fig13(
 ) -> Fig13Result:
     field_used = _timing_field(summaries)
     n0 = min(fidelity.figures.n_cameras)
-    base = _step_ms(one(summaries, n_cameras=n0, prior="none"), field_used)
+    base = _step_ms(one(summaries, n_cameras=n0, prior=NO_PRIORS), field_used)
     rows = []
     for s in sorted(summaries, key=lambda s: (prior_of(s), s.n_cameras)):
         ms = _step_ms(s, field_used)
@@ -532,8 +539,8 @@ def analyse_fig15(
     rows = [CurveRow.of(s) for s in sorted(summaries, key=lambda s: (prior_of(s), s.n_cameras))]
     ns = sorted({s.n_cameras for s in summaries})
     gain = {
-        n: one(summaries, n_cameras=n, prior="none").rmse_tr
-        - one(summaries, n_cameras=n, prior="perfect").rmse_tr
+        n: one(summaries, n_cameras=n, prior=NO_PRIORS).rmse_tr
+        - one(summaries, n_cameras=n, prior=PERFECT_PRIORS).rmse_tr
         for n in ns
     }
     length = float(np.sum(np.linalg.norm(np.diff(np.r_[path, path[:1]], axis=0), axis=1)))
@@ -545,7 +552,7 @@ def analyse_fig15(
         path=path,
         path_length=length,
         sigma_v=sigma_v,
-        rmse_occ_mid=mean_rmse_occ(summaries, f"sigma-v={sigma_v:g}"),
+        rmse_occ_mid=mean_rmse_occ(summaries, PriorSpec.sensors(sigma_v)),
         rmse_max=float(np.mean([s.rmse_max for s in summaries])),
         gain=gain,
     )

@@ -28,11 +28,12 @@ from occplan.model.camera import Cameras
 from occplan.model.visibility import VisibilityMap
 from occplan.planning import placement
 from occplan.planning.plan import Configuration, Plan
+from occplan.prior_spec import PriorMode, PriorSpec
 
 PRIOR_STYLE = {
-    "none": ("tab:red", "o"),
-    "perfect": ("tab:green", "s"),
-    "visual-hull": ("tab:purple", "D"),
+    PriorMode.NONE: ("tab:red", "o"),
+    PriorMode.PERFECT: ("tab:green", "s"),
+    PriorMode.VISUAL_HULL: ("tab:purple", "D"),
 }
 
 
@@ -41,9 +42,9 @@ def _axes(figsize: tuple[float, float]) -> tuple[Figure, Axes]:
     return fig, fig.subplots()
 
 
-def _prior_style(spec: object, i: int) -> tuple[str, str]:
-    if str(spec) in PRIOR_STYLE:
-        return PRIOR_STYLE[str(spec)]
+def _prior_style(spec: PriorSpec, i: int) -> tuple[str, str]:
+    if spec.mode in PRIOR_STYLE:
+        return PRIOR_STYLE[spec.mode]
     colours = ["tab:blue", "tab:orange", "tab:cyan", "tab:olive", "tab:brown", "tab:pink"]
     return colours[i % len(colours)], "^"
 

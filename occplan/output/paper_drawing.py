@@ -29,18 +29,22 @@ from occplan.engine.paper_analysis import (
     series,
 )
 from occplan.engine.sweep import ConfigSummary
+from occplan.prior_spec import PriorMode, PriorSpec
 
 __all__ = ["DRAWINGS", "draw_figure"]
 
 PRIOR_STYLE = {
-    "perfect": dict(marker="o", linestyle="-", label="RMSE$_{occ}$ = 0 (perfect priors)"),
-    "none": dict(marker="s", linestyle="-", label="RMSE$_{occ}$ = RMSE$_{max}$ (no priors)"),
+    PriorMode.PERFECT: dict(marker="o", linestyle="-", label="RMSE$_{occ}$ = 0 (perfect priors)"),
+    PriorMode.NONE: dict(
+        marker="s", linestyle="-", label="RMSE$_{occ}$ = RMSE$_{max}$ (no priors)"
+    ),
 }
 
 
 def _prior_label(prior: str, rmse_occ: float) -> dict[str, Any]:
-    if prior in PRIOR_STYLE:
-        return PRIOR_STYLE[prior]
+    mode = PriorSpec.of(prior).mode
+    if mode in PRIOR_STYLE:
+        return PRIOR_STYLE[mode]
     return dict(marker="^", linestyle="-", label=f"RMSE$_{{occ}}$ = {rmse_occ:.2f} ({prior})")
 
 

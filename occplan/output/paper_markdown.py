@@ -25,6 +25,7 @@ from occplan.engine.paper_analysis import (
 )
 from occplan.engine.sweep import ConfigSummary
 from occplan.output.format import format_interval, format_number
+from occplan.prior_spec import PriorMode, PriorSpec
 
 __all__ = ["HEADLINES", "MARKDOWN", "cell", "figure_headline", "figure_markdown", "md_table"]
 
@@ -79,7 +80,7 @@ def _per_run_table(summaries: Sequence[ConfigSummary]) -> str:
                 s.runs,
                 cell(s.rmse_tr),
                 format_interval(*s.rmse_tr_ci95, 2, fixed=True, missing="-"),
-                cell(0.0 if prior_of(s) == "perfect" else s.rmse_occ),
+                cell(0.0 if s.prior.mode is PriorMode.PERFECT else s.rmse_occ),
                 cell(s.rmse_max),
                 cell(s.recoveries, 1),
             ]
@@ -305,7 +306,7 @@ HEADLINES: dict[str, Callable[[Any], str]] = {
     ),
     "fig12": lambda r: f"largest gain from priors at M = {r.largest_gain_at}",
     "fig13": lambda r: (
-        f"σ_v=8 time x{r.growth('sigma-v=8'):.1f} from N={r.n_min} to {r.n_max} "
+        f"σ_v=8 time x{r.growth(PriorSpec.sensors(8.0)):.1f} from N={r.n_min} to {r.n_max} "
         f"(2^N: x{2.0 ** (r.n_max - r.n_min):g})"
     ),
     "fig15": lambda r: (
