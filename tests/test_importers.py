@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -656,3 +657,128 @@ def test_cli_import_with_camera_height_writes_a_25d_room(tmp_path, capsys):
     room = load_room(out)
     assert not room.is_2d and _heights(room)["FURN 1"] == pytest.approx(1.1)
     assert "--camera-height 3" in out.read_text().splitlines()[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# An engineer's drawing: millimetres, site coordinates, A-WALL / A-FURN layers (issue 15)
+# ---------------------------------------------------------------------------------------------
+
+LOBBY_X0 = 125_000.0  # mm: the lobby's west wall in site coordinates
+LOBBY_W, LOBBY_D = 12_000.0, 9_000.0  # mm
+
+
+def make_lobby_dxf(path: Path) -> Path:
+    """A 12 m x 9 m lobby drawn in mm ($INSUNITS = 4) at x = 125,000 mm, walls on A-WALL and a
+    desk on A-FURN (and a title-block frame on another layer)."""
+    doc = ezdxf.new("R2010")
+    doc.header["$INSUNITS"] = 4
+    msp = doc.modelspace()
+    x0, y0 = LOBBY_X0, 40_000.0
+    msp.add_lwpolyline(
+        [(x0, y0), (x0 + LOBBY_W, y0), (x0 + LOBBY_W, y0 + LOBBY_D), (x0, y0 + LOBBY_D)],
+        close=True,
+        dxfattribs={"layer": "A-WALL"},
+    )
+    desk = [(x0 + 5000, y0 + 4000), (x0 + 7000, y0 + 4000), (x0 + 7000, y0 + 5000)]
+    msp.add_lwpolyline([*desk, (x0 + 5000, y0 + 5000)], close=True, dxfattribs={"layer": "A-FURN"})
+    msp.add_lwpolyline(
+        [(0, 0), (300_000, 0), (300_000, 200_000), (0, 200_000)],
+        close=True,
+        dxfattribs={"layer": "TITLE"},
+    )
+    doc.saveas(path)
+    return path
+
+
+def _lobby_args(tmp_path: Path, spacing: str) -> list:
+    dxf = make_lobby_dxf(tmp_path / "lobby.dxf")
+    return [
+        "import", dxf, "--outline-layer", "A-WALL", "--occluder-layer", "A-FURN",
+        "--mount-spacing", spacing, "-o", tmp_path / "lobby.toml",
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize("spacing", ["3m", "3000mm", "300cm", "3000"])
+def test_lobby_in_mm_with_a_spacing_in_metres(tmp_path, capsys, spacing):
+    code, out, err = run_cli(_lobby_args(tmp_path, spacing), capsys)
+    assert code == 0, err
+    room = load_room(tmp_path / "lobby.toml")
+    assert room.units == "mm"
+    # the drawing's coordinates are kept: the outline at x = 125,000 mm, not shifted to 0
+    xs, ys = np.asarray(room.outline.exterior.coords).T
+    assert xs.min() == pytest.approx(LOBBY_X0) and xs.max() == pytest.approx(LOBBY_X0 + LOBBY_W)
+    pos = np.array([m.position for m in room.mounts])
+    ring = room.outline.exterior
+    along = np.sort([ring.project(shapely.Point(p)) for p in pos])
+    gaps = np.diff(np.append(along, along[0] + ring.length))
+    perimeter = 2 * (LOBBY_W + LOBBY_D)  # 42 m: 14 mounts 3 m apart
+    assert len(room.mounts) == round(perimeter / 3000)
+    assert gaps == pytest.approx(3000.0, abs=25.0)  # mounts sit ~10 mm inside the walls
+    assert "every 3000 mm" in out or "every 3e+03 mm" in out
+    if spacing == "3000":
+        assert "bare --mount-spacing is read in the room's units, mm" in out
+    text = (tmp_path / "lobby.toml").read_text()
+    assert "Coordinates: the drawing's own coordinates and units" in text
+
+
+def test_lobby_spacing_of_3_is_3_mm_and_refused(tmp_path, capsys):
+    code, out, err = run_cli(_lobby_args(tmp_path, "3"), capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "--mount-spacing" in lines[0] and "2000" in lines[0]
+    assert "3 mm" in lines[0] and "Traceback" not in err
+    assert not (tmp_path / "lobby.toml").exists()
+
+
+def test_too_many_mounts_names_the_parameter_below_the_cli(tmp_path):
+    dxf = make_lobby_dxf(tmp_path / "lobby.dxf")
+    opts = ImportOptions(outline_layer="A-WALL", occluder_layers=("A-FURN",), mount_spacing=3)
+    with pytest.raises(ParameterError) as info:
+        import_room(dxf, opts)
+    assert info.value.parameter == "mount_spacing"
+    doc = import_room(dxf, dataclasses.replace(opts, mount_spacing="3m"))
+    assert len(doc["mounts"]) == 14
+
+
+@pytest.mark.parametrize(
+    ("args", "flag"),
+    [
+        (["--mount-spacing", "3 furlongs"], "--mount-spacing"),
+        (["--mount-spacing", "m3"], "--mount-spacing"),
+        (["--wall-thickness", "thick"], "--wall-thickness"),
+        (["--camera-height", "3 metres"], "--camera-height"),
+        (["--camera-height", "3m", "--occluder-height", "tall"], "--occluder-height"),
+        (["--height", "1.5yd"], "--height"),
+    ],
+)
+def test_bad_lengths_are_one_line_naming_the_option(tmp_path, capsys, args, flag):
+    dxf = make_lobby_dxf(tmp_path / "lobby.dxf")
+    code, _, err = run_cli(["import", dxf, *args, "-o", tmp_path / "x.toml"], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {flag}: ") and "length" in lines[0]
+    assert not (tmp_path / "x.toml").exists()
+
+
+def test_lengths_with_units_for_heights_and_walls(tmp_path, capsys):
+    path = make_extruded_dxf(tmp_path / "h.dxf")
+    a = import_room(path, ImportOptions(camera_height=3.0, wall_thickness=0.2))
+    code, _, err = run_cli(
+        ["import", path, "--camera-height", "300cm", "--wall-thickness", "20cm",
+         "-o", tmp_path / "b.toml"],
+        capsys,
+    )  # fmt: skip
+    assert code == 0, err
+    b = load_room(tmp_path / "b.toml")
+    assert b.camera_model.height == pytest.approx(a["camera_model"]["height"])
+    assert b.free_floor.area == pytest.approx(_load(a, tmp_path).free_floor.area)
+
+
+def test_length_units_feet_and_inches():
+    from occplan.model.importers import room_length
+
+    assert room_length("10ft", "mount_spacing", "mm") == pytest.approx(3048.0)
+    assert room_length("120in", "mount_spacing", "m") == pytest.approx(3.048)
+    assert room_length("3", "mount_spacing", "ft") == 3.0  # a bare number: the room's units
+    with pytest.raises(ParameterError, match="states no units"):
+        room_length("3m", "mount_spacing", "unit")

@@ -140,39 +140,49 @@ def import_room_command(
         "--occluder-layer",
         help="DXF: layer(s) of occluders and walls; repeat or comma-separate (default: all layers).",
     ),
-    wall_thickness: float | None = typer.Option(
+    wall_thickness: str | None = typer.Option(
         None,
         "--wall-thickness",
-        help="DXF: thickness of open wall lines, file units (default: 0.15 m; 1% of the plan if unitless).",
+        help="DXF: thickness of open wall lines: a length (15cm) or a bare number in the file's "
+        "units (default: 0.15 m; 1% of the plan if unitless).",
     ),
-    height: float = typer.Option(
-        1.5, "--height", help="Mesh: cut height above the mesh's lowest point, metres."
+    height: str = typer.Option(
+        "1.5",
+        "--height",
+        help="Mesh: cut height above the mesh's lowest point: a length (150cm) or metres.",
     ),
     up: str = typer.Option("auto", "--up", help="Mesh: up axis z, y or auto (y for GLB/glTF)."),
-    mount_spacing: float | None = typer.Option(
+    mount_spacing: str | None = typer.Option(
         None,
         "--mount-spacing",
-        help="Candidate mounts every S room units along the outline (default: at its corners).",
+        help="Candidate mounts every S along the outline: a length (3m, 3000mm, 10ft) or a bare "
+        "number in the room's units (default: at its corners; at most 2000 mounts).",
     ),
     fov: float = typer.Option(90.0, "--fov", help="Camera field of view, degrees."),
-    camera_height: float | None = typer.Option(
+    camera_height: str | None = typer.Option(
         None,
         "--camera-height",
-        help="Cameras' mounting height, metres: a 2.5-D room with people 1.75 m tall "
-        "(default: none, the paper's flat 2-D room).",
+        help="Cameras' mounting height: a length (3m) or metres: a 2.5-D room with people "
+        "1.75 m tall (default: none, the paper's flat 2-D room).",
     ),
-    occluder_height: float | None = typer.Option(
+    occluder_height: str | None = typer.Option(
         None,
         "--occluder-height",
-        help="With --camera-height: height, metres, of occluders the file gives none "
-        "(default: floor to ceiling).",
+        help="With --camera-height: height (a length or metres) of occluders the file gives "
+        "none (default: floor to ceiling).",
     ),
 ) -> None:
     """Import a room from a DXF floor plan, a 3-D mesh or GeoJSON and write an occplan-room/1 file."""
     check_output_file(output, "-o", ROOM_SUFFIXES)  # before reading the file
     from rich.markup import escape
 
-    from occplan.model.importers import ImportOptions, read_floor_plan, room_document, write_room
+    from occplan.model.importers import (
+        ImportOptions,
+        length_in_metres,
+        read_floor_plan,
+        room_document,
+        write_room,
+    )
 
     layers = tuple(s.strip() for v in occluder_layer or [] for s in v.split(",") if s.strip())
     opts = ImportOptions(
@@ -181,12 +191,12 @@ def import_room_command(
         outline_layer=outline_layer,
         occluder_layers=layers,
         wall_thickness=wall_thickness,
-        height=height,
+        height=length_in_metres(height, "height"),
         up=up,
         mount_spacing=mount_spacing,
         fov_deg=fov,
-        camera_height=camera_height,
-        occluder_height=occluder_height,
+        camera_height=length_in_metres(camera_height, "camera_height"),
+        occluder_height=length_in_metres(occluder_height, "occluder_height"),
     )
     plan = read_floor_plan(file, opts)
     doc = room_document(plan, opts)
@@ -206,19 +216,40 @@ def import_room_command(
         )
         if val is not None
     )
-    header = f"Imported by `occplan import {file.name} {given}`.\nEdit freely; see docs/import.md."
+    origin = (
+        "the drawing's own coordinates and units (origin and scale kept)"
+        if plan.scale == 1.0
+        else f"the drawing's coordinates times {plan.scale:g} (origin kept), in {plan.units}"
+    )
+    header = (
+        f"Imported by `occplan import {file.name} {given}`.\n"
+        f"Coordinates: {origin}.\nEdit freely; see docs/import.md."
+    )
     write_room(doc, output, header=header)
     free = plan.free_floor.area
     console.print(
         escape(
             f"wrote {output}: {plan.floor.area:.4g} {plan.units}² floor ({free:.4g} free), "
             f"{len(plan.occluders)} static occluder(s), {len(doc['mounts'])} mount(s)"
+            + _spacing_words(mount_spacing, plan.units)
         ),
         highlight=False,
         soft_wrap=True,
     )
     for note in plan.notes:
         console.print(f"  [dim]{escape(note)}[/]", highlight=False, soft_wrap=True)
+
+
+def _spacing_words(mount_spacing: str | None, units: str) -> str:
+    """' every 3000 mm (3m)', or for a bare number which unit it was read in."""
+    from occplan.model.importers import parse_length, room_length
+
+    if mount_spacing is None:
+        return ""
+    spacing = room_length(mount_spacing, "mount_spacing", units)
+    _, unit = parse_length(mount_spacing, "mount_spacing")
+    why = mount_spacing if unit else f"a bare --mount-spacing is read in the room's units, {units}"
+    return f" every {spacing:.6g} {units} ({why})"
 
 
 # ---------------------------------------------------------------------------------------------

@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import re
 import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -20,6 +21,60 @@ from shapely.geometry.polygon import orient
 from occplan.errors import InputError, ParameterError
 
 METRES_PER_UNIT = {"m": 1.0, "cm": 0.01, "mm": 0.001, "ft": 0.3048, "in": 0.0254}
+#: Most candidate mounts an import writes: the planner screens subsets of them (docs/import.md).
+MAX_MOUNTS = 2000
+_LENGTH = re.compile(r"^\s*([-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*([A-Za-z]+)\s*$")
+
+
+def parse_length(value: float | str, parameter: str) -> tuple[float, str | None]:
+    """A length option: a bare number (unit None: the option's own unit) or a number followed by
+    one of METRES_PER_UNIT's units (`3m`, `3000mm`, `300cm`, `10ft`, `120in`)."""
+    if isinstance(value, int | float):
+        return float(value), None
+    text = str(value).strip()
+    try:
+        return float(text), None
+    except ValueError:
+        pass
+    m = _LENGTH.match(text)
+    unit = m.group(2).lower() if m else None
+    if m is None or unit not in METRES_PER_UNIT:
+        raise ParameterError(
+            parameter,
+            f"{text!r} is not a length; give a number or a number with a unit "
+            f"({', '.join(METRES_PER_UNIT)}), e.g. 3m or 3000mm",
+        )
+    try:
+        return float(m.group(1)), unit
+    except ValueError:
+        raise ParameterError(parameter, f"{text!r} is not a length") from None
+
+
+def length_in_metres(value: float | str | None, parameter: str) -> float | None:
+    """A length option whose bare number is metres (heights), in metres."""
+    if value is None:
+        return None
+    v, unit = parse_length(value, parameter)
+    return v if unit is None else v * METRES_PER_UNIT[unit]
+
+
+def room_length(
+    value: float | str | None, parameter: str, units: str, bare_factor: float = 1.0
+) -> float | None:
+    """A length option whose bare number is in the drawing's units (times `bare_factor`), in the
+    room's `units`; a length with a unit on a unitless ('unit') drawing is refused."""
+    if value is None:
+        return None
+    v, unit = parse_length(value, parameter)
+    if unit is None:
+        return v * bare_factor
+    if units not in METRES_PER_UNIT:
+        raise ParameterError(
+            parameter,
+            f"the drawing states no units, so {value!r} cannot be placed on it; give a bare "
+            "number in the drawing's units, or state the drawing's units",
+        )
+    return v * METRES_PER_UNIT[unit] / METRES_PER_UNIT[units]
 
 
 @dataclass(frozen=True)
@@ -30,10 +85,11 @@ class ImportOptions:
     units: str | None = None  # units of the file's coordinates; overrides what the file states
     outline_layer: str | None = None  # DXF
     occluder_layers: tuple[str, ...] = ()  # DXF; () = every layer
-    wall_thickness: float | None = None  # DXF, in the file's units
+    wall_thickness: float | str | None = None  # DXF: file units, or a length such as "15cm"
     height: float = 1.5  # mesh: cut height above the mesh's lowest point, metres
     up: str = "auto"  # mesh: "z", "y" or "auto" (y for glTF/GLB, z otherwise)
-    mount_spacing: float | None = None  # room units; None = mounts at the outline's corners
+    # room units, or a length such as "3m"; None = mounts at the outline's corners
+    mount_spacing: float | str | None = None
     fov_deg: float = 90.0
     camera_height: float | None = None  # metres (room units if unitless); None = a 2-D room
     occluder_height: float | None = None  # metres; occluders without a height of their own
@@ -79,6 +135,8 @@ class FloorPlan:
     # the top of each occluder above the floor, in `units`, parallel to `occluders`; math.inf is a
     # wall (floor to ceiling); () = every occluder a wall
     heights: tuple[float, ...] = field(default=())
+    # room coordinates = the drawing's coordinates times `scale` (no shift: the origin is kept)
+    scale: float = 1.0
 
     def height_of(self, i: int) -> float:
         return self.heights[i] if self.heights else math.inf

@@ -22,6 +22,7 @@ from occplan.model.floor_plan import (
     clean_plan_heights,
     default_height,
     quiet_trimesh,
+    room_length,
     why,
 )
 
@@ -312,7 +313,7 @@ def read_dxf(path: Path, opts: ImportOptions) -> FloorPlan:
     chosen_walls = [walls[k] for k in chosen]
     if chosen_walls:
         if opts.wall_thickness is not None:
-            thickness = opts.wall_thickness * factor
+            thickness = room_length(opts.wall_thickness, "wall_thickness", units, factor)
         elif units in METRES_PER_UNIT:
             thickness = _DEFAULT_WALL_THICKNESS_M / METRES_PER_UNIT[units]
         else:
@@ -330,4 +331,4 @@ def read_dxf(path: Path, opts: ImportOptions) -> FloorPlan:
     notes = [f"outline: the largest closed polyline on layer {outline_layer!r}"] + notes + more
     if units == "unit" and code in (None, 0):
         notes.append("the DXF header states no units ($INSUNITS); coordinates kept as 'unit'")
-    return FloorPlan(floor, tuple(occ), units, src, "dxf", tuple(notes), tuple(tops))
+    return FloorPlan(floor, tuple(occ), units, src, "dxf", tuple(notes), tuple(tops), factor)

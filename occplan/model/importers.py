@@ -18,11 +18,15 @@ from typing import Any
 
 from occplan.errors import InputError, ParameterError
 from occplan.model.floor_plan import (
+    MAX_MOUNTS,
     METRES_PER_UNIT,
     FloorPlan,
     ImportOptions,
     check_height_options,
     clean_plan,
+    length_in_metres,
+    parse_length,
+    room_length,
 )
 from occplan.model.import_dxf import read_dxf
 from occplan.model.import_geojson import read_geojson
@@ -34,14 +38,18 @@ __all__ = [
     "DXF_SUFFIXES",
     "GEOJSON_SUFFIXES",
     "MESH_SUFFIXES",
+    "MAX_MOUNTS",
     "METRES_PER_UNIT",
     "FloorPlan",
     "ImportOptions",
     "candidate_mounts",
     "clean_plan",
     "import_room",
+    "length_in_metres",
+    "parse_length",
     "read_floor_plan",
     "room_document",
+    "room_length",
     "room_toml",
     "write_room",
 ]
@@ -64,8 +72,16 @@ def read_floor_plan(path: str | Path, options: ImportOptions | None = None) -> F
     p = Path(path)
     src = str(path)
     check_height_options(opts)
-    if opts.wall_thickness is not None and not opts.wall_thickness > 0:
-        raise ParameterError("wall_thickness", f"must be positive, got {opts.wall_thickness:g}")
+    if opts.wall_thickness is not None:
+        thick, _ = parse_length(opts.wall_thickness, "wall_thickness")
+        if not (thick > 0 and math.isfinite(thick)):
+            raise ParameterError("wall_thickness", f"must be positive, got {opts.wall_thickness}")
+    if opts.mount_spacing is not None:
+        spacing, _ = parse_length(opts.mount_spacing, "mount_spacing")
+        if not (spacing > 0 and math.isfinite(spacing)):
+            raise ParameterError(
+                "mount_spacing", f"must be a positive number, got {opts.mount_spacing!r}"
+            )
     if opts.units is not None and opts.units not in UNITS:
         raise ParameterError(
             "units", f"unknown units {opts.units!r}; use one of {', '.join(UNITS)}"

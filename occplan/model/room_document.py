@@ -18,6 +18,7 @@ from shapely.geometry.base import BaseGeometry
 from occplan.errors import InputError, ParameterError, RoomError
 from occplan.model.costs import default_prior_modes
 from occplan.model.floor_plan import (
+    MAX_MOUNTS,
     METRES_PER_UNIT,
     FloorPlan,
     ImportOptions,
@@ -25,6 +26,7 @@ from occplan.model.floor_plan import (
     check_height_options,
     in_units,
     polygons,
+    room_length,
 )
 from occplan.model.room_loader import room_from_dict
 from occplan.model.room_schema import FORMAT
@@ -116,6 +118,27 @@ def candidate_mounts(
     return out
 
 
+def check_mount_count(plan: FloorPlan, spacing: float | None) -> None:
+    """Refuse a spacing that puts more than MAX_MOUNTS candidate mounts along the outline (a
+    spacing read in the wrong units: 3 taken as 3 mm), before any mount is made."""
+    length = plan.floor.exterior.length
+    if spacing is not None:
+        n = math.ceil(length / spacing - 1e-9)
+    else:
+        n = len(plan.floor.exterior.coords) - 1  # at most one mount per corner
+    if n <= MAX_MOUNTS:
+        return
+    u = plan.units
+    least = length / MAX_MOUNTS
+    shown = f"{spacing:.4g} {u}" if spacing is not None else "none (a mount at each corner)"
+    raise ParameterError(
+        "mount_spacing",
+        f"spacing {shown} gives {n} candidate mounts along the {length:.6g} {u} outline, more "
+        f"than a planner can use ({MAX_MOUNTS}); give a spacing of at least {least:.3g} {u}"
+        + (", e.g. 3m" if u in METRES_PER_UNIT else ""),
+    )
+
+
 def room_document(plan: FloorPlan, options: ImportOptions | None = None) -> dict[str, Any]:
     """The occplan-room/1 document of a cleaned plan: mounts m1, m2, ... along the walls, the
     camera model with the options' field of view, crowd and target from the defaults in docs/import.md. Validated
@@ -124,14 +147,14 @@ def room_document(plan: FloorPlan, options: ImportOptions | None = None) -> dict
     check_height_options(opts)
     if not 0 < opts.fov_deg < 180:
         raise ParameterError("fov_deg", f"must be in (0, 180) degrees, got {opts.fov_deg:g}")
-    if opts.mount_spacing is not None and not (
-        opts.mount_spacing > 0 and math.isfinite(opts.mount_spacing)
-    ):
+    spacing = room_length(opts.mount_spacing, "mount_spacing", plan.units)
+    if spacing is not None and not (spacing > 0 and math.isfinite(spacing)):
         raise ParameterError(
             "mount_spacing", f"must be a positive number, got {opts.mount_spacing!r}"
         )
+    check_mount_count(plan, spacing)
     free = plan.free_floor
-    mounts = candidate_mounts(plan.floor, free, opts.mount_spacing)
+    mounts = candidate_mounts(plan.floor, free, spacing)
     if not mounts:
         raise InputError(f"{plan.source}: no candidate mount outside the occluders along the walls")
     metres = METRES_PER_UNIT.get(plan.units)
