@@ -13,7 +13,7 @@ from planner_fakes import FAST, EngineStandIn, FakeEvaluator
 from occplan.cli import main
 from occplan.model.room import load_room, room_from_dict
 from occplan.output import report
-from occplan.output.format import format_cost
+from occplan.output.format import format_cost, format_interval
 from occplan.output.serialise import plan_to_dict
 from occplan.planning import evaluate
 from occplan.planning.plan import plan
@@ -283,3 +283,81 @@ def test_placement_says_each_mounts_height_and_tilt_only_with_heights(feasible, 
     assert "height (m)" in section and "tilt" in section
     for mid in p.chosen.mounts:
         assert f"| {mid} | 3 | 15 |" in section
+
+
+def _long_id_room():
+    """The paper room with mount ids as an installer names them (`north-wall-c1`)."""
+    d = load_room("rooms/paper-sim.toml").to_dict()
+    new = {m["id"]: f"north-wall-{m['id']}" for m in d["mounts"]}
+    for m in d["mounts"]:
+        m["id"] = new[m["id"]]
+    d["camera_sets"] = [
+        {"id": s["id"], "mounts": [new[m] for m in s["mounts"]]} for s in d["camera_sets"]
+    ]
+    return room_from_dict(d, source="long-ids.toml")
+
+
+@pytest.fixture(scope="module")
+def long_ids():
+    return plan(_long_id_room(), 4.5, "20:60", evaluator=FakeEvaluator(), **FAST)
+
+
+@pytest.mark.parametrize("width", [120, 80])
+def test_terminal_table_never_splits_an_id_or_a_word(long_ids, width, capsys, monkeypatch):
+    """At 120 and 80 columns every mount id, prior mode and status word of the refined table is
+    printed whole (a cell wraps only after a comma or between words), and no interval is cut."""
+    from occplan.cli.app import console
+    from occplan.cli.plan_commands import _summary
+
+    monkeypatch.setattr(console, "width", width)
+    _summary(long_ids)
+    out = capsys.readouterr().out
+    tokens = re.findall(r"[\w=.-]+", out.replace(",", " "))
+    shown = [c for c in long_ids.configurations if c.refined]
+    whole = {m for c in shown for m in c.mounts} | {str(c.prior.spec) for c in shown}
+    whole |= {w for c in shown for w in c.status.value.split()}
+    for token in set(tokens):
+        broken = [w for w in whole if w != token and (w.startswith(token) or w.endswith(token))]
+        assert not [w for w in broken if len(token) > 2 and token not in whole], (token, broken)
+    for w in whole:
+        assert w in tokens, (w, out)
+    for c in shown:
+        assert format_interval(*c.worst(long_ids.confidence)[1].ci95()) in out
+    assert "…" not in out and max(len(line) for line in out.splitlines()) <= width
+
+
+def test_status_words_are_explained_once_where_they_are_shown(feasible, capsys):
+    """The terminal's table and the report's table of all configurations each carry one legend
+    line that says what every status word they show means."""
+    from occplan.cli.plan_commands import _summary
+    from occplan.output.words import STATUS_MEANING
+
+    p, out, _ = feasible
+    _summary(p)
+    terminal = re.sub(r"\s+", " ", capsys.readouterr().out)
+    md = re.sub(r"\s+", " ", (out / "report.md").read_text(encoding="utf-8"))
+    refined = {c.status for c in p.configurations if c.refined}
+    every = {c.status for c in p.configurations}
+    for text, statuses in ((terminal, refined), (md, every)):
+        for s in statuses:
+            assert text.count(f"{s.value}: {STATUS_MEANING[s]}") == 1, s
+
+
+def test_counts_and_unitless_costs_read_as_a_person_writes_them(capsys) -> None:
+    """`1 configuration`, not `1 configurations`; a room with no currency prints `6 (no currency
+    given)`, not `6 unit`; report.md writes `≤`, never the entity `&lt;=`."""
+    from occplan.cli.plan_commands import _summary
+    from occplan.output.format import plural
+
+    assert plural(1, "configuration") == "1 configuration" and plural(2, "run") == "2 runs"
+    room = load_room("rooms/paper-sim.toml")
+    assert room.costs.currency == "unit"
+    p = plan(room, 4.5, 40, evaluator=FakeEvaluator(), **FAST)
+    md = report.render_markdown(report.blocks(p))
+    _summary(p)
+    terminal = capsys.readouterr().out
+    for text in (md, terminal):
+        assert f"{format_cost(p.recommendation.cost)} (no currency given)" in text
+        assert not re.search(r"cost[ (+-]*[\d,.]+\)? unit\b", text) and "cost (unit)" not in text
+    assert "&lt;" not in md and "≤" in md
+    assert not re.search(r"\b1 (configurations|cameras|runs)\b", md + terminal)

@@ -17,7 +17,15 @@ from rich.table import Table
 
 from occplan.cli.app import app, console, err_console
 from occplan.cli.options import RoomArg, check_output_dir, check_store_path, cli_executor
-from occplan.output.format import format_cost, format_interval, format_number
+from occplan.output.format import (
+    cost_header,
+    format_cost,
+    format_interval,
+    format_money,
+    format_number,
+    plural,
+)
+from occplan.output.words import status_legend
 
 EXIT_INFEASIBLE = 3
 
@@ -43,8 +51,9 @@ def _summary(plan: Any) -> None:
         lo, hi = s.ci95()
         console.print(
             f"[bold green]Recommendation[/] for {escape(room.name)}: "
-            f"[bold]{rec.n_cameras} cameras[/] at {escape(', '.join(rec.mounts))} with "
-            f"{escape(words.prior_phrase(rec.prior.spec, u))}, cost {format_cost(rec.cost)} {escape(cur)}",
+            f"[bold]{plural(rec.n_cameras, 'camera')}[/] at {escape(', '.join(rec.mounts))} with "
+            f"{escape(words.prior_phrase(rec.prior.spec, u))}, "
+            f"cost {escape(format_money(rec.cost, cur))}",
             highlight=False,
         )
         console.print(
@@ -62,9 +71,9 @@ def _summary(plan: Any) -> None:
         if best is not None:
             _, s, ub = best.worst(plan.confidence)
             console.print(
-                f"  Best achievable: {best.n_cameras} cameras at {escape(', '.join(best.mounts))} "
+                f"  Best achievable: {plural(best.n_cameras, 'camera')} at {escape(', '.join(best.mounts))} "
                 f"with {escape(words.prior_phrase(best.prior.spec, u))}: RMSE_tr {_fmt(s.mean)} ({conf} upper {_fmt(ub)}), "
-                f"cost {format_cost(best.cost)} {escape(cur)}",
+                f"cost {escape(format_money(best.cost, cur))}",
                 highlight=False,
             )
         for advice in plan.advice:
@@ -73,9 +82,9 @@ def _summary(plan: Any) -> None:
         nb = getattr(plan.neighbours, key)
         if nb is not None and plan.chosen is not None:
             console.print(
-                f"  {what}: {escape(','.join(nb.mounts))} + {escape(str(nb.prior.spec))}: RMSE_tr "
+                f"  {what}: {escape(', '.join(nb.mounts))} + {escape(str(nb.prior.spec))}: RMSE_tr "
                 f"{_fmt(nb.worst_mean())} ({conf} upper {_fmt(nb.upper(plan.confidence))}), "
-                f"cost {format_cost(nb.cost - plan.chosen.cost, signed=True)}",
+                f"cost {escape(format_money(nb.cost - plan.chosen.cost, cur, signed=True))}",
                 highlight=False,
             )
     _refined_table(plan)
@@ -90,39 +99,51 @@ def _refined_table(plan: Any) -> None:
         box=box.SIMPLE_HEAD,
         pad_edge=False,
     )
-    t.add_column("N", justify="right")
-    t.add_column("mounts", overflow="fold")
-    t.add_column("priors", overflow="fold")
-    t.add_column(f"cost ({escape(cur)})", justify="right")
-    t.add_column("RMSE_tr (95% CI)", justify="right")
-    t.add_column(f"{conf} up", justify="right")
-    t.add_column("runs", justify="right")
-    t.add_column("status", overflow="fold")
-    shown = [c for c in plan.configurations if c.refined]
-    for c in sorted(shown, key=lambda c: (c.cost, c.worst_mean())):
+    shown = sorted(
+        (c for c in plan.configurations if c.refined), key=lambda c: (c.cost, c.worst_mean())
+    )
+    # Ids and words are never split: the mounts wrap only after a comma, the status only between
+    # its words; every other column keeps its cells whole (no_wrap).
+    longest_id = max((len(m) + 1 for c in shown for m in c.mounts), default=1)
+    longest_word = max((len(w) for c in shown for w in c.status.value.split()), default=1)
+    t.add_column("N", justify="right", no_wrap=True)
+    t.add_column("mounts", min_width=longest_id)
+    t.add_column("priors", no_wrap=True)
+    t.add_column(escape(cost_header(cur)), justify="right", no_wrap=True)
+    t.add_column("RMSE_tr", justify="right", no_wrap=True)
+    t.add_column("95% CI", justify="right", no_wrap=True)
+    t.add_column(f"{conf} up", justify="right", no_wrap=True)
+    t.add_column("runs", justify="right", no_wrap=True)
+    t.add_column("status", min_width=longest_word)
+    for c in shown:
         _, s, ub = c.worst(plan.confidence)
         lo, hi = s.ci95()
         style = "bold green" if c is plan.recommendation else None
         t.add_row(
             str(c.n_cameras),
-            escape(",".join(c.mounts)),
+            escape(", ".join(c.mounts)),
             escape(str(c.prior.spec)),
             format_cost(c.cost),
-            f"{_fmt(s.mean)} ({_interval(lo, hi)})",
+            _fmt(s.mean),
+            _interval(lo, hi),
             _fmt(ub),
             str(s.runs),
             escape(c.status.value),
             style=style,
         )
+    if console.width < 100:
+        t.padding = (0, 0)  # a narrow terminal: one space between columns, not three
     console.print(t)
+    if shown:
+        legend = status_legend(c.status for c in shown)
+        console.print(f"[dim]status: {escape(legend)}[/]", highlight=False)
     total = len(plan.configurations)
     screened = sum(bool(c.screen) for c in plan.configurations)
     dropped = sum(c.status.dropped for c in plan.configurations)
     console.print(
-        f"[dim]{total} configurations, {screened} screened, {dropped} dropped by confidence "
-        f"interval, "
-        f"{len(shown)} refined; {plan.runs_computed} runs simulated, {plan.runs_cached} from the "
-        f"store; {plan.seconds:.1f} s[/]",
+        f"[dim]{plural(total, 'configuration')}, {screened} screened, {dropped} dropped by "
+        f"confidence interval, {len(shown)} refined; {plural(plan.runs_computed, 'run')} "
+        f"simulated, {plan.runs_cached} from the store; {plan.seconds:.1f} s[/]",
         highlight=False,
     )
 

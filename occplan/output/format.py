@@ -5,7 +5,20 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["INTERVAL_DASH", "format_cost", "format_interval", "format_number"]
+__all__ = [
+    "INTERVAL_DASH",
+    "NO_CURRENCY",
+    "cost_header",
+    "format_cost",
+    "format_interval",
+    "format_money",
+    "format_number",
+    "plural",
+]
+
+#: What a room's costs say when they give no currency (`costs.currency` absent or "unit").
+NO_CURRENCY = "(no currency given)"
+_UNITLESS = {"", "unit", "units"}
 
 #: Between the bounds of an interval, in every face: an en dash (`2.07–2.67`).
 INTERVAL_DASH = "\u2013"
@@ -53,3 +66,19 @@ def format_cost(x: float, signed: bool = False) -> str:
     if abs(x) >= 1000:
         return f"{x:{sign},.2f}".rstrip("0").rstrip(".")
     return f"{x:{sign}.4g}"
+
+
+def format_money(x: float, currency: str, signed: bool = False) -> str:
+    """A cost with its currency, `65,250 EUR`; a room without a currency: `6 (no currency given)`."""
+    unit = NO_CURRENCY if currency.strip().lower() in _UNITLESS else currency
+    return f"{format_cost(x, signed)} {unit}"
+
+
+def cost_header(currency: str) -> str:
+    """A table's cost column heading: `cost (EUR)`, or `cost` when the room gives no currency."""
+    return "cost" if currency.strip().lower() in _UNITLESS else f"cost ({currency})"
+
+
+def plural(n: int, noun: str, nouns: str | None = None) -> str:
+    """`1 configuration`, `2 configurations` (`nouns` for an irregular plural)."""
+    return f"{n} {noun if n == 1 else (nouns or noun + 's')}"

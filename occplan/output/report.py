@@ -18,9 +18,16 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from occplan.output.format import format_cost, format_interval, format_number
+from occplan.output.format import (
+    cost_header,
+    format_cost,
+    format_interval,
+    format_money,
+    format_number,
+    plural,
+)
 from occplan.output.serialise import placement_rows, plan_json
-from occplan.output.words import API_WORDING, Wording
+from occplan.output.words import API_WORDING, Wording, status_legend
 from occplan.planning.configuration import Configuration
 from occplan.planning.plan import Plan
 
@@ -75,7 +82,7 @@ def _ci(c: Configuration, plan: Plan) -> tuple[str, str, str, str]:
 
 
 def _money(x: float, plan: Plan) -> str:
-    return f"{format_cost(x)} {plan.room.costs.currency}"
+    return format_money(x, plan.room.costs.currency)
 
 
 def _title(plan: Plan, wording: Wording) -> list[Block]:
@@ -112,7 +119,7 @@ def _recommendation(plan: Plan, wording: Wording) -> list[Block]:
         mean, ci, ub, runs = _ci(rec, plan)
         out += [
             Para(
-                f"Install {rec.n_cameras} cameras at mounts {', '.join(rec.mounts)}, with "
+                f"Install {plural(rec.n_cameras, 'camera')} at mounts {', '.join(rec.mounts)}, with "
                 f"{wording.prior_phrase(rec.prior.spec, u)}. Total cost {_money(rec.cost, plan)} "
                 f"(cameras {_money(rec.cameras.camera_cost, plan)}, priors "
                 f"{_money(rec.prior.cost(rec.n_cameras), plan)}).",
@@ -137,7 +144,7 @@ def _recommendation(plan: Plan, wording: Wording) -> list[Block]:
             mean, ci, ub, runs = _ci(best, plan)
             out.append(
                 Para(
-                    f"Best achievable: {best.n_cameras} cameras at {', '.join(best.mounts)} with "
+                    f"Best achievable: {plural(best.n_cameras, 'camera')} at {', '.join(best.mounts)} with "
                     f"{wording.prior_phrase(best.prior.spec, u)}, RMSE_tr {mean} {u} (95% CI {ci}; {conf} upper "
                     f"bound {ub}), cost {_money(best.cost, plan)}."
                 )
@@ -166,11 +173,8 @@ def _neighbours(plan: Plan, wording: Wording) -> list[Block]:
                 rows.append((what, "not possible", "", "", "", ""))
                 continue
             mean, ci, ub, _ = _ci(nb, plan)
-            verdict = (
-                "meets"
-                if ub != "n/a" and nb.upper(plan.confidence) <= plan.target_rmse
-                else "misses"
-            )
+            meets = ub != "n/a" and nb.upper(plan.confidence) <= plan.target_rmse
+            verdict = "meets" if meets else "misses"
             rows.append(
                 (
                     what,
@@ -186,7 +190,7 @@ def _neighbours(plan: Plan, wording: Wording) -> list[Block]:
                 (
                     "change",
                     "configuration",
-                    f"cost change ({room.costs.currency})",
+                    cost_header(room.costs.currency) + " change",
                     "RMSE_tr",
                     f"{conf} upper",
                     "target",
@@ -259,7 +263,7 @@ def _tradeoffs(plan: Plan, wording: Wording) -> list[Block]:
     )
     out.append(Heading("Pareto front", 3))
     out.append(
-        Table(("N", "mounts", "priors", f"cost ({room.costs.currency})", "RMSE_tr", "stage"), rows)
+        Table(("N", "mounts", "priors", cost_header(room.costs.currency), "RMSE_tr", "stage"), rows)
     )
     return out
 
@@ -276,7 +280,7 @@ def _required(plan: Plan, wording: Wording) -> list[Block]:
         elif r.no_priors_needed:
             need = "no priors needed"
         else:
-            need = f"RMSE_occ <= {format_number(r.rmse_occ_needed)} {u}"
+            need = f"RMSE_occ ≤ {format_number(r.rmse_occ_needed)} {u}"
         rows.append((str(r.n_cameras), ",".join(r.mounts), need))
     out.append(Table(("N", "mounts", "needed"), tuple(rows)))
     out.append(
@@ -396,24 +400,11 @@ def _configurations(plan: Plan, wording: Wording) -> list[Block]:
                 c.status.value,
             )
         )
-    out.append(
-        Table(
-            (
-                "N",
-                "mounts",
-                "camera set",
-                "priors",
-                "cost",
-                "RMSE_tr",
-                "95% CI",
-                f"{conf} upper",
-                "runs",
-                "predicted",
-                "status",
-            ),
-            tuple(rows),
-        )
-    )
+    legend = status_legend(c.status for c in plan.configurations)
+    cost, upper = cost_header(plan.room.costs.currency), f"{conf} upper"
+    header = ("N", "mounts", "camera set", "priors", cost, "RMSE_tr", "95% CI", upper, "runs")
+    out.append(Table((*header, "predicted", "status"), tuple(rows)))
+    out.append(Para(f"Status: {legend}."))
     return out
 
 

@@ -10,12 +10,15 @@ for the report, the plan's JSON and the terminal alike.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from occplan.planning.configuration import Configuration
 from occplan.planning.plan import Plan
+from occplan.planning.status import Status
 from occplan.planning.tradeoffs import Advice, Need
 from occplan.prior_spec import PriorMode, PriorSpec
 
-__all__ = ["API_WORDING", "Wording"]
+__all__ = ["API_WORDING", "STATUS_MEANING", "Wording", "status_legend"]
 
 
 class Wording:
@@ -73,3 +76,28 @@ class Wording:
 
 
 API_WORDING = Wording()
+
+
+#: What each status word means to a reader, one phrase per `Status` (the report and the terminal
+#: print a legend of the words a table shows).
+STATUS_MEANING: dict[Status, str] = {
+    Status.PENDING: "not yet simulated",
+    Status.SCREENED: "simulated briefly, not yet judged",
+    Status.NOT_SCREENED: "not simulated: decided without it (by the extreme prior modes, a better camera set, or cost)",
+    Status.INFEASIBLE: "dropped at screening: its lower confidence bound is above the target",
+    Status.DOMINATED: "dropped: another configuration costs no more and is better",
+    Status.FINALIST: "passed screening, waiting to be refined",
+    Status.REFINED: "simulated at full fidelity",
+    Status.NOT_REFINED: "passed screening, not refined: it costs more than the recommendation",
+    Status.MEETS_TARGET: "its upper confidence bound meets the target",
+    Status.MISSES_TARGET: "its upper confidence bound is above the target",
+    Status.RECOMMENDED: "the cheapest configuration that meets the target",
+    Status.BEST_ACHIEVABLE: "nothing meets the target; this one comes closest",
+    Status.SENSITIVITY: "the recommendation simulated at another crowd size",
+}
+
+
+def status_legend(shown: Iterable[Status]) -> str:
+    """One line explaining the status words a table shows, in the enum's order."""
+    present = set(shown)
+    return "; ".join(f"{s.value}: {STATUS_MEANING[s]}" for s in Status if s in present)
