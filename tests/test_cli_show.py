@@ -240,3 +240,23 @@ def test_regions_give_each_camera_its_height_and_tilt_only_with_heights(capsys) 
     assert "camera_heights" not in json.loads(out)
     code, out, _ = run(capsys, "regions", str(ROOMS / "paper-sim.toml"))
     assert "camera heights" not in out
+
+
+def test_simulate_and_track_plots_put_every_line_style_in_the_legend(monkeypatch) -> None:
+    """The plots of `occplan simulate --plot` and `occplan track --plot` name every style they
+    draw (the dotted field-of-view edges and the grey unused mounts too) and give units."""
+    from matplotlib.figure import Figure as MplFigure
+
+    saved: list = []
+    monkeypatch.setattr(MplFigure, "savefig", lambda fig, *a, **k: saved.append(fig))
+    common = ["rooms/paper-sim.toml", "--cameras", "c1,c3", "--occluders", "3", "--steps", "20"]
+    assert main(["simulate", *common, "--plot", "s.png"]) in (0, None)
+    track = ["--prior", "none", "--particles", "50", "--runs", "1", "--plot", "t.png"]
+    assert main(["track", *common, *track]) in (0, None)
+    assert len(saved) == 2
+    for fig in saved:
+        ax = fig.axes[0]
+        labels = [t.get_text() for t in ax.get_legend().texts]
+        assert {"unused mount", "field-of-view edge", "camera + FOV"} <= set(labels), labels
+        assert "static occluder" in labels
+        assert "M = 3 people" in ax.get_title() and "unit" in ax.get_title()

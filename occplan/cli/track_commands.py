@@ -115,24 +115,21 @@ def _finite(v: float) -> float | None:
 
 
 def _plot_run(room: Any, detail: Any, path: Path) -> None:
-    from matplotlib.figure import Figure
-
-    from occplan.output.plot import draw_plan
+    from occplan.output.plot import save_trace_figure, trace_figure, trace_legend
 
     trace, est = detail.trace, detail.track.estimates
-    fig = Figure(figsize=(8.0, 6.2), dpi=150)
-    ax = fig.add_axes((0.02, 0.03, 0.70, 0.90))
-    draw_plan(ax, room, detail.cameras, show_regions=False, show_legend=False)
+    fig, ax = trace_figure(room, detail.cameras)
     x = trace.object_positions
     ax.plot(x[:, 0], x[:, 1], lw=0.8, color="#c62828", zorder=7, label="true path")
     ax.plot(est[:, 0], est[:, 1], lw=0.8, color="#1565c0", alpha=0.85, zorder=8, label="estimate")
     unseen = ~trace.seen.any(axis=1) if trace.n_cameras else np.ones(len(x), bool)
     if unseen.any():
         ax.scatter(*x[unseen].T, s=5, color="black", zorder=9, label="unseen by every camera")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8)
+    trace_legend(ax, detail.cameras)
     r = detail.result
     ax.set_title(
-        f"{room.name}\nprior {detail.priors.spec}, RMSE_tr {r.rmse_tr:.2f}, {trace.steps} steps (run 0)",
+        f"{room.name}\nprior {detail.priors.spec}, M = {trace.n_occluders} people: "
+        f"RMSE_tr {r.rmse_tr:.2f} {room.units} over {trace.steps} time steps (run 0)",
         fontsize=9,
     )
-    fig.savefig(path, dpi=150)
+    save_trace_figure(fig, path)

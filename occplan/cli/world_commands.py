@@ -192,17 +192,14 @@ def priors(
 
 
 def _plan_axes(room, cams):
-    from matplotlib.figure import Figure
+    from occplan.output.plot import trace_figure
 
-    from occplan.output.plot import draw_plan
-
-    fig = Figure(figsize=(7.5, 6.0), layout="constrained")
-    ax = fig.add_subplot()
-    draw_plan(ax, room, cams, show_regions=False, show_legend=False)
-    return fig, ax
+    return trace_figure(room, cams)
 
 
 def _plot_trajectories(room, cams, trace, path: Path) -> None:
+    from occplan.output.plot import save_trace_figure, trace_legend
+
     fig, ax = _plan_axes(room, cams)
     occ = trace.occluder_positions
     for k in range(trace.n_occluders):
@@ -213,9 +210,13 @@ def _plot_trajectories(room, cams, trace, path: Path) -> None:
     if unseen.any():
         ax.scatter(*x[unseen].T, s=4, color="black", zorder=8, label="unseen by every camera")
     ax.plot([], [], lw=0.8, color="#7e57c2", label=f"people (M = {trace.n_occluders})")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8)
-    ax.set_title(f"{room.name}: {trace.steps} steps, seed {trace.seed}", fontsize=9)
-    fig.savefig(path, dpi=150)
+    trace_legend(ax, cams)
+    ax.set_title(
+        f"{room.name}\n{trace.steps} time steps, M = {trace.n_occluders} people, seed "
+        f"{trace.seed} (lengths in {room.units})",
+        fontsize=9,
+    )
+    save_trace_figure(fig, path)
 
 
 def _animate(room, cams, trace, path: Path, frames: int) -> None:

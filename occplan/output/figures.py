@@ -22,10 +22,11 @@ import shapely
 from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap, LogNorm
 from matplotlib.figure import Figure
-from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter, ScalarFormatter
 
 from occplan.model.camera import Cameras
 from occplan.model.visibility import VisibilityMap
+from occplan.output.format import cost_header
 from occplan.planning import placement
 from occplan.planning.plan import Configuration, Plan
 from occplan.prior_spec import PriorMode, PriorSpec
@@ -243,7 +244,7 @@ def pareto_figure(plan: Plan) -> Figure:
             zorder=4,
         )
     ax.axhline(plan.target_rmse, color="black", ls="dashed", lw=1, label="target")
-    ax.set_xlabel(f"cost ({plan.room.costs.currency})")
+    ax.set_xlabel(cost_header(plan.room.costs.currency))
     ax.set_ylabel(f"RMSE_tr ({plan.room.units})")
     _log_y(ax)
     ax.set_title("Cost vs tracking error (filled: refined runs)")
@@ -315,14 +316,27 @@ def error_map_figure(plan: Plan, n_grid: int = 2500) -> Figure:
         )
         cb = fig.colorbar(sc, ax=ax, shrink=0.8)
         cb.set_label(f"predicted error ({plan.room.units})")
+        _plain_log_ticks(cb.ax.yaxis, err.max() / max(err.min(), 1e-3))
         for m in mounts:
             ax.plot(*m.position, marker="o", color="tab:red", ms=7, zorder=5)
         ax.set_title(
-            f"Predicted error map (information bound), M = {plan.design_occluders}: "
-            f"RMS {model.predicted_rmse(range(len(mounts))):.3g}"
+            f"Predicted error map (information bound)\nM = {plan.design_occluders} people: "
+            f"RMS {model.predicted_rmse(range(len(mounts))):.3g} {plan.room.units}"
         )
     fig.tight_layout()
     return fig
+
+
+def _plain_log_ticks(axis, span: float) -> None:
+    """A log colour scale's ticks as plain numbers (3, not 3 x 10^0): within one decade every
+    tick is labelled, over a wider range the 1-2-5 ticks only."""
+    plain = FuncFormatter(lambda v, _: f"{v:.3g}")
+    axis.set_major_formatter(plain)
+    if span < 10:
+        axis.set_minor_formatter(plain)
+    else:
+        lead = FuncFormatter(lambda v, _: f"{v:.3g}" if f"{v:.1e}"[0] in "125" else "")
+        axis.set_minor_formatter(lead)
 
 
 def _data_per_inch(ax, fig) -> float:

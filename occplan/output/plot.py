@@ -156,6 +156,38 @@ def plan_figure(
     return fig
 
 
+def trace_figure(room: Room, cameras: Cameras | None) -> tuple[Figure, Axes]:
+    """A figure for a path drawn over the plan (the simulate and track commands): the plan
+    without coverage shading, sized to the room; finish it with `trace_legend` and save it with
+    `save_trace_figure`."""
+    fig = Figure(figsize=(7.0, 5.6), dpi=150, layout="constrained")
+    ax = fig.add_subplot()
+    draw_plan(ax, room, cameras, show_regions=False, show_legend=True)
+    return fig, ax
+
+
+def trace_legend(ax: Axes, cameras: Cameras | None) -> None:
+    """One legend beside the plan: the lines drawn over it (labelled artists) first, then every
+    style of the plan itself (static occluder, unused mounts, cameras, their dotted FOV edges)."""
+    handles, labels = ax.get_legend_handles_labels()
+    plan = ax.get_legend()
+    if plan is not None:
+        handles += list(plan.legend_handles)
+        labels += [t.get_text() for t in plan.texts]
+        plan.remove()
+    if cameras is not None and 0 < len(cameras) <= 8:  # draw_plan's default: rays up to 8
+        handles.append(Line2D([], [], ls=":", lw=0.9, color="#783f04"))
+        labels.append("field-of-view edge")
+    ax.legend(
+        handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8
+    )
+
+
+def save_trace_figure(fig: Figure, path) -> None:
+    """Saved without the empty margin around the plan and its legend."""
+    fig.savefig(path, dpi=150, bbox_inches="tight", pad_inches=0.08)
+
+
 def coverage_label(count: int, max_count_class: int) -> str:
     if count >= max_count_class:
         return f"seen by {max_count_class}+"
