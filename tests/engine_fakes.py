@@ -90,3 +90,20 @@ def small_sweep(room, **kw) -> Sweep:
     )
     args.update(kw)
     return Sweep(**args)
+
+
+def store_config(**overrides) -> dict:
+    """A minimal stored run config (the fields the results store indexes), for store-level tests."""
+    cfg = {
+        "room_hash": "ab" * 32,
+        "cameras": ["c1"],
+        "prior": "none",
+        "n_occluders": 1,
+        "steps": 1,
+        "particles": 1,
+        "resampler": "systematic",
+        "seed": 1,
+        "run": 0,
+        "model_version": "1",
+    }
+    return {**cfg, **overrides}

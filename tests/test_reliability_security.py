@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from engine_fakes import store_config
 
 import occplan
 from occplan.cli import main
@@ -149,18 +150,7 @@ def test_a_store_row_holding_a_pickle_is_an_error_never_unpickled(tmp_path, caps
 
     path = tmp_path / "r.sqlite"
     marker = tmp_path / "PWNED"
-    cfg = {
-        "room_hash": "ab" * 32,
-        "cameras": ["c1"],
-        "prior": "none",
-        "n_occluders": 1,
-        "steps": 1,
-        "particles": 1,
-        "resampler": "systematic",
-        "seed": 1,
-        "run": 0,
-        "model_version": "1",
-    }
+    cfg = store_config()
     with ResultStore(path) as s:
         s.put("k1", cfg, {"rmse_tr": 1.0})
     db = sqlite3.connect(path)

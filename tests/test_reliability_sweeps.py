@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from engine_fakes import FakeResult, comparable, fake_run, small_sweep
+from engine_fakes import FakeResult, comparable, fake_run, small_sweep, store_config
 
 from occplan.cli import main
 from occplan.engine.store import ResultStore
@@ -268,18 +268,7 @@ def test_two_sweeps_into_one_store_at_once_lose_nothing(room, reference, tmp_pat
 
 
 def _good_store(path: Path, n: int = 300) -> bytes:
-    cfg = {
-        "room_hash": "ab" * 32,
-        "cameras": ["c1"],
-        "prior": "none",
-        "n_occluders": 1,
-        "steps": 1,
-        "particles": 1,
-        "resampler": "systematic",
-        "seed": 1,
-        "run": 0,
-        "model_version": "1",
-    }
+    cfg = store_config()
     with ResultStore(path) as s:
         for i in range(n):
             s.put(f"k{i}", {**cfg, "run": i}, {"rmse_tr": float(i), "pad": "x" * 500})

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from engine_fakes import store_config
 
 from occplan.engine.store import ResultStore
 from occplan.errors import InputError
@@ -233,18 +234,7 @@ def test_two_hundred_kills_inside_and_outside_checkpoints_keep_every_row(tmp_pat
 
 def _checkpoint_cut_short(folder: Path, n_rows: int = 200) -> tuple[bytes, bytes, bytes]:
     """(main file before the checkpoint, the -wal, main file after it) of a real store."""
-    cfg = {
-        "room_hash": "ab" * 32,
-        "cameras": ["c1"],
-        "prior": "none",
-        "n_occluders": 1,
-        "steps": 1,
-        "particles": 1,
-        "resampler": "systematic",
-        "seed": 1,
-        "run": 0,
-        "model_version": "1",
-    }
+    cfg = store_config()
     path = folder / "source.sqlite"
     store = ResultStore(path)
     store._db.execute("PRAGMA wal_autocheckpoint=0")
