@@ -121,8 +121,8 @@ def _recommendation(plan: Plan, wording: Wording) -> list[Block]:
             Para(
                 f"Install {plural(rec.n_cameras, 'camera')} at mounts {', '.join(rec.mounts)}, with "
                 f"{wording.prior_phrase(rec.prior.spec, u)}. Total cost {_money(rec.cost, plan)} "
-                f"(cameras {_money(rec.cameras.camera_cost, plan)}, priors "
-                f"{_money(rec.prior.cost(rec.n_cameras), plan)}).",
+                f"(cameras {format_cost(rec.cameras.camera_cost)}, priors "
+                f"{format_cost(rec.prior.cost(rec.n_cameras))}).",
                 "rec",
             ),
             Para(
