@@ -18,6 +18,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from occplan.model.costs import Costs
+from occplan.model.requirements import Requirements, Zone
 
 FORMAT = "occplan-room/1"
 UNITS = ("m", "cm", "mm", "ft", "in", "unit")
@@ -39,6 +40,9 @@ class CameraModel:
     height: float | None = None  # camera above the floor
     tilt_deg: float = 0.0  # optical axis below horizontal
     image_height_px: float | None = None  # None: 9/16 of image_width_px
+    # The catalogue (issue 14): the entry's id and what to buy; "" for the room's default model.
+    model_id: str = ""
+    name: str = ""
 
     @property
     def focal_px(self) -> float:
@@ -58,13 +62,35 @@ class CameraModel:
 
 
 @dataclass(frozen=True)
+class MountOption:
+    """One way to fit a mount (issue 14): a catalogue model (with this option's height) and an aim.
+    `label` names it inside the mount (e.g. ``wide-1080p/h3/90``)."""
+
+    label: str
+    heading: float
+    model: CameraModel
+
+
+@dataclass(frozen=True)
 class Mount:
-    """A candidate camera position: where it is, where it looks (radians, CCW from +x) and its model."""
+    """A candidate camera position: where it is, where it looks (radians, CCW from +x) and its model.
+
+    `options`: the (model x aim x height) choices the file lists for this mount (issue 14); empty
+    when the mount has one fixed fit (its `heading` and `model`, which are also its first option's).
+    `site`: for a mount that stands for one option of a physical mount (`occplan.model.options`),
+    the physical mount's id; "" for a physical mount."""
 
     id: str
     position: tuple[float, float]
     heading: float
     model: CameraModel
+    options: tuple[MountOption, ...] = ()
+    site: str = ""
+
+    @property
+    def site_id(self) -> str:
+        """The physical mount this camera hangs on (its own id unless it stands for an option)."""
+        return self.site or self.id
 
 
 @dataclass(frozen=True)
@@ -105,6 +131,17 @@ class TargetMotion:
 
 VISIBLE_SHARE = 2.0 / 3.0  # default visible_height / height: head and shoulders must be seen
 _OPTIONAL_KEYS = ("height", "image_height_px", "visible_height")  # None = absent from the file
+_EMPTY_KEYS = ("model_id", "name")  # "" = absent from the file
+
+
+@dataclass(frozen=True)
+class DrawingFrame:
+    """Where the room sits in the drawing it was imported from (issue 15): room = (drawing -
+    origin) x scale, in the drawing's `units`. The exports undo it so they lie over the drawing."""
+
+    units: str
+    origin: tuple[float, float] = (0.0, 0.0)
+    scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -123,6 +160,12 @@ class Room:
     units: str = "unit"
     time_step_s: float = 1.0
     source: str = "<dict>"
+    # Issue 14: the camera catalogue, requirements and zones; issue 15: north and the drawing.
+    camera_models: tuple[CameraModel, ...] = ()
+    requirements: Requirements = Requirements()
+    zones: tuple[Zone, ...] = ()
+    north_deg: float | None = None  # direction of north, degrees CCW from +x (None: not given)
+    drawing: DrawingFrame | None = None
 
     def __hash__(self) -> int:  # geometry is not hashable by value; the content hash is
         return hash(self.content_hash)
@@ -204,7 +247,11 @@ class Room:
         def present(d: dict[str, Any]) -> dict[str, Any]:
             """The keys a file states: the optional height keys only when given (2-D rooms keep
             their dict, and so their content hash)."""
-            out = {k: v for k, v in d.items() if not (k in _OPTIONAL_KEYS and v is None)}
+            out = {
+                k: v
+                for k, v in d.items()
+                if not (k in _OPTIONAL_KEYS and v is None) and not (k in _EMPTY_KEYS and v == "")
+            }
             if out.get("tilt_deg", None) == 0.0:
                 del out["tilt_deg"]
             return out
