@@ -29,40 +29,56 @@ factors' Gaussian tails, docs/tracker.md) and is dropped for the whole cloud.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from occplan.tracking.erf import ERF_CLIP, FASTMATH, erf_sum_parts
+from occplan.tracking.occlusion_kernels import (
+    COS,
+    CX,
+    CY,
+    FOCAL,
+    PDET,
+    SIN,
+    SPOS,
+    SREAD,
+    STHETA,
+    THI,
+    TLO,
+    PriorTables,
+    _q_row_exact,
+    _q_row_fast,
+    occlusion_probability_all,
+    prior_tables,
+)
+
+__all__ = [
+    "CX",
+    "CY",
+    "COS",
+    "SIN",
+    "FOCAL",
+    "SPOS",
+    "STHETA",
+    "SREAD",
+    "PDET",
+    "TLO",
+    "THI",
+    "LOG_2PI",
+    "ZCUT",
+    "PriorTables",
+    "active_occluders",
+    "log_detect_seen",
+    "log_measurement",
+    "log_pattern_gaussian",
+    "log_pattern_none",
+    "log_pattern_perfect",
+    "occlusion_probability_all",
+    "prior_tables",
+]
 
 ZCUT = 8.5  # Gaussian tail of a skipped occluder: Φ̄(8.5) ≈ 1e-17
 LOG_2PI = math.log(2.0 * math.pi)
-
-# Camera table columns (one row per camera): see `camera_table` in occplan.tracking.likelihood.
-# TLO, THI: the part [t_lo, t_hi] of each sight line c + t (x - c) the people can block (issue 13).
-CX, CY, COS, SIN, FOCAL, SPOS, STHETA, SREAD, PDET, TLO, THI = range(11)
-
-
-class PriorTables(NamedTuple):
-    """The active occluder priors as the q rows read them (`prior_tables`): isotropic priors
-    (Σ = σ² I) first, then general ones. Per camera i and prior m: μ_m - c_i (`*_dmx`, `*_dmy`,
-    (N, A)); general priors also adj(Σ_m)(μ_m - c_i) in the eigenframe, λ_maj v⊥·w (`gen_w0`)
-    and λ_min v·w (`gen_w1`), w = μ_m - c_i; per prior the major axis v (`vx`, `vy`), the
-    eigenvalues (`lmin`, `lmaj`) and 1/sqrt(det Σ) (`isd`); isotropic ones k = 1/sqrt(2 σ²)."""
-
-    iso_dmx: np.ndarray
-    iso_dmy: np.ndarray
-    iso_k: np.ndarray
-    gen_dmx: np.ndarray
-    gen_dmy: np.ndarray
-    gen_w0: np.ndarray
-    gen_w1: np.ndarray
-    vx: np.ndarray
-    vy: np.ndarray
-    lmin: np.ndarray
-    lmaj: np.ndarray
-    isd: np.ndarray
 
 
 @njit(cache=True)
@@ -73,182 +89,6 @@ def log_detect_seen(seen, cams):
         if seen[i]:
             out += math.log(cams[i, PDET]) if cams[i, PDET] > 0.0 else -np.inf
     return out
-
-
-# --- q_s^m(x) for one (particle, camera) pair and all (active) occluders ----------------------
-# The fast row first screens, branch-free, the terms that are exactly 0 with erf_fast (across
-# factor: both arguments beyond ±ERF_CLIP with opposite signs; along factor: the conditional mean
-# more than ERF_CLIP standard deviations before lo or beyond hi), copies the others into contiguous
-# buffers and evaluates those in a vectorised loop: the same result as evaluating every term.
-# Isotropic priors (Σ = σ² I, the Kalman filter's) need no square root per term.
-
-
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _q_row_fast(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf):
-    # No array views in here: each view costs reference-count traffic per call.
-    iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
-    gen_dmx, gen_dmy, gen_w0, gen_w1 = tab.gen_dmx, tab.gen_dmy, tab.gen_w0, tab.gen_w1
-    vx, vy, lmin, lmaj, isd = tab.vx, tab.vy, tab.lmin, tab.lmaj, tab.isd
-    n_iso = iso_k.shape[0]
-    n_gen = isd.shape[0]
-    if not add:
-        for m in range(out.shape[1]):
-            out[o, m] = 0.0
-    clip = ERF_CLIP
-    # isotropic: across args k(D/2 ∓ b), along args k (a - lo) and k (hi - a)
-    n = 0
-    for m in range(n_iso):
-        dx = iso_dmx[i, m]
-        dy = iso_dmy[i, m]
-        b = ex * dy - ey * dx
-        a = ex * dx + ey * dy
-        k = iso_k[m]
-        al = a - lo
-        ah = hi - a
-        keep = (k * (abs(b) - half_d) < clip) and (k * al > -clip) and (k * ah > -clip)
-        buf[0, n] = b
-        buf[1, n] = al
-        buf[2, n] = k
-        buf[4, n] = ah
-        ibuf[n] = m
-        if keep:
-            n += 1
-    for j in range(n):
-        k = buf[2, j]
-        b = buf[0, j]
-        na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
-        nc, dc = erf_sum_parts(k * buf[4, j], k * buf[1, j])
-        buf[3, j] = 0.25 * (na * nc) / (da * dc)
-    for j in range(n):
-        out[o, ibuf[j]] += buf[3, j]
-    # general Σ: conditional along-ray mean e·adj(Σ)(μ-c) / Var b, screened without square roots
-    n = 0
-    c2 = 2.0 * clip * clip
-    for m in range(n_gen):
-        dx = gen_dmx[i, m]
-        dy = gen_dmy[i, m]
-        b = ex * dy - ey * dx
-        e1 = ex * vx[m] + ey * vy[m]  # e·v
-        e0 = ey * vx[m] - ex * vy[m]  # e·v⊥
-        sbb = lmaj[m] * e0 * e0 + lmin[m] * e1 * e1
-        ew = (e0 * gen_w0[i, m] + e1 * gen_w1[i, m]) * isd[m]  # = E sqrt(2 Var b)
-        cw = hi * sbb * isd[m] - ew  # = (hi - E) sqrt(2 Var b) / sqrt(2 Var(a|b))
-        ew = ew - lo * sbb * isd[m]  # = (E - lo) sqrt(2 Var b), likewise
-        d = abs(b) - half_d
-        lim = c2 * sbb
-        keep = (d < 0.0 or d * d < lim) and (ew > 0.0 or ew * ew < lim)
-        keep = keep and (cw > 0.0 or cw * cw < lim)
-        buf[0, n] = b
-        buf[1, n] = ew
-        buf[2, n] = sbb
-        buf[4, n] = cw
-        ibuf[n] = m
-        if keep:
-            n += 1
-    for j in range(n):
-        k = 1.0 / math.sqrt(2.0 * buf[2, j])
-        b = buf[0, j]
-        na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
-        nc, dc = erf_sum_parts(k * buf[4, j], k * buf[1, j])
-        buf[3, j] = 0.25 * (na * nc) / (da * dc)
-    for j in range(n):
-        out[o, n_iso + ibuf[j]] += buf[3, j]
-
-
-@njit(cache=True, error_model="numpy", _nrt=False)
-def _q_row_exact(ex, ey, lo, hi, i, tab, half_d, out, o, add):
-    """Every term with math.erf, general formula (isotropic priors included)."""
-    iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
-    gen_dmx, gen_dmy, gen_w0, gen_w1 = tab.gen_dmx, tab.gen_dmy, tab.gen_w0, tab.gen_w1
-    vx, vy, lmin, lmaj, isd = tab.vx, tab.vy, tab.lmin, tab.lmaj, tab.isd
-    n_iso = iso_k.shape[0]
-    if not add:
-        for m in range(out.shape[1]):
-            out[o, m] = 0.0
-    for m in range(n_iso):
-        b = ex * iso_dmy[i, m] - ey * iso_dmx[i, m]
-        a = ex * iso_dmx[i, m] + ey * iso_dmy[i, m]
-        k = iso_k[m]
-        across = math.erf(k * (half_d - b)) + math.erf(k * (half_d + b))
-        along = math.erf(k * (hi - a)) + math.erf(k * (a - lo))
-        out[o, m] += 0.25 * across * along
-    for m in range(isd.shape[0]):
-        b = ex * gen_dmy[i, m] - ey * gen_dmx[i, m]
-        e1 = ex * vx[m] + ey * vy[m]
-        e0 = ey * vx[m] - ex * vy[m]
-        sbb = lmaj[m] * e0 * e0 + lmin[m] * e1 * e1
-        k = 1.0 / math.sqrt(2.0 * sbb)
-        e_ = (e0 * gen_w0[i, m] + e1 * gen_w1[i, m]) * isd[m] * k  # E[a|b=0] / sqrt(2 Var(a|b))
-        c_ = hi * sbb * isd[m] * k - e_
-        across = math.erf(k * (half_d - b)) + math.erf(k * (half_d + b))
-        along = math.erf(c_) + math.erf(e_ - lo * sbb * isd[m] * k)
-        out[o, n_iso + m] += 0.25 * across * along
-
-
-# --- Prior tables -----------------------------------------------------------------------------
-
-
-@njit(cache=True)
-def prior_tables(cams, means, lam, major, iso, active):
-    """Tables of the active occluders for the q rows: isotropic ones first, then general ones.
-
-    Returns (tables, order): `PriorTables` of the Ai isotropic and Ag general priors, and order
-    (Ai + Ag,) = the occluder index of each row position."""
-    n = cams.shape[0]
-    n_iso = 0
-    for j in range(active.shape[0]):
-        if iso[active[j]]:
-            n_iso += 1
-    n_gen = active.shape[0] - n_iso
-    order = np.empty(active.shape[0], dtype=np.int64)
-    a = 0
-    g = n_iso
-    for j in range(active.shape[0]):
-        m = active[j]
-        if iso[m]:
-            order[a] = m
-            a += 1
-        else:
-            order[g] = m
-            g += 1
-    iso_dmx = np.empty((n, n_iso))
-    iso_dmy = np.empty((n, n_iso))
-    iso_k = np.empty(n_iso)
-    gen_dmx = np.empty((n, n_gen))
-    gen_dmy = np.empty((n, n_gen))
-    gen_w0 = np.empty((n, n_gen))
-    gen_w1 = np.empty((n, n_gen))
-    vx = np.empty(n_gen)
-    vy = np.empty(n_gen)
-    lmin = np.empty(n_gen)
-    lmaj = np.empty(n_gen)
-    isd = np.empty(n_gen)
-    for j in range(n_iso):
-        iso_k[j] = 1.0 / math.sqrt(2.0 * lam[order[j], 1])
-    for j in range(n_gen):
-        m = order[n_iso + j]
-        vx[j] = major[m, 0]
-        vy[j] = major[m, 1]
-        lmin[j] = lam[m, 0]
-        lmaj[j] = lam[m, 1]
-        isd[j] = 1.0 / math.sqrt(lam[m, 0] * lam[m, 1])
-    for i in range(n):
-        for j in range(n_iso):
-            m = order[j]
-            iso_dmx[i, j] = means[m, 0] - cams[i, CX]
-            iso_dmy[i, j] = means[m, 1] - cams[i, CY]
-        for j in range(n_gen):
-            m = order[n_iso + j]
-            dx = means[m, 0] - cams[i, CX]
-            dy = means[m, 1] - cams[i, CY]
-            gen_dmx[i, j] = dx
-            gen_dmy[i, j] = dy
-            gen_w0[i, j] = lmaj[j] * (vx[j] * dy - vy[j] * dx)  # λ_maj v⊥·w
-            gen_w1[i, j] = lmin[j] * (vx[j] * dx + vy[j] * dy)  # λ_min v·w
-    tables = PriorTables(
-        iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_w0, gen_w1, vx, vy, lmin, lmaj, isd
-    )
-    return tables, order
 
 
 @njit(cache=True)
@@ -567,33 +407,3 @@ def log_measurement(points, seen, z, cams, out):
             dz = z[i] - f * ratio
             acc += -0.5 * (dz * dz / var + math.log(var) + LOG_2PI)
         out[l] = acc if acc == acc else -np.inf  # inf / inf (d underflowed): density 0
-
-
-# --- The public q_s^m(x) array (no skipping) --------------------------------------------------
-
-
-@njit(cache=True, error_model="numpy")
-def occlusion_probability_all(points, cams, tables, order, k_total, half_d, exact):
-    """(L, N, K) q_s^m(x) for every particle, camera and occluder (the particle at a camera: 0)."""
-    n_p = points.shape[0]
-    n = cams.shape[0]
-    a = order.shape[0]
-    out = np.zeros((n_p, n, k_total))
-    row = np.empty((1, a))
-    buf = np.empty((5, a))
-    ibuf = np.empty(a, dtype=np.int64)
-    for l in range(n_p):  # noqa: E741
-        for i in range(n):
-            rx = points[l, 0] - cams[i, CX]
-            ry = points[l, 1] - cams[i, CY]
-            r = math.hypot(rx, ry)
-            lo, hi = cams[i, TLO] * r, cams[i, THI] * r
-            if r == 0.0 or lo >= hi:
-                continue
-            if exact:
-                _q_row_exact(rx / r, ry / r, lo, hi, i, tables, half_d, row, 0, False)
-            else:
-                _q_row_fast(rx / r, ry / r, lo, hi, i, tables, half_d, row, 0, False, buf, ibuf)
-            for j in range(a):
-                out[l, i, order[j]] = row[0, j]
-    return out
