@@ -83,19 +83,30 @@ def test_markdown_and_json_tell_the_same_recommendation(feasible):
     assert doc["recommendation"]["prior_mode"] == str(rec.prior.spec)
     assert doc["occluders"] == [20, 40, 60]
     assert doc["room"] == HOSTILE
-    assert doc == json.loads(json.dumps(plan_to_dict(p)).replace("NaN", "null"))
+    plan_doc = json.loads(json.dumps(plan_to_dict(p)).replace("NaN", "null"))
+    assert {k: doc[k] for k in plan_doc} == plan_doc  # the plan's JSON, and the leading data
+    assert {"bom", "schedule", "guarantees", "camera_loss"} <= set(doc)
 
 
 def test_placement_csv_lists_the_chosen_mounts(feasible):
     p, out, _ = feasible
-    with (out / "placement.csv").open(encoding="utf-8") as fh:
-        rows = list(csv.DictReader(fh))
+    rows = read_placement(out / "placement.csv")
     assert [r["mount"] for r in rows] == list(p.recommendation.mounts)
     for r in rows:
         m = p.room.mount(r["mount"])
         assert (float(r["x"]), float(r["y"])) == m.position
-        assert float(r["heading_deg"]) == pytest.approx(math.degrees(m.heading), abs=1e-5)
+        heading = math.degrees(m.heading) % 360
+        assert float(r["heading_deg"]) == pytest.approx(heading, abs=1e-5)
         assert float(r["fov_deg"]) == m.model.fov_deg
+
+
+def read_placement(path):
+    """placement.csv as a program reads it: a first row of units and conventions ('#'), then the
+    column names and one row per camera."""
+    with path.open(encoding="utf-8") as fh:
+        first = fh.readline()
+        assert first.startswith("# occplan placement: units ")
+        return list(csv.DictReader(fh))
 
 
 def run_cli(args: list[str]) -> int:
@@ -267,13 +278,13 @@ def test_placement_says_each_mounts_height_and_tilt_only_with_heights(feasible, 
     """Issue 13: placement.csv and the placement section give height and tilt in a room with
     mounting heights; a 2-D room's placement.csv keeps its columns."""
     _, out2d, _ = feasible
-    with (out2d / "placement.csv").open(encoding="utf-8") as fh:
-        assert csv.DictReader(fh).fieldnames == ["mount", "x", "y", "heading_deg", "fov_deg"]
+    rows2d = read_placement(out2d / "placement.csv")
+    assert list(rows2d[0])[:5] == ["mount", "x", "y", "heading_deg", "fov_deg"]
+    assert {r["height"] for r in rows2d} == {""}  # no heights in a 2-D room
     room = load_room("rooms/retail-store.toml")
     p = plan(room, 4.5, "20:60", evaluator=FakeEvaluator(rmse_max=2.0), **FAST)
     report.write_report(p, tmp_path)
-    with (tmp_path / "placement.csv").open(encoding="utf-8") as fh:
-        rows = list(csv.DictReader(fh))
+    rows = read_placement(tmp_path / "placement.csv")
     assert rows and [r["mount"] for r in rows] == list(p.chosen.mounts)
     for r in rows:
         m = p.room.mount(r["mount"]).model
