@@ -16,6 +16,7 @@ from rich.markup import escape
 # Command modules: importing them registers their commands.
 from occplan.cli import (
     experiment_commands,  # noqa: F401, E402  sweep, store
+    export_commands,  # noqa: F401, E402  export
     paper_commands,  # noqa: F401, E402  reproduce
     plan_commands,  # noqa: F401, E402  plan
     room_commands,  # noqa: F401, E402  validate, rooms, show, regions, import

@@ -209,6 +209,9 @@ def room_document(plan: FloorPlan, options: ImportOptions | None = None) -> dict
         _add_heights(doc, plan, opts.camera_height, mounts)
     if not doc["static_occluders"]:
         del doc["static_occluders"]
+    frame = drawing_table(plan)
+    if frame is not None:
+        doc["drawing"] = frame
     try:
         room_from_dict(doc, source=plan.source)
     except RoomError as exc:
@@ -216,6 +219,17 @@ def room_document(plan: FloorPlan, options: ImportOptions | None = None) -> dict
             f"{plan.source}: the imported geometry is not a valid room ({exc.field}: {exc.reason})"
         ) from None
     return doc
+
+
+def drawing_table(plan: FloorPlan) -> dict[str, Any] | None:
+    """The `[drawing]` table: where the room sits in the drawing (room = (drawing - origin) x
+    scale, issue 15). A DXF or GeoJSON plan keeps the file's coordinates and units: origin (0, 0),
+    scale 1, the file's units (as the `units` option states them, when given). None for a mesh
+    (its plan is a cross-section, not a drawing to lie over) and for a DXF converted to metres
+    from a unit occplan has no name for (the room is then in metres, and so are the exports)."""
+    if plan.kind not in ("dxf", "geojson") or plan.scale != 1.0:
+        return None
+    return {"units": plan.units, "origin": [0.0, 0.0], "scale": 1.0}
 
 
 def _add_heights(
