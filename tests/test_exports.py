@@ -79,7 +79,8 @@ def test_dxf_cameras_at_their_mounts_on_named_layers(tmp_path):
     assert hi[0] - lo[0] < 2 * (maxx - minx)
     # the blind floor is on its own layer, as the free floor the cameras do not see
     blind = doc.modelspace().query('LWPOLYLINE[layer=="OCCPLAN-BLIND"]')
-    assert len(blind) and len(doc.modelspace().query('HATCH[layer=="OCCPLAN-BLIND"]'))
+    hatches = doc.modelspace().query('HATCH[layer=="OCCPLAN-BLIND"]')
+    assert len(blind) and len(hatches) and {h.dxf.color for h in hatches} == {256}  # BYLAYER
 
 
 # An engineer's drawing: millimetres, far from the origin, walls on A-WALL (issue 15)

@@ -60,8 +60,8 @@ def write_dxf(place: Placement, path: str | Path) -> None:
         _polylines(msp, geom, FOV_LAYER)
     _polylines(msp, place.blind, BLIND_LAYER)
     for poly in polygon_parts(place.blind):
-        hatch = msp.add_hatch(dxfattribs={"layer": BLIND_LAYER})
-        hatch.set_pattern_fill("ANSI31", scale=0.01 * size)
+        hatch = msp.add_hatch(color=const.BYLAYER, dxfattribs={"layer": BLIND_LAYER})
+        hatch.set_pattern_fill("ANSI31", color=const.BYLAYER, scale=0.01 * size)
         hatch.paths.add_polyline_path(
             _ring(poly.exterior), is_closed=True, flags=const.BOUNDARY_PATH_EXTERNAL
         )
