@@ -5,22 +5,34 @@ Camera candidates of size N: the room's named camera sets of that size, N mounts
 the outline, and the optimised selection of `occplan.planning.placement` (Joshi and Boyd's convex
 relaxation of the Fisher-information objective, eqs. 1-2). Prior options: the room's costs table,
 each mode a `PriorSpec`; a configuration costs its mounts' cameras plus fixed + per camera x N.
+
+The planner passes the room of candidate cameras (`occplan.model.options.option_room`): a mount
+with options is one candidate per option (mount, option), sharing its `site`; a selection holds at
+most one per site, and each candidate costs its own option's `model.cost`. When the room has
+geometric requirements (blind floor, K-coverage, zone cameras or pixel density,
+`planning.coverage_check`), the optimised selection is repaired to meet them and every candidate
+that misses them is dropped before any simulation (`Placements.rejected` says why). A room without
+options and requirements gives exactly the candidates it gave before issue 14.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from occplan.errors import RoomError
-from occplan.model.room import Room, evenly_spaced_mounts
-from occplan.planning import placement
+from occplan.model.coverage import CoverageMap
+from occplan.model.room import Mount, Room, evenly_spaced_mounts
+from occplan.planning import coverage_check, placement
 from occplan.prior_spec import PriorMode, PriorSpec
 
 __all__ = [
     "CameraCandidate",
     "Placements",
     "PriorOption",
+    "Rejected",
+    "camera_candidate",
     "camera_candidates",
     "placements",
     "prior_options",
@@ -74,18 +86,66 @@ def prior_options(room: Room, visual_hull: bool = True) -> list[PriorOption]:
     return out
 
 
+def camera_candidate(
+    room: Room, model: placement.InformationModel, ids: Sequence[str], sources: Sequence[str]
+) -> CameraCandidate:
+    """The candidate of the cameras `ids` (put in room order), its cost (each camera's own model,
+    i.e. its option's catalogue price) and its predicted RMSE."""
+    order = {m: i for i, m in enumerate(room.mount_ids)}
+    key = tuple(sorted(ids, key=order.__getitem__))
+    return CameraCandidate(
+        mounts=key,
+        sources=tuple(sources),
+        camera_cost=float(sum(room.mount(m).model.cost for m in key)),
+        predicted_rmse=model.predicted_rmse(model.index(key)),
+    )
+
+
+def _evenly_spaced(room: Room, model: placement.InformationModel, n: int) -> list[str] | None:
+    """N mounts spread evenly along the outline; with options, over the physical mounts (each
+    at its first option). None when there are fewer than N physical mounts."""
+    if not model.has_options:
+        return [m.id for m in evenly_spaced_mounts(room, n)]
+    if n > model.n_sites:
+        return None
+    first: dict[str, Mount] = {}
+    for m in room.mounts:
+        first.setdefault(m.site_id, m)
+    sites_room = dataclasses.replace(room, mounts=tuple(first.values()))
+    return [m.id for m in evenly_spaced_mounts(sites_room, n)]
+
+
+@dataclass(frozen=True)
+class Rejected:
+    """A camera candidate dropped before simulation, with the geometric requirements it misses
+    (`coverage_check.shortfalls`: requirement -> share of floor short)."""
+
+    candidate: CameraCandidate
+    shortfalls: Mapping[str, float]
+
+
 def camera_candidates(
     room: Room,
     model: placement.InformationModel,
     n_values: Sequence[int],
     selections: Mapping[int, placement.Selection],
+    coverage: CoverageMap | None = None,
+    rejected: list[Rejected] | None = None,
 ) -> list[CameraCandidate]:
     """Named sets of size N, N evenly spaced mounts and the optimised selection `selections[N]`,
-    for each N of `n_values`; deduplicated (every source kept), sorted by N and predicted RMSE."""
+    for each N of `n_values`; deduplicated (every source kept), sorted by N and predicted RMSE.
+
+    Named sets naming a camera that is not a candidate (a physical mount with options) and sets
+    using one mount twice are left out. With `coverage`, a candidate missing the room's geometric
+    requirements is left out too, and appended to `rejected` when given."""
     order = {m: i for i, m in enumerate(room.mount_ids)}
     found: dict[tuple[str, ...], list[str]] = {}
 
     def add(ids: Sequence[str], source: str) -> None:
+        if model.has_options and not (
+            all(m in order for m in ids) and model.fits(model.index(ids))
+        ):
+            return
         key = tuple(sorted(ids, key=order.__getitem__))
         found.setdefault(key, [])
         if source not in found[key]:
@@ -95,17 +155,22 @@ def camera_candidates(
         for sid, ids in room.camera_sets.items():
             if len(ids) == n:
                 add(ids, f"set {sid}")
-        add([m.id for m in evenly_spaced_mounts(room, n)], "evenly spaced")
+        even = _evenly_spaced(room, model, n)
+        if even is not None:
+            add(even, "evenly spaced")
         add(selections[n].mount_ids, "optimised")
-    out = [
-        CameraCandidate(
-            mounts=ids,
-            sources=tuple(sources),
-            camera_cost=float(sum(room.mount(m).model.cost for m in ids)),
-            predicted_rmse=model.predicted_rmse(model.index(ids)),
-        )
-        for ids, sources in found.items()
-    ]
+    out = []
+    for ids, sources in found.items():
+        cand = camera_candidate(room, model, ids, sources)
+        if coverage is not None:
+            short = coverage_check.shortfalls(
+                coverage, room.requirements, room.zones, model.index(ids)
+            )
+            if short:
+                if rejected is not None:
+                    rejected.append(Rejected(cand, short))
+                continue
+        out.append(cand)
     out.sort(key=lambda c: (c.n_cameras, c.predicted_rmse, c.mounts))
     return out
 
@@ -119,6 +184,10 @@ class Placements:
     model: placement.InformationModel
     selections: Mapping[int, placement.Selection]
     candidates: tuple[CameraCandidate, ...]
+    #: The static coverage of every candidate camera (None: the room asks no geometric requirement).
+    coverage: CoverageMap | None = None
+    #: Candidates dropped because they miss a geometric requirement, before any simulation.
+    rejected: tuple[Rejected, ...] = ()
 
     @property
     def n_values(self) -> tuple[int, ...]:
@@ -132,9 +201,21 @@ def placements(
     n_grid: int = placement.DEFAULT_GRID_POINTS,
 ) -> Placements:
     """The information model at M = `n_occluders`, the optimised N-camera selections for each N
-    (one compiled relaxation for all N) and the camera candidates."""
+    (one compiled relaxation for all N; repaired to meet the geometric requirements) and the camera
+    candidates that meet them.
+
+    `room` is the room of candidate cameras (`occplan.model.options.option_room(room)`); N may
+    not exceed its number of physical mounts (`InformationModel.n_sites`)."""
     model = placement.information_model(room, n_occluders, n_grid=n_grid)
     relaxation = placement.Relaxation(model)
-    selections = {n: placement.select_cameras(model, n, relaxation=relaxation) for n in n_values}
-    cands = camera_candidates(room, model, n_values, selections)
-    return Placements(model, selections, tuple(cands))
+    cov = None
+    guard = None
+    if coverage_check.has_geometric_requirements(room.requirements, room.zones):
+        cov = coverage_check.candidate_coverage(model)
+        guard = coverage_check.CoverageGuard(cov)
+    selections = {
+        n: placement.select_cameras(model, n, relaxation=relaxation, guard=guard) for n in n_values
+    }
+    rejected: list[Rejected] = []
+    cands = camera_candidates(room, model, n_values, selections, cov, rejected)
+    return Placements(model, selections, tuple(cands), cov, tuple(rejected))

@@ -33,9 +33,10 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Protocol
 
 import cvxpy as cp
 import numpy as np
@@ -144,6 +145,27 @@ class InformationModel:
     @property
     def mount_ids(self) -> tuple[str, ...]:
         return tuple(m.id for m in self.mounts)
+
+    @cached_property
+    def site_of(self) -> np.ndarray:
+        """The physical mount of each candidate (`Mount.site_id`) as a code 0..S-1, (K,): the
+        options of one mount share a code, and a selection holds at most one camera per code."""
+        codes: dict[str, int] = {}
+        return np.array([codes.setdefault(m.site_id, len(codes)) for m in self.mounts], dtype=int)
+
+    @property
+    def n_sites(self) -> int:
+        return int(self.site_of.max()) + 1 if len(self.mounts) else 0
+
+    @cached_property
+    def has_options(self) -> bool:
+        """True when some physical mount has several options (candidates sharing a site)."""
+        return self.n_sites < len(self.mounts)
+
+    def fits(self, selection: Sequence[int] | np.ndarray) -> bool:
+        """True when the selection (indices) uses each physical mount at most once."""
+        sites = self.site_of[np.asarray(selection, dtype=int)]
+        return len(np.unique(sites)) == len(sites)
 
     def index(self, mount_ids: Sequence[str]) -> np.ndarray:
         """Indices of these mount ids in `mounts`."""
@@ -298,7 +320,12 @@ def relaxed_selection(
                 continue
             last = problem.status
             if z.value is not None and problem.status in ("optimal", "optimal_inaccurate"):
-                return _project(np.asarray(z.value), n_cameras), name, time.perf_counter() - t0
+                raw = np.asarray(z.value)
+                if model.has_options:
+                    zz = _project_sites(raw, n_cameras, model.site_of)
+                else:
+                    zz = _project(raw, n_cameras)
+                return zz, name, time.perf_counter() - t0
     raise InputError(f"placement: the convex relaxation did not solve ({last})")
 
 
@@ -323,16 +350,23 @@ def _relaxation_problem(
     a = w[:, :, 0, 0] @ z + p0[0, 0]
     b = w[:, :, 0, 1] @ z + p0[0, 1]
     c = w[:, :, 1, 1] @ z + p0[1, 1]
-    problem = cp.Problem(
-        cp.Maximize(2 * cp.sum(cp.log(root)) / g),
-        [
-            cp.SOC(a + c, cp.vstack([a - c, 2 * b, 2 * root]), axis=0),
-            cp.sum(z) == n_param,
-            z >= 0,
-            z <= 1,
-        ],
-    )
+    constraints = [
+        cp.SOC(a + c, cp.vstack([a - c, 2 * b, 2 * root]), axis=0),
+        cp.sum(z) == n_param,
+        z >= 0,
+        z <= 1,
+    ]
+    shared = _shared_sites(model)
+    if len(shared):  # at most one option per physical mount: Σ_{i in site} z_i <= 1
+        constraints.append((model.site_of[None, :] == shared[:, None]).astype(float) @ z <= 1)
+    problem = cp.Problem(cp.Maximize(2 * cp.sum(cp.log(root)) / g), constraints)
     return problem, z, n_param
+
+
+def _shared_sites(model: InformationModel) -> np.ndarray:
+    """The site codes held by more than one candidate (a room without options has none)."""
+    counts = np.bincount(model.site_of, minlength=model.n_sites)
+    return np.flatnonzero(counts > 1)
 
 
 def _project(z: np.ndarray, n: int) -> np.ndarray:
@@ -347,19 +381,74 @@ def _project(z: np.ndarray, n: int) -> np.ndarray:
     return np.clip(z - (lo + hi) / 2, 0.0, 1.0)
 
 
+def _project_sites(z: np.ndarray, n: int, site_of: np.ndarray) -> np.ndarray:
+    """Euclidean projection onto {0 <= z <= 1, Σ z = n, Σ_{i in site} z_i <= 1}: z_i =
+    clip(z_i - μ - λ_site(i), 0, 1) with λ >= 0 capping each site's sum at 1 (bisection), and μ
+    (bisection) bringing the total to n (the total falls as μ rises)."""
+    n_sites = int(site_of.max()) + 1
+
+    def capped(mu: float) -> np.ndarray:
+        lam_lo, lam_hi = np.zeros(n_sites), np.full(n_sites, max(float(np.ptp(z)), 0.0) + 2.0)
+        over = np.bincount(site_of, np.clip(z - mu, 0.0, 1.0), n_sites) > 1.0
+        for _ in range(60):
+            lam = (lam_lo + lam_hi) / 2
+            total = np.bincount(site_of, np.clip(z - mu - lam[site_of], 0.0, 1.0), n_sites)
+            lam_lo = np.where(total > 1.0, lam, lam_lo)
+            lam_hi = np.where(total > 1.0, lam_hi, lam)
+        lam = np.where(over, lam_hi, 0.0)
+        return np.clip(z - mu - lam[site_of], 0.0, 1.0)
+
+    lo, hi = z.min() - 1.0, z.max()
+    for _ in range(100):
+        mid = (lo + hi) / 2
+        if capped(mid).sum() > n:
+            lo = mid
+        else:
+            hi = mid
+    return capped((lo + hi) / 2)
+
+
 def relaxation_bound(model: InformationModel, z: np.ndarray, n_cameras: int) -> float:
-    """Certified upper bound on the relaxed (hence on every integer) optimum from a feasible z:
-    f(z) + max_{s feasible} ∇f(z)ᵀ(s - z), the max being the sum of the N largest gradient entries."""
+    """Certified upper bound on the relaxed (hence on every integer) optimum from any z:
+    f(z) + max_{s feasible} ∇f(z)ᵀ(s - z) (f is concave, so this holds wherever the solver
+    stopped). The max is the sum of the N largest gradient entries, one per physical mount (the
+    gradient is >= 0: the best option of each site, then the N best sites)."""
     grad = model.gradient(z)
-    top = np.sort(grad)[::-1][:n_cameras].sum()
+    if model.has_options:
+        per_site = np.full(model.n_sites, -np.inf)
+        np.maximum.at(per_site, model.site_of, grad)
+        top = np.sort(per_site)[::-1][:n_cameras].sum()
+    else:
+        top = np.sort(grad)[::-1][:n_cameras].sum()
     return model.relaxed_objective(z) + float(top - grad @ z)
 
 
+def round_selection(model: InformationModel, z: np.ndarray, n_cameras: int) -> np.ndarray:
+    """The N largest z (ties by file order), skipping an option whose mount is already taken."""
+    order = np.lexsort((np.arange(len(z)), -np.asarray(z)))
+    if not model.has_options:
+        return np.sort(order[:n_cameras])
+    taken: set[int] = set()
+    out = []
+    for i in order:
+        if int(model.site_of[i]) not in taken:
+            taken.add(int(model.site_of[i]))
+            out.append(int(i))
+            if len(out) == n_cameras:
+                break
+    return np.sort(np.array(out, dtype=int))
+
+
 def improve_by_swaps(
-    model: InformationModel, selection: Sequence[int], max_swaps: int = 1000
+    model: InformationModel,
+    selection: Sequence[int] | np.ndarray,
+    max_swaps: int = 1000,
+    keep: Callable[[np.ndarray], bool] | None = None,
 ) -> tuple[np.ndarray, int]:
-    """Greedy 1-swap local search on the true objective: swap in the best outside mount for an inside
-    one while that improves; returns (selection, swaps made). Never makes the objective worse."""
+    """Greedy 1-swap local search on the true objective: swap in the best outside candidate for an
+    inside one while that improves; returns (selection, swaps made). Never makes the objective
+    worse. A swap may change a mount's option but never puts two cameras on one mount; with
+    `keep`, only swaps to selections for which keep(selection) holds (the geometric requirements)."""
     sel = np.array(sorted(selection), dtype=int)
     k = len(model.mounts)
     best = model.objective(sel)
@@ -376,13 +465,35 @@ def improve_by_swaps(
             + model.weighted[:, outside][:, None, :]
         )
         values = np.mean(np.log(_det2(cand)), axis=0)
-        a, b = np.unravel_index(np.argmax(values), values.shape)
-        if values[a, b] <= best + 1e-12:
+        if model.has_options:  # b may enter for a if b's mount is a's or free
+            s_in, s_out = model.site_of[sel], model.site_of[outside]
+            free = ~np.isin(s_out, s_in)
+            values = np.where(free[None, :] | (s_in[:, None] == s_out[None, :]), values, -np.inf)
+        found = None
+        for flat in np.argsort(-values, axis=None, kind="stable"):
+            a, b = np.unravel_index(flat, values.shape)
+            if values[a, b] <= best + 1e-12:
+                break
+            trial = np.sort(np.concatenate([np.delete(sel, a), [outside[b]]]))
+            if keep is None or keep(trial):
+                found = trial
+                break
+        if found is None:
             break
-        sel = np.sort(np.concatenate([np.delete(sel, a), [outside[b]]]))
+        sel = found
         best = model.objective(sel)
         swaps += 1
     return sel, swaps
+
+
+class Guard(Protocol):
+    """Requirements a selection must meet besides the objective (see `select_cameras`)."""
+
+    def repair(self, model: InformationModel, selection: np.ndarray) -> np.ndarray: ...
+
+    def keeper(
+        self, model: InformationModel, start: np.ndarray
+    ) -> Callable[[np.ndarray], bool]: ...
 
 
 def select_cameras(
@@ -390,22 +501,29 @@ def select_cameras(
     n_cameras: int,
     solver: str | None = None,
     relaxation: Relaxation | None = None,
+    guard: Guard | None = None,
 ) -> Selection:
-    """The optimised N-camera set: convex relaxation, top-N rounding, 1-swaps, certified bound.
+    """The optimised N-camera set: convex relaxation, top-N rounding (one camera per physical
+    mount), 1-swaps, certified bound.
 
-    Pass one `Relaxation(model)` to several calls to compile the relaxation once for all N."""
+    Pass one `Relaxation(model)` to several calls to compile the relaxation once for all N.
+    `guard` (`occplan.planning.coverage_check.CoverageGuard`: the geometric requirements) repairs
+    the rounded set and restricts the swaps to sets that miss the requirements no more."""
     k = len(model.mounts)
-    if not 1 <= n_cameras <= k:
-        raise ParameterError("n_cameras", f"{n_cameras} cameras asked for, the room has {k} mounts")
+    if not 1 <= n_cameras <= model.n_sites:
+        raise ParameterError(
+            "n_cameras", f"{n_cameras} cameras asked for, the room has {model.n_sites} mounts"
+        )
     if n_cameras == k:
         z = np.ones(k)
         name, seconds = "", 0.0
     else:
         z, name, seconds = relaxed_selection(model, n_cameras, solver, relaxation)
-    order = np.lexsort((np.arange(k), -z))  # largest z first, ties by file order
-    rounded = np.sort(order[:n_cameras])
+    rounded = round_selection(model, z, n_cameras)
     rounded_value = model.objective(rounded)
-    sel, swaps = improve_by_swaps(model, rounded)
+    start = rounded if guard is None else guard.repair(model, rounded)
+    keep = None if guard is None else guard.keeper(model, start)
+    sel, swaps = improve_by_swaps(model, start, keep=keep)
     value = model.objective(sel)
     bound = relaxation_bound(model, z, n_cameras)
     return Selection(
@@ -421,6 +539,29 @@ def select_cameras(
         solver=name,
         solve_seconds=seconds,
     )
+
+
+def loss_ranking(model: InformationModel, mount_ids: Sequence[str]) -> list[tuple[str, float]]:
+    """Each camera of the set with the predicted RMSE of the set without it, worst loss first
+    (highest predicted RMSE; ties by the set's order): which single failure to simulate first."""
+    ids = list(mount_ids)
+    idx = model.index(ids)
+    out = [(m, model.predicted_rmse(np.delete(idx, j))) for j, m in enumerate(ids)]
+    return sorted(out, key=lambda t: -t[1])
+
+
+def best_addition(model: InformationModel, mount_ids: Sequence[str]) -> tuple[str, float] | None:
+    """The candidate (an option at a mount the set does not use) whose addition raises the
+    objective most, with the set's predicted RMSE with it; None when every mount is used."""
+    idx = model.index(mount_ids)
+    free = ~np.isin(model.site_of, model.site_of[idx])
+    if not free.any():
+        return None
+    outside = np.flatnonzero(free)
+    base = model.information(model._weights(idx))
+    values = np.mean(np.log(_det2(base[:, None] + model.weighted[:, outside])), axis=0)
+    best = int(outside[int(np.argmax(values))])
+    return model.mounts[best].id, model.predicted_rmse(np.append(idx, best))
 
 
 @dataclass(frozen=True, eq=False)

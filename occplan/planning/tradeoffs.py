@@ -14,9 +14,12 @@ import numpy as np
 
 from occplan.engine.stats import largest_meeting
 from occplan.model.room import Room
-from occplan.planning.candidates import PriorOption
+from occplan.planning import placement
+from occplan.planning.candidates import PriorOption, camera_candidate
 from occplan.planning.configuration import Configuration
+from occplan.planning.placement import InformationModel
 from occplan.planning.race import Race, Say, judge_neighbour
+from occplan.planning.status import Status
 from occplan.prior_spec import PriorMode, PriorSpec
 
 __all__ = [
@@ -27,9 +30,11 @@ __all__ = [
     "RequiredPrior",
     "TradeOffs",
     "crowd_sensitivity",
+    "edit_cameras",
     "neighbours",
     "pareto_front",
     "prediction_quality",
+    "quality_of",
     "required_prior",
     "trade_offs",
     "what_is_needed",
@@ -49,32 +54,88 @@ class Neighbours:
     one_more: Configuration | None = None
 
 
+def _edits(
+    configs: Sequence[Configuration], chosen: Configuration, model: InformationModel, dn: int
+) -> list[Configuration]:
+    """The race's configurations with the chosen prior mode whose cameras are the chosen ones
+    with one camera removed (dn = -1) or one camera added at a free mount (dn = +1)."""
+    mine = set(chosen.mounts)
+    taken = {model.mounts[i].site_id for i in model.index(chosen.mounts)}
+    out = []
+    for c in configs:
+        if c.prior.spec != chosen.prior.spec or c.n_cameras != chosen.n_cameras + dn:
+            continue
+        theirs = set(c.mounts)
+        if dn < 0 and theirs < mine:
+            out.append(c)
+        elif dn > 0 and theirs > mine:
+            (extra,) = theirs - mine
+            if model.mounts[int(model.index([extra])[0])].site_id not in taken:
+                out.append(c)
+    return out
+
+
+def _rank(c: Configuration) -> tuple:
+    m = c.worst_mean()
+    return (not c.refined, not c.screen, m if math.isfinite(m) else math.inf, c.cost, c.mounts)
+
+
+def edit_cameras(model: InformationModel, mounts: Sequence[str], dn: int) -> tuple[str, ...] | None:
+    """The information model's edit of a camera set: without the camera whose loss hurts least
+    (dn = -1; `placement.loss_ranking`), or with the best option at a free mount (dn = +1;
+    `placement.best_addition`). None when there is no such edit."""
+    if dn < 0:
+        if len(mounts) < 2:
+            return None
+        least = placement.loss_ranking(model, mounts)[-1][0]
+        return tuple(m for m in mounts if m != least)
+    add = placement.best_addition(model, mounts)
+    return None if add is None else (*mounts, add[0])
+
+
 def _neighbour(
-    configs: Sequence[Configuration], chosen: Configuration, dn: int
+    race: Race,
+    configs: Sequence[Configuration],
+    chosen: Configuration,
+    model: InformationModel,
+    dn: int,
 ) -> Configuration | None:
-    """The configuration with `dn` cameras more and the same prior mode: the refined one with the
-    lowest RMSE if any, else the screened one with the lowest RMSE."""
-    n = chosen.n_cameras + dn
-    same = [c for c in configs if c.n_cameras == n and c.prior.spec == chosen.prior.spec]
-    if not same:
+    """One camera less or more as an edit of `chosen`: the best edit the race has simulated (its
+    evidence beats the model's), else the information model's edit (`edit_cameras`), taken from
+    the race's configurations when it is one of them, else a new configuration."""
+    simulated = [c for c in _edits(configs, chosen, model, dn) if c.results()]
+    if simulated:
+        return min(simulated, key=_rank)
+    ids = edit_cameras(model, chosen.mounts, dn)
+    if ids is None:
         return None
-
-    def rank(c: Configuration) -> tuple:
-        m = c.worst_mean()
-        return (not c.refined, not c.screen, m if math.isfinite(m) else math.inf, c.cost, c.mounts)
-
-    return min(same, key=rank)
+    key = set(ids)
+    same = [c for c in configs if c.prior.spec == chosen.prior.spec and set(c.mounts) == key]
+    if same:
+        return min(same, key=_rank)
+    side = "less" if dn < 0 else "more"
+    cand = camera_candidate(race.room, model, ids, (f"one camera {side}",))
+    nb = Configuration(cand, chosen.prior)
+    nb.advance(Status.NOT_SCREENED, f"an edit of the recommendation: one camera {side}")
+    return nb
 
 
 def neighbours(
-    race: Race, configs: Sequence[Configuration], chosen: Configuration | None
+    race: Race,
+    configs: Sequence[Configuration],
+    chosen: Configuration | None,
+    model: InformationModel | None = None,
 ) -> Neighbours:
-    """One camera less and one more with the chosen prior mode, refined at the same fidelity."""
+    """One camera less and one more with the chosen prior mode, refined at the same fidelity: each
+    shares all but one camera with `chosen` (an edit of it, not another set). `model`: the plan's
+    information model (`Placements.model`; default: built for the race's room and largest crowd)."""
     if chosen is None:
         return Neighbours()
+    if model is None:
+        model = placement.information_model(race.room, max(race.levels))
     found: dict[str, Configuration | None] = {}
     for side, dn in (("less", -1), ("more", 1)):
-        nb = _neighbour(configs, chosen, dn)
+        nb = _neighbour(race, configs, chosen, model, dn)
         if nb is not None:
             race.refine([nb], race.effort.min_runs)
             judge_neighbour(race, nb, f"refined as one camera {side}")
@@ -220,31 +281,56 @@ def _rank_needed(r: RequiredPrior) -> float:
 @dataclass(frozen=True)
 class PredictionQuality:
     """How well the predicted RMSE ranks and scales the simulated RMSE_tr of the camera sets with
-    one prior mode: Spearman's rank correlation and the geometric-mean ratio simulated / predicted."""
+    one prior mode: Spearman's rank correlation, and the calibration scale `ratio`, the geometric
+    mean of simulated / predicted, with `spread`, the geometric standard deviation of that ratio
+    (a camera set's simulated RMSE_tr is typically within ratio / spread .. ratio x spread of
+    ratio x its prediction), over `n` screened camera sets."""
 
     spearman: float
     ratio: float
+    spread: float = math.nan
+    n: int = 0
+
+    def calibrate(self, predicted: float | np.ndarray) -> float | np.ndarray:
+        """A predicted error (a value or the error map) in the simulation's scale: x `ratio`."""
+        return predicted * self.ratio
+
+    @property
+    def band(self) -> tuple[float, float]:
+        """The typical range of simulated / predicted: (ratio / spread, ratio x spread)."""
+        return (self.ratio / self.spread, self.ratio * self.spread)
+
+
+def quality_of(predicted: Sequence[float], simulated: Sequence[float]) -> PredictionQuality:
+    """Spearman's rho, the geometric-mean ratio simulated / predicted and its geometric spread of
+    paired predictions and simulations (at least two pairs; rho is NaN when either is constant)."""
+    pred, sim = np.asarray(predicted, dtype=float), np.asarray(simulated, dtype=float)
+    from scipy import stats  # heavy to import: only for the prediction check
+
+    with np.errstate(invalid="ignore"):
+        rho = stats.spearmanr(pred, sim).statistic if len(pred) >= 2 else math.nan
+    logs = np.log(sim / pred)
+    return PredictionQuality(
+        spearman=float(rho) if math.isfinite(rho) else math.nan,
+        ratio=float(np.exp(np.mean(logs))),
+        spread=float(np.exp(np.std(logs, ddof=1))) if len(logs) >= 2 else math.nan,
+        n=len(logs),
+    )
 
 
 def prediction_quality(configs: Sequence[Configuration]) -> dict[PriorSpec, PredictionQuality]:
     """Per prior mode with at least three screened camera sets (screening runs, so every camera
     set is compared at one fidelity), in the order the modes are first met."""
-    out: dict[PriorSpec, PredictionQuality] = {}
     by_prior: dict[PriorSpec, list[tuple[float, float]]] = {}
     for c in configs:
         if c.screen:
             s = next(iter(c.screen.values()))
             by_prior.setdefault(c.prior.spec, []).append((c.cameras.predicted_rmse, s.mean))
+    out: dict[PriorSpec, PredictionQuality] = {}
     for spec, pts in by_prior.items():
         if len(pts) >= 3:
             pred, sim = np.array(pts).T
-            from scipy import stats  # heavy to import: only for the prediction check
-
-            rho = stats.spearmanr(pred, sim).statistic
-            out[spec] = PredictionQuality(
-                spearman=float(rho) if math.isfinite(rho) else math.nan,
-                ratio=float(np.exp(np.mean(np.log(sim / pred)))),
-            )
+            out[spec] = quality_of(pred, sim)
     return out
 
 
@@ -331,10 +417,11 @@ def trade_offs(
     max_cameras: int,
     extremes: bool,
     say: Say,
+    model: InformationModel | None = None,
 ) -> TradeOffs:
     """The trade-offs around `chosen` (the recommendation, else the best achievable); the advice
-    only when there is no recommendation."""
-    nbs = neighbours(race, configs, chosen)
+    only when there is no recommendation. `model`: the plan's information model (for the edits)."""
+    nbs = neighbours(race, configs, chosen, model)
     sens = crowd_sensitivity(race, configs, chosen, extremes, say)
     advice: list[Advice] = []
     if recommendation is None and chosen is not None:

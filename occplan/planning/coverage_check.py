@@ -1,0 +1,164 @@
+"""The geometric requirements of issue 14, checked before any simulation: the share of free floor
+no camera sees (`max_blind_fraction`), K-coverage (`min_coverage`), a zone's `min_cameras` and a
+zone's pixel-density reach (the share of the zone seen by a camera at the zone's px/m, which must
+be at least `dori_probability`: a necessary condition, people can only lower the share).
+
+All four are static (walls, static occluders, FOV, range, the blind zone below a high camera):
+they depend only on which cameras are chosen, so `occplan.model.coverage.coverage_map` of every
+candidate is built once, on the grid `occplan regions` uses, and asked about column subsets. The planner uses them in two ways (docs/planner.md):
+
+- a **filter**: a camera set that fails them is not simulated (`meets`), and
+- a **repair** after rounding the relaxation (`repair`): 1-swaps that lower the total shortfall
+  most, until the set meets them (or no swap helps), and `keep` restricts the information swaps
+  to sets that still meet them.
+
+Coverage fractions are not written as constraints of the relaxation: "seen by >= K cameras" at a
+grid point is a 0/1 event, which needs an auxiliary variable per point and relaxes to fractional
+cameras covering everything (the same looseness as the log-det gap, for small N), whereas the
+check on the rounded set is exact.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from occplan.model.coverage import CoverageMap, coverage_map
+from occplan.model.requirements import Requirements, Zone
+from occplan.planning.placement import InformationModel
+
+__all__ = [
+    "CoverageGuard",
+    "candidate_coverage",
+    "has_geometric_requirements",
+    "keeper",
+    "repair",
+    "shortfalls",
+    "total_shortfall",
+]
+
+
+def has_geometric_requirements(requirements: Requirements, zones: Sequence[Zone]) -> bool:
+    """True when the room asks for blind floor, K-coverage, zone cameras or zone pixel density."""
+    return (
+        requirements.max_blind_fraction is not None
+        or requirements.min_coverage is not None
+        or any(z.min_cameras is not None or z.px_per_m is not None for z in zones)
+    )
+
+
+def candidate_coverage(model: InformationModel) -> CoverageMap:
+    """The static coverage of every candidate camera of `model` (columns in `model.mounts` order)
+    on the grid `occplan regions` uses (`occplan.model.coverage`), built once."""
+    return coverage_map(model.room, list(model.mount_ids))
+
+
+def _zone_k_fraction(cov: CoverageMap, columns: np.ndarray, zone: Zone, k: int) -> float:
+    """Share (by area) of the zone's points seen by at least k of the cameras `columns`; a zone
+    smaller than a cell counts its points equally."""
+    mask = cov.grid.zone_mask(zone)
+    w = cov.grid.weights[mask]
+    if not w.sum() > 0.0:
+        w = np.ones(len(w))
+    return float(w @ (cov.counts(columns)[mask] >= k) / w.sum())
+
+
+def shortfalls(
+    coverage: CoverageMap,
+    requirements: Requirements,
+    zones: Sequence[Zone],
+    columns: Sequence[int] | np.ndarray,
+) -> dict[str, float]:
+    """By how much the cameras `columns` miss each geometric requirement (shares of floor; only
+    the missed ones, so {} means the set meets them all). Keys: "max_blind_fraction",
+    "min_coverage", "zone <name>: min_cameras" (the share of the zone seen by fewer), "zone
+    <name>: dori" (dori_probability - the share seen at the zone's px/m)."""
+    out: dict[str, float] = {}
+    r = requirements
+    columns = np.asarray(columns, dtype=int)
+    if r.max_blind_fraction is not None:
+        gap = coverage.blind_fraction(columns) - r.max_blind_fraction
+        if gap > 1e-12:
+            out["max_blind_fraction"] = gap
+    if r.min_coverage is not None:
+        gap = r.min_coverage.fraction - coverage.k_fraction(r.min_coverage.cameras, columns)
+        if gap > 1e-12:
+            out["min_coverage"] = gap
+    for z in zones:
+        if z.min_cameras is not None:
+            gap = 1.0 - _zone_k_fraction(coverage, columns, z, z.min_cameras)
+            if gap > 1e-12:
+                out[f"zone {z.name}: min_cameras"] = gap
+        px = z.px_per_m
+        if px is not None:
+            gap = z.dori_probability - coverage.zone_density_share(z, px, columns)
+            if gap > 1e-12:
+                out[f"zone {z.name}: dori"] = gap
+    return out
+
+
+def repair(
+    model: InformationModel,
+    coverage: CoverageMap,
+    selection: Sequence[int] | np.ndarray,
+    max_swaps: int = 50,
+) -> np.ndarray:
+    """Swap cameras of `selection` (one for one, at most one per physical mount) while that lowers
+    the total shortfall of the room's geometric requirements, the best swap first (ties: the higher
+    objective); returns the selection (unchanged when it meets them or no swap helps)."""
+    sel = np.sort(np.asarray(selection, dtype=int))
+    total = total_shortfall(model, coverage, sel)
+    k = len(model.mounts)
+    for _ in range(max_swaps):
+        if total <= 0:
+            break
+        best: tuple[float, float, np.ndarray] | None = None
+        for a in range(len(sel)):
+            rest = np.delete(sel, a)
+            taken = model.site_of[rest]
+            for b in range(k):
+                if b in sel or model.site_of[b] in taken:
+                    continue
+                trial = np.sort(np.append(rest, b))
+                t = total_shortfall(model, coverage, trial)
+                if t < total - 1e-12:
+                    key = (t, -model.objective(trial))
+                    if best is None or key < best[:2]:
+                        best = (key[0], key[1], trial)
+        if best is None:
+            break
+        total, sel = best[0], best[2]
+    return sel
+
+
+def total_shortfall(
+    model: InformationModel, coverage: CoverageMap, selection: Sequence[int] | np.ndarray
+) -> float:
+    """The sum of `shortfalls` of the room's requirements (0: the set meets them all)."""
+    room = model.room
+    return float(sum(shortfalls(coverage, room.requirements, room.zones, selection).values()))
+
+
+def keeper(
+    model: InformationModel, coverage: CoverageMap, start: Sequence[int] | np.ndarray
+) -> Callable[[np.ndarray], bool]:
+    """The `keep` test of `placement.improve_by_swaps`: a swap may not raise the total shortfall
+    above that of `start` (so a set that meets the requirements keeps meeting them)."""
+    limit = total_shortfall(model, coverage, start) + 1e-12
+    return lambda trial: total_shortfall(model, coverage, trial) <= limit
+
+
+@dataclass(frozen=True, eq=False)
+class CoverageGuard:
+    """The geometric requirements as a `placement.Guard`: `repair` after rounding, `keeper` for
+    the swaps (`placement.select_cameras(..., guard=CoverageGuard(candidate_coverage(model)))`)."""
+
+    coverage: CoverageMap
+
+    def repair(self, model: InformationModel, selection: np.ndarray) -> np.ndarray:
+        return repair(model, self.coverage, selection)
+
+    def keeper(self, model: InformationModel, start: np.ndarray) -> Callable[[np.ndarray], bool]:
+        return keeper(model, self.coverage, start)

@@ -1,0 +1,82 @@
+"""Step 4 beside the recommendation (issue 14): "one camera less / one more" as edits of the
+recommended deployment, and the predicted error map's calibration against the simulation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from planner_fakes import FakeEvaluator, paper_room
+
+from occplan.engine.fidelity import fidelity_of
+from occplan.planning import candidates, placement, tradeoffs
+from occplan.planning.configuration import Configuration
+from occplan.planning.race import Race
+
+
+@pytest.fixture(scope="module")
+def setting():
+    room = paper_room()
+    model = placement.information_model(room, 40, n_grid=60)
+    prior = candidates.prior_options(room)[0]
+    return room, model, prior
+
+
+def _config(room, model, prior, ids, source="set"):
+    return Configuration(candidates.camera_candidate(room, model, ids, (source,)), prior)
+
+
+def _race(room):
+    effort = fidelity_of("quick").planner
+    return Race(room, FakeEvaluator(), effort, 0.95, 3.0, (40,))
+
+
+def test_neighbours_are_edits_of_the_recommendation_not_other_sets(setting):
+    """The race's best 3- and 5-camera sets share little with the chosen four midpoint mounts;
+    the neighbours are still the chosen set minus one camera and plus one."""
+    room, model, prior = setting
+    race = _race(room)
+    chosen = _config(room, model, prior, ("c2", "c4", "c6", "c8"))
+    others = [
+        _config(room, model, prior, ids)
+        for ids in (("c1", "c3", "c5"), ("c1", "c3", "c5", "c7", "c8"), ("c2", "c4", "c6"))
+    ]
+    race.refine([chosen, *others], 2)
+    nbs = tradeoffs.neighbours(race, [chosen, *others], chosen, model)
+    less, more = nbs.one_less, nbs.one_more
+    assert set(less.mounts) < set(chosen.mounts) and less.n_cameras == 3
+    assert set(more.mounts) > set(chosen.mounts) and more.n_cameras == 5
+    assert less.mounts == ("c2", "c4", "c6")  # the simulated edit, from the race
+    # "one more" was not simulated: the information model's best addition, refined now
+    add = placement.best_addition(model, chosen.mounts)[0]
+    assert set(more.mounts) == {*chosen.mounts, add} and more.refined
+    assert less.prior.spec == more.prior.spec == chosen.prior.spec
+
+
+def test_one_less_drops_the_camera_whose_loss_hurts_least(setting):
+    room, model, prior = setting
+    race = _race(room)
+    chosen = _config(room, model, prior, ("c1", "c3", "c4", "c5", "c7", "c8"))
+    race.refine([chosen], 2)
+    nbs = tradeoffs.neighbours(race, [chosen], chosen, model)
+    ranking = placement.loss_ranking(model, chosen.mounts)
+    least = ranking[-1][0]
+    assert set(nbs.one_less.mounts) == set(chosen.mounts) - {least}
+    assert nbs.one_less.refined and nbs.one_more.refined
+    # the edit's predicted RMSE is the ranking's
+    assert nbs.one_less.cameras.predicted_rmse == pytest.approx(ranking[-1][1])
+
+
+def test_prediction_quality_gives_the_calibration_scale_and_its_spread():
+    rng = np.random.default_rng(1)
+    pred = np.linspace(2.0, 8.0, 12)
+    noise = rng.normal(0, 0.1, 12)
+    sim = 0.7 * pred * np.exp(noise - noise.mean())
+    q = tradeoffs.quality_of(pred, sim)
+    assert q.ratio == pytest.approx(0.7, rel=1e-12)
+    assert q.spread == pytest.approx(math.exp(np.std(noise, ddof=1)), rel=1e-12)
+    assert q.n == 12 and q.spearman > 0.9
+    lo, hi = q.band
+    assert lo < 0.7 < hi
+    assert q.calibrate(4.0) == pytest.approx(2.8)
