@@ -20,7 +20,7 @@ from occplan.planning.plan import plan
 
 HOSTILE = "<script>alert('x')</script> & Co"
 FILES = ("report.html", "report.md", "report.json", "placement.csv")
-FIGS = ("plan", "rmse_vs_cameras", "pareto", "required_rmse_occ", "error_map", "crowd_sensitivity")
+FIGS = ("plan", "rmse_vs_cameras", "pareto", "required_rmse_occ", "error_map", "crowd_sensitivity", "pixel_density")
 
 
 def hostile_room():
@@ -56,14 +56,15 @@ def test_every_report_file_and_figure_is_written(feasible):
 
 
 def test_html_is_self_contained_and_escapes_user_strings(feasible):
-    p, out, _ = feasible
+    p, out, files = feasible
     page = (out / "report.html").read_text(encoding="utf-8")
     assert "<script" not in page.lower()
     assert "<img src=x" not in page and "<b>€</b>" not in page
     assert "&lt;script&gt;" in page and "&lt;b&gt;€&lt;/b&gt;" in page
     # every figure is embedded; nothing is loaded from elsewhere
     srcs = re.findall(r'src="([^"]*)"', page)
-    assert len(srcs) == len(FIGS) and all(s.startswith("data:image/png;base64,") for s in srcs)
+    written = [k for k in files if k.startswith("figures/") and k.endswith(".png")]
+    assert len(srcs) == len(written) >= len(FIGS) and all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "href=" not in page
     assert "@media print" in page
 

@@ -145,13 +145,14 @@ table { border-collapse: collapse; font-size: 0.85rem; }
 caption { caption-side: bottom; text-align: left; font-size: 0.8rem; color: #555;
           padding-top: 0.25rem; }
 th, td { border: 1px solid #ccc; padding: 0.2rem 0.45rem; text-align: left; vertical-align: top;
-         overflow-wrap: anywhere; }
+         overflow-wrap: break-word; }
 th { background: #f0f0f0; }
-figure { margin: 1rem 0; } figure img { max-width: 100%; height: auto; }
+figure { margin: 1rem 0; } figure img { max-width: min(100%, 42rem); height: auto; }
+#figure-plan img, #figure-pixel_density img { max-width: 100%; }
 figcaption { font-size: 0.85rem; color: #555; }
 pre { background: #f6f6f6; padding: 0.5rem; overflow-x: auto; white-space: pre-wrap;
-      overflow-wrap: anywhere; }
-p { overflow-wrap: anywhere; }
+      overflow-wrap: break-word; }
+p { overflow-wrap: break-word; }
 p.rec { font-size: 1.1rem; font-weight: bold; } p.warn { font-size: 1.1rem; font-weight: bold;
        color: #a00; }
 details { margin: 1rem 0; border: 1px solid #ddd; padding: 0.3rem 0.7rem; }

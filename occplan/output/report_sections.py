@@ -211,6 +211,8 @@ def _guarantee_rows(plan: Plan) -> tuple[tuple[str, ...], ...]:
     for g in _guarantees(plan):
         if not g.simulated:
             interval = "exact (floor grid)"
+        elif not (math.isfinite(g.lower) and math.isfinite(g.upper)):
+            interval = "n/a"
         elif g.kind in SHARES:
             interval = f"{_value(g, g.lower)}{INTERVAL_DASH}{_value(g, g.upper)}"
         else:

@@ -40,7 +40,7 @@ def _neighbours(plan: Plan, wording: Wording) -> list[Block]:
         )
     cost = cost_header(plan.room.costs.currency) + " change"
     header = ("change", "configuration", cost, "RMSE_tr", f"{conf} upper", "target")
-    return [Heading("One camera more or less"), Table(header, tuple(rows))]
+    return [Heading("One camera more or less", 3), Table(header, tuple(rows))]
 
 
 def sensitivity_drawn(plan: Plan) -> list[str]:
@@ -51,7 +51,7 @@ def sensitivity_drawn(plan: Plan) -> list[str]:
 def _sensitivity(plan: Plan, wording: Wording) -> list[Block]:
     """RMSE_tr against the crowd size for the chosen cameras (Fig. 12)."""
     conf = f"{plan.confidence:.0%}"
-    out: list[Block] = [Heading("Sensitivity to the crowd")]
+    out: list[Block] = [Heading("Sensitivity to the crowd", 3)]
     rows = []
     for c in plan.sensitivity:
         for m, s in sorted(c.refined.items()):
@@ -96,7 +96,7 @@ def _tradeoffs(plan: Plan, wording: Wording) -> list[Block]:
     """RMSE_tr against N and cost, and the Pareto front."""
     modes = sorted({str(c.prior.spec) for c in plan.configurations if c.results()})
     out: list[Block] = [
-        Heading("Trade-offs"),
+        Heading("Cameras, priors and cost", 3),
         Figure(
             "rmse_vs_cameras",
             "RMSE_tr against the number of cameras, one line per way of obtaining occluder priors "
@@ -149,4 +149,14 @@ def _required(plan: Plan, wording: Wording) -> list[Block]:
     ]
 
 
-TRADEOFFS = (_neighbours, _sensitivity, _tradeoffs, _required)
+def _heading(plan: Plan, wording: Wording) -> list[Block]:
+    return [
+        Heading("Trade-offs", anchor="tradeoffs"),
+        Para(
+            "What changes with one camera more or less, with the crowd, with the way occluder "
+            "priors are obtained and with the money spent."
+        ),
+    ]
+
+
+TRADEOFFS = (_heading, _neighbours, _sensitivity, _tradeoffs, _required)
