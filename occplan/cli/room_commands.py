@@ -351,6 +351,16 @@ def show(
         highlight=False,
         soft_wrap=True,
     )
+    _, checks = _coverage(room, vis)
+    for c in checks:  # the room's geometric requirements (issue 14), one line each
+        word = "[green]met[/]" if c.met else "[bold red]not met[/]"
+        share = c.what in ("max_blind_fraction", "min_coverage")
+        value, need = (f"{100 * v:.1f}%" if share else f"{v:g}" for v in (c.value, c.required))
+        console.print(
+            f"  {escape(c.what)}: {value} (required {need}) {word}",
+            highlight=False,
+            soft_wrap=True,
+        )
 
 
 @app.command("regions")
@@ -402,6 +412,7 @@ def regions(
         heights = _mount_heights(room, vis)
         if heights:  # only with mounting heights: a 2-D room's JSON stays as it was
             doc["camera_heights"] = heights
+        doc["coverage"] = _coverage_json(room, *_coverage(room, vis))
         sys.stdout.write(json.dumps(doc, indent=1) + "\n")
         return
 
@@ -449,3 +460,83 @@ def regions(
                 "sees no floor" if r is None else f"{r:.3g}",
             )
         console.print(mounts)
+    _print_coverage(room, *_coverage(room, vis))
+
+
+def _coverage(room, vis):
+    """The coverage summary of the selected cameras on the grid (docs/visibility.md, Coverage)
+    and the room's geometric requirements checked against it."""
+    from occplan.model.coverage import check_coverage, coverage_summary
+
+    summary = coverage_summary(room, None, visibility=vis)
+    return summary, check_coverage(room, summary)
+
+
+def _coverage_json(room, summary, checks) -> dict:
+    cov = room.requirements.min_coverage
+    doc = summary.to_dict()
+    doc["required_k"] = None if cov is None else cov.cameras
+    doc["checks"] = [c._asdict() for c in checks]
+    return doc
+
+
+def _print_coverage(room, summary, checks) -> None:
+    """The blind share, K-coverage (K = 1..3 and the room's K), each zone and each geometric
+    requirement with whether it holds."""
+    from rich.table import Table
+
+    from occplan.output.format import format_number
+
+    def pct(x: float) -> str:
+        return f"{100 * x:.1f}%"
+
+    required = {c.what: c for c in checks}
+
+    def verdict(what: str) -> str:
+        c = required.get(what)
+        if c is None:
+            return ""
+        word = "[green]met[/]" if c.met else "[bold red]not met[/]"
+        sense = "≤" if what == "max_blind_fraction" else "≥"
+        need = pct(c.required) if what in ("max_blind_fraction", "min_coverage") else c.required
+        return f"required {sense} {need}: {word}"
+
+    cov = room.requirements.min_coverage
+    table = Table(
+        title="coverage",
+        caption=f"on a grid of {summary.points:,} points {summary.spacing:.3g} {room.units} apart",
+        show_header=False,
+    )
+    table.add_column("")
+    table.add_column("", justify="right")
+    table.add_column("")
+    table.add_row("seen by no camera", pct(summary.blind_fraction), verdict("max_blind_fraction"))
+    for k in sorted({1, 2, 3, *(() if cov is None else (cov.cameras,))}):
+        here = cov is not None and k == cov.cameras
+        table.add_row(
+            f"seen by ≥ {k} camera{'s' if k != 1 else ''}",
+            pct(summary.k_fractions[k]),
+            verdict("min_coverage") if here else "",
+        )
+    console.print(table)
+    if summary.zones:
+        zones = Table(title="zones")
+        zones.add_column("zone")
+        zones.add_column("min cameras", justify="right")
+        zones.add_column("")
+        zones.add_column("seen at its px/m", justify="right")
+        for name, z in summary.zones.items():
+            dens = "n/a"
+            if z.px_per_m is not None and z.density_share is not None:
+                dens = f"{pct(z.density_share)} at ≥ {format_number(z.px_per_m)} px/m"
+            zones.add_row(
+                escape(name), str(z.min_cameras), verdict(f"zones.{name}.min_cameras"), dens
+            )
+        console.print(zones)
+    if checks:
+        held = sum(c.met for c in checks)
+        console.print(
+            f"geometric requirements: {held} of {len(checks)} met"
+            + ("" if held == len(checks) else " [bold red](see above)[/]"),
+            highlight=False,
+        )
