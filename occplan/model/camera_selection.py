@@ -9,11 +9,14 @@ import numpy as np
 from shapely.geometry import Point
 
 from occplan.errors import ParameterError
+from occplan.model.options import has_options, option_id, option_room
 from occplan.model.room_schema import Mount, Room
 
 
 def select_mounts(room: Room, spec: str | int | None) -> tuple[Mount, ...]:
-    """Resolve the `cameras` choice: a camera-set id, a count N, or a comma list of mount ids.
+    """Resolve the `cameras` choice: a camera-set id, a count N, or a comma list of mount ids
+    (in a room with mount options, also option ids ``<mount>/<label>``, `option_room`'s cameras;
+    a mount's own id is its first option, at most one camera per mount).
 
     A count N picks the room's camera set of that size when one exists (the first such set in file
     order), otherwise N mounts on the walls spread evenly along the outline (`evenly_spaced_mounts`).
@@ -34,19 +37,39 @@ def select_mounts(room: Room, spec: str | int | None) -> tuple[Mount, ...]:
                 return tuple(room.mount(m) for m in set_ids)
         return evenly_spaced_mounts(room, n)
     ids = [s.strip() for s in str(spec).split(",") if s.strip()]
+    pool = {m.id: m for m in option_room(room).mounts}
+    pool.update((m.id, m) for m in room.mounts)  # a mount with options: its first option
     out = []
     for mid in ids:
-        if mid not in room.mount_ids:
-            known = sorted(room.mount_ids) + sorted(room.camera_sets)
+        if mid not in pool:
+            known = sorted(pool) + sorted(room.camera_sets)
             close = difflib.get_close_matches(mid, known, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
+            forms = "a camera set id, a count, 'all' or a comma list of mount ids"
+            if has_options(room):
+                forms += " or mount options (MOUNT/OPTION, e.g. " + repr(_an_option(room)) + ")"
             raise ParameterError(
-                "cameras", f"{mid!r} is neither a camera set nor a mount of {room.source}{hint}"
+                "cameras",
+                f"{mid!r} is neither a camera set nor a mount of {room.source}{hint}; give {forms}",
             )
-        out.append(room.mount(mid))
+        out.append(pool[mid])
     if len(set(ids)) != len(ids):
         raise ParameterError("cameras", "a mount is listed twice")
+    site_of = [m.site_id for m in out]
+    for i, site in enumerate(site_of):
+        if site in site_of[:i]:
+            j = site_of.index(site)
+            raise ParameterError(
+                "cameras",
+                f"{ids[j]!r} and {ids[i]!r} are on the same mount {site!r}; choose one option"
+                " per mount",
+            )
     return tuple(out)
+
+
+def _an_option(room: Room) -> str:
+    m = next(m for m in room.mounts if m.options)
+    return option_id(m, m.options[0].label)
 
 
 #: A mount is on the walls when it is within this share of the room's size (√ floor area) of the

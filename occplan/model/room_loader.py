@@ -20,6 +20,19 @@ from shapely.geometry import Point, Polygon
 from occplan.errors import RoomError
 from occplan.model.bundled import resolve_room_path
 from occplan.model.costs import read_costs
+from occplan.model.room_extras import (
+    MODEL_KEYS,
+    OPTION_KEYS,
+    Fit,
+    expand_options,
+    read_aims,
+    read_catalogue,
+    read_drawing,
+    read_fits,
+    read_requirements,
+    read_zones,
+)
+from occplan.model.room_extras import read_model as _read_model
 from occplan.model.room_reader import (
     MAX_CROWD,
     TOP_KEYS,
@@ -39,27 +52,11 @@ from occplan.model.room_schema import (
     TargetMotion,
 )
 
-_MODEL_KEYS = {f.name for f in fields(CameraModel)}
-_MOUNT_KEYS = {"id", "position", "aim_at", "heading_deg"} | _MODEL_KEYS
+_MODEL_KEYS = MODEL_KEYS
+_MOUNT_KEYS = {"id", "position", "aim_at", "heading_deg"} | _MODEL_KEYS | OPTION_KEYS
 _OCCLUDER_KEYS = {"name", "polygon", "center", "radius", "height"}
 _CROWD_KEYS = {f.name for f in fields(Crowd)}
 _TARGET_KEYS = {f.name for f in fields(TargetMotion)}
-
-
-def _canonical_heading(radians: float) -> float:
-    """A heading with its degrees rounded to 12 significant digits and wrapped to (-180, 180], so
-    that writing it in degrees (`Room.to_dict`) and reading it back gives the same float (and the same
-    content hash). The rounding moves a heading by at most ~1e-11 rad."""
-
-    def snap(deg: float) -> float:
-        return float(f"{deg:.12g}") + 0.0  # + 0.0 turns -0.0 into 0.0
-
-    d = math.fmod(snap(math.degrees(radians)), 360.0)  # fmod is exact
-    if d > 180.0:
-        d -= 360.0
-    elif d <= -180.0:
-        d += 360.0
-    return math.radians(snap(d))
 
 
 def load_room(path: str | Path) -> Room:
@@ -131,7 +128,10 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
     if not occ_union.is_empty and shapely.difference(outline, occ_union).area <= 0:
         raise r.fail("static_occluders", "the static occluders cover the whole floor")
 
-    model = _read_model(r, doc.get("camera_model", {}), "camera_model", CameraModel())
+    model_raw = r.table(doc.get("camera_model", {}), "camera_model")
+    r.keys(model_raw, _MODEL_KEYS, "camera_model")
+    model = _read_model(r, model_raw, "camera_model", CameraModel())
+    catalogue = read_catalogue(r, doc.get("camera_models", []), model)
 
     mounts_raw = r.required(doc, "mounts", "")
     if not isinstance(mounts_raw, list) or not mounts_raw:
@@ -139,6 +139,7 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
             "mounts", f"expected a non-empty list of mounts{list_hint(mounts_raw, 'mounts')}"
         )
     mounts: list[Mount] = []
+    mount_fits: list[list[Fit]] = []
     seen_ids: set[str] = set()
     tol = 1e-9 * max(1.0, math.sqrt(outline.area))
     shapely.prepare(outline)
@@ -165,27 +166,40 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
             if not occ_core.is_empty and occ_core.contains(pt)
             else []
         )
-        has_aim, has_heading = "aim_at" in m, "heading_deg" in m
-        if has_aim == has_heading:
-            raise r.fail(path, "give exactly one of 'aim_at' and 'heading_deg'")
-        if has_aim:
-            aim = r.point(m["aim_at"], f"{path}.aim_at")
-            if math.hypot(aim[0] - pos[0], aim[1] - pos[1]) <= tol:
-                raise r.fail(f"{path}.aim_at", "aim_at equals the mount position")
-            heading = math.atan2(aim[1] - pos[1], aim[0] - pos[0])
-        else:
-            heading = math.radians(r.number(m["heading_deg"], f"{path}.heading_deg"))
-        overrides = {k: v for k, v in m.items() if k in _MODEL_KEYS}
-        heading = _canonical_heading(heading)
-        mount_model = _read_model(r, overrides, path, model)
-        for o in inside:  # a camera above a counter is fine; inside its volume it is not
-            if o.height is None or mount_model.height is None or mount_model.height <= o.height:
-                where = "" if o.height is None else f" ({o.name!r}, its top at {o.height:g})"
-                raise r.fail(
-                    f"{path}.position",
-                    f"mount {mid!r} at {list(pos)} is inside a static occluder{where}",
-                )
-        mounts.append(Mount(mid, pos, heading, mount_model))
+        headings = read_aims(r, m, path, pos, tol)
+        fits, n_heights = read_fits(r, m, path, model, catalogue)
+        for fit in fits:  # a camera above a counter is fine; inside its volume it is not
+            h = fit.model.height
+            for o in inside:
+                if o.height is None or h is None or h <= o.height:
+                    where = "" if o.height is None else f" ({o.name!r}, its top at {o.height:g})"
+                    at = f" at height {h:g}" if len(fits) > 1 and h is not None else ""
+                    raise r.fail(
+                        f"{path}.position",
+                        f"mount {mid!r} at {list(pos)}{at} is inside a static occluder{where}",
+                    )
+        options = expand_options(fits, n_heights, headings)
+        if options and "/" in mid:
+            raise r.fail(f"{path}.id", f"mount id {mid!r} has options: it must not contain '/'")
+        mount_fits.append(fits)
+        first = options[0] if options else None
+        mounts.append(
+            Mount(
+                mid,
+                pos,
+                first.heading if first else headings[0],
+                first.model if first else fits[0].model,
+                options,
+            )
+        )
+    option_ids = {f"{m.id}/{o.label}": m.id for m in mounts for o in m.options}
+    for i, mount in enumerate(mounts):
+        if mount.id in option_ids:
+            raise r.fail(
+                f"mounts[{i}].id",
+                f"mount id {mount.id!r} is also the id of an option of mount"
+                f" {option_ids[mount.id]!r} (ambiguous)",
+            )
 
     camera_sets: dict[str, tuple[str, ...]] = {}
     sets_raw = doc.get("camera_sets", [])
@@ -229,8 +243,13 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
     # The file gives speeds per second; the simulation moves per time step.
     crowd = replace(crowd, speed=crowd.speed * time_step_s)
     target = replace(target, speed=target.speed * time_step_s)
-    _check_heights(r, doc, mounts, occluders, crowd, target)
+    _check_heights(r, doc, mounts, mount_fits, occluders, crowd, target, catalogue)
     costs = read_costs(r, doc.get("costs", {}), outline.area)
+    requirements = read_requirements(r, doc.get("requirements", {}))
+    free = shapely.difference(outline, occ_union) if occluders else outline
+    zones = read_zones(r, doc.get("zones", []), outline, free)
+    north = r.number(doc["north_deg"], "north_deg") if "north_deg" in doc else None
+    drawing = read_drawing(r, doc["drawing"], units) if "drawing" in doc else None
 
     return Room(
         name=name,
@@ -245,6 +264,11 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
         units=units,
         time_step_s=time_step_s,
         source=source,
+        camera_models=catalogue,
+        requirements=requirements,
+        zones=zones,
+        north_deg=north,
+        drawing=drawing,
     )
 
 
@@ -283,41 +307,6 @@ def _read_occluders(r: RoomReader, raw: Any, outline: Polygon) -> list[StaticOcc
     return out
 
 
-def _read_model(r: RoomReader, raw: Any, path: str, base: CameraModel) -> CameraModel:
-    t = r.table(raw, path)
-    r.keys(
-        t,
-        _MODEL_KEYS
-        | ({"id", "position", "aim_at", "heading_deg"} if path.startswith("mounts") else set()),
-        path,
-    )
-    vals: dict[str, float] = {}
-    for k, v in t.items():
-        if k not in _MODEL_KEYS:
-            continue
-        fp = join_path(path, k)
-        if k == "fov_deg":
-            x = r.number(v, fp)
-            if not 0 < x < 180:
-                raise r.fail(fp, f"must be in (0, 180) degrees, got {v!r}")
-        elif k == "image_width_px":
-            x = r.number(v, fp, positive=True)
-        elif k == "p_detect":
-            x = r.number(v, fp)
-            if not 0 < x <= 1:
-                raise r.fail(fp, f"must be in (0, 1], got {v!r}")
-        elif k in ("height", "image_height_px"):
-            x = r.number(v, fp, positive=True)
-        elif k == "tilt_deg":
-            x = r.number(v, fp)
-            if not -90 < x < 90:
-                raise r.fail(fp, f"must be in (-90, 90) degrees, got {v!r}")
-        else:
-            x = r.number(v, fp, minimum=0.0)
-        vals[k] = x
-    return replace(base, **vals)
-
-
 def _read_simple(r: RoomReader, raw: Any, path: str, base: Any, allowed: set[str]) -> Any:
     t = r.table(raw, path)
     r.keys(t, allowed, path)
@@ -337,18 +326,22 @@ def _check_heights(
     r: RoomReader,
     doc: dict[str, Any],
     mounts: list[Mount],
+    mount_fits: list[list[Fit]],
     occluders: list[StaticOccluder],
     crowd: Crowd,
     target: TargetMotion,
+    catalogue: tuple[CameraModel, ...],
 ) -> None:
-    """Mounting heights (issue 13): every camera has one or none does; without them (the paper's
-    2-D model) no other height key may be given; with them the target's visible point is defined
-    and lies on the target."""
-    with_height = [m.model.height is not None for m in mounts]
+    """Mounting heights (issue 13): every camera (every option of every mount) has one or none
+    does; without them (the paper's 2-D model) no other height key may be given; with them the
+    target's visible point is defined and lies on the target."""
+    fits = [(i, f) for i, fs in enumerate(mount_fits) for f in fs]
+    with_height = [f.model.height is not None for _, f in fits]
     if any(with_height) and not all(with_height):
-        i = with_height.index(False)
+        i, fit = fits[with_height.index(False)]
+        field = f"mounts[{i}].height" if fit.field == f"mounts[{i}]" else fit.field
         raise r.fail(
-            f"mounts[{i}].height",
+            field,
             f"mount {mounts[i].id!r} has no height while others have one; give every camera a"
             " height (camera_model.height or each mount's) or none",
         )
@@ -367,6 +360,8 @@ def _check_heights(
                 if r.table(doc.get("camera_model", {}), "camera_model").get("tilt_deg", 0) != 0
                 else [f"mounts[{i}].tilt_deg" for i, m in enumerate(mounts) if m.model.tilt_deg]
             ),
+            *(f"camera_models[{k}].tilt_deg" for k, c in enumerate(catalogue) if c.tilt_deg),
+            *(f"{f.field}.tilt_deg" for _, f in fits if f.model.tilt_deg),
         ]
         if stated:
             raise r.fail(

@@ -34,6 +34,11 @@ TOP_KEYS = {
     "crowd",
     "target",
     "costs",
+    "camera_models",
+    "requirements",
+    "zones",
+    "north_deg",
+    "drawing",
 }
 
 

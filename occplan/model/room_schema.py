@@ -18,7 +18,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from occplan.model.costs import Costs
-from occplan.model.requirements import Requirements, Zone
+from occplan.model.requirements import DEFAULT_DORI_PROBABILITY, Requirements, Zone
 
 FORMAT = "occplan-room/1"
 UNITS = ("m", "cm", "mm", "ft", "in", "unit")
@@ -274,26 +274,111 @@ class Room:
         }
         for part in ("crowd", "target"):  # the file states speeds per second
             d[part]["speed"] = _per_second(d[part]["speed"], self.time_step_s)
+        catalogue = {c.model_id: c for c in self.camera_models}
+        if self.camera_models:
+            d["camera_models"] = [
+                {
+                    "id": c.model_id,
+                    **({"name": c.name} if c.name else {}),
+                    **_differing(model_dict(c), base),
+                }
+                for c in self.camera_models
+            ]
         for m in self.mounts:
-            md: dict[str, Any] = {
-                "id": m.id,
-                "position": list(m.position),
-                "heading_deg": math.degrees(m.heading),
-            }
-            for k, v in model_dict(m.model).items():
-                if v != base[k]:
-                    md[k] = v
+            if not m.options and not m.model.model_id:  # the format before issue 14, exactly
+                md: dict[str, Any] = {
+                    "id": m.id,
+                    "position": list(m.position),
+                    "heading_deg": math.degrees(m.heading),
+                }
+                for k, v in model_dict(m.model).items():
+                    if v != base[k]:
+                        md[k] = v
+            else:
+                md = _mount_with_options(m, catalogue, base, model_dict)
             d["mounts"].append(md)
+        if not self.requirements.is_empty:
+            d["requirements"] = _requirements_dict(self.requirements)
+        if self.zones:
+            d["zones"] = [_zone_dict(z) for z in self.zones]
         if include_meta:
             d["name"] = self.name
             d["costs"] = {
                 "currency": self.costs.currency,
                 "prior_modes": [p.to_dict() for p in self.costs.prior_modes],
             }
+            # Where north is and the drawing's frame change no number: not in the content hash.
+            if self.north_deg is not None:
+                d["north_deg"] = self.north_deg
+            if self.drawing is not None:
+                d["drawing"] = {
+                    "units": self.drawing.units,
+                    "origin": list(self.drawing.origin),
+                    "scale": self.drawing.scale,
+                }
         return d
 
     def with_crowd(self, **changes: Any) -> Room:
         return replace(self, crowd=replace(self.crowd, **changes))
+
+
+def _differing(model: dict[str, Any], ref: dict[str, Any]) -> dict[str, Any]:
+    """The model keys a file states over `ref` (not the catalogue's id and name)."""
+    return {k: v for k, v in model.items() if k not in _EMPTY_KEYS and v != ref[k]}
+
+
+def _mount_with_options(
+    m: Mount, catalogue: dict[str, CameraModel], base: dict[str, Any], model_dict: Any
+) -> dict[str, Any]:
+    """A mount with catalogue models or options as the file states it: `models`, `headings_deg`
+    and `heights` that expand (model x aim x height) back into the same options."""
+    opts = m.options or (MountOption("", m.heading, m.model),)
+    ids = list(dict.fromkeys(o.model.model_id for o in opts))
+    headings = list(dict.fromkeys(o.heading for o in opts))
+    n_heights = len(opts) // (len(ids) * len(headings))
+
+    def ref(o: MountOption) -> dict[str, Any]:
+        return model_dict(catalogue[o.model.model_id]) if o.model.model_id else base
+
+    md: dict[str, Any] = {"id": m.id, "position": list(m.position)}
+    if ids != [""]:
+        md["models"] = ids
+    if len(headings) == 1:
+        md["heading_deg"] = math.degrees(headings[0])
+    else:
+        md["headings_deg"] = [math.degrees(h) for h in headings]
+    by_height = bool(m.options) and any(o.model.height != ref(o)["height"] for o in opts)
+    if by_height:
+        md["heights"] = [o.model.height for o in opts[:n_heights]]
+    over = _differing(model_dict(opts[0].model), ref(opts[0]))
+    if by_height:
+        over.pop("height", None)
+    md.update(over)
+    return md
+
+
+def _requirements_dict(q: Requirements) -> dict[str, Any]:
+    """The `[requirements]` table (only the keys set)."""
+    d: dict[str, Any] = {}
+    for f in fields(Requirements):
+        v = getattr(q, f.name)
+        if v is None or v is False:
+            continue
+        d[f.name] = (
+            {"cameras": v.cameras, "fraction": v.fraction} if f.name == "min_coverage" else v
+        )
+    return d
+
+
+def _zone_dict(z: Zone) -> dict[str, Any]:
+    """A `[[zones]]` entry (only the keys set)."""
+    d: dict[str, Any] = {"name": z.name, "polygon": _coords(z.polygon)}
+    for k in ("max_rmse", "p95_error", "min_cameras", "dori", "min_px_per_m"):
+        if getattr(z, k) is not None:
+            d[k] = getattr(z, k)
+    if z.dori_probability != DEFAULT_DORI_PROBABILITY:
+        d["dori_probability"] = z.dori_probability
+    return d
 
 
 def _per_second(step_speed: float, time_step_s: float) -> float:
