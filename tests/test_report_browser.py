@@ -6,6 +6,7 @@ and 800 px, every figure decoded. Skips when no Chromium is on PATH (.ci/run ins
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -21,7 +22,11 @@ from occplan.planning.plan import plan
 BROWSER = next(
     (b for b in ("chromium", "chromium-browser", "google-chrome") if shutil.which(b)), None
 )
-pytestmark = pytest.mark.skipif(BROWSER is None, reason="no chromium on PATH (.ci/run installs it)")
+#: CI sets OCCPLAN_REQUIRE_BROWSER=1 (.ci/run): there a missing Chromium fails instead of skipping.
+REQUIRED = os.environ.get("OCCPLAN_REQUIRE_BROWSER") == "1"
+pytestmark = pytest.mark.skipif(
+    BROWSER is None and not REQUIRED, reason="no chromium on PATH (.ci/run installs it)"
+)
 
 #: The leading sections' anchors, in reading order (output/report_sections.py).
 LEADING = ("recommendation", "bill-of-materials", "camera-schedule", "plan-drawing", "guarantees")
@@ -56,6 +61,7 @@ addEventListener('load', () => {
 
 
 def chromium(page: Path, width: int, height: int, *extra: str) -> subprocess.CompletedProcess:
+    assert BROWSER is not None, "OCCPLAN_REQUIRE_BROWSER=1 and no chromium on PATH"
     args = [BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars"]
     args += ["--enable-logging=stderr", "--v=0", "--virtual-time-budget=10000"]
     args += [f"--window-size={width},{height}", *extra, page.resolve().as_uri()]
