@@ -20,7 +20,15 @@ from occplan.planning.plan import plan
 
 HOSTILE = "<script>alert('x')</script> & Co"
 FILES = ("report.html", "report.md", "report.json", "placement.csv")
-FIGS = ("plan", "rmse_vs_cameras", "pareto", "required_rmse_occ", "error_map", "crowd_sensitivity", "pixel_density")
+FIGS = (
+    "plan",
+    "rmse_vs_cameras",
+    "pareto",
+    "required_rmse_occ",
+    "error_map",
+    "crowd_sensitivity",
+    "pixel_density",
+)
 
 
 def hostile_room():
@@ -64,7 +72,9 @@ def test_html_is_self_contained_and_escapes_user_strings(feasible):
     # every figure is embedded; nothing is loaded from elsewhere
     srcs = re.findall(r'src="([^"]*)"', page)
     written = [k for k in files if k.startswith("figures/") and k.endswith(".png")]
-    assert len(srcs) == len(written) >= len(FIGS) and all(s.startswith("data:image/png;base64,") for s in srcs)
+    assert len(srcs) == len(written) >= len(FIGS) and all(
+        s.startswith("data:image/png;base64,") for s in srcs
+    )
     assert "href=" not in page
     assert "@media print" in page
 

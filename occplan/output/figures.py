@@ -16,17 +16,16 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
-import matplotlib
-import numpy as np
 import shapely
 from matplotlib.axes import Axes
-from matplotlib.colors import ListedColormap, LogNorm
+from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter, ScalarFormatter
 
 from occplan.model.camera import Cameras
-from occplan.model.visibility import VisibilityMap
+from occplan.output.density_figure import density_figure
 from occplan.output.format import cost_header
+from occplan.output.plan_drawing import plan_drawing
 from occplan.planning import placement
 from occplan.planning.plan import Configuration, Plan
 from occplan.prior_spec import PriorMode, PriorSpec
@@ -83,78 +82,14 @@ def _floor(ax, plan: Plan) -> None:
 
 
 def plan_figure(plan: Plan) -> Figure:
-    """Floor plan with the chosen cameras, their FOV wedges and the coverage count."""
+    """The plan drawing of the chosen cameras (`occplan.output.plan_drawing`): coverage count to
+    the largest count drawn, FOV clipped by walls, labels that do not collide, zones, north, scale."""
     room = plan.room
     chosen = plan.chosen
-    fig, ax = _axes((6.4, 5.6))
-    _floor(ax, plan)
     ids = chosen.mounts if chosen else ()
-    if ids:
-        mounts = [room.mount(m) for m in ids]
-        vis = VisibilityMap(room, Cameras.from_mounts(mounts))
-        free = room.free_floor
-        xmin, ymin, xmax, ymax = free.bounds
-        n = 160
-        xs = np.linspace(xmin, xmax, n)
-        ys = np.linspace(ymin, ymax, max(2, int(n * (ymax - ymin) / max(xmax - xmin, 1e-9))))
-        gx, gy = np.meshgrid(xs, ys)
-        pts = np.column_stack([gx.ravel(), gy.ravel()])
-        inside = shapely.contains_xy(free, pts[:, 0], pts[:, 1])
-        count = np.full(len(pts), np.nan)
-        count[inside] = vis.sees(pts[inside]).sum(axis=1)
-        blues = matplotlib.colormaps["Blues"].resampled(len(ids) + 2)
-        colours = ["#f2b8b5"] + [blues(i + 1) for i in range(len(ids))]  # 0 cameras: light red
-        cmap = ListedColormap(colours)
-        im = ax.pcolormesh(
-            gx,
-            gy,
-            count.reshape(gx.shape),
-            cmap=cmap,
-            vmin=-0.5,
-            vmax=len(ids) + 0.5,
-            shading="auto",
-            zorder=1,
-            rasterized=True,
-        )
-        cb = fig.colorbar(im, ax=ax, shrink=0.8, ticks=range(len(ids) + 1))
-        cb.set_label("chosen cameras that see the point")
-        for poly in vis.visible_polygons:
-            for p in getattr(poly, "geoms", [poly]):
-                if p.geom_type == "Polygon" and not p.is_empty:
-                    px, py = p.exterior.xy
-                    ax.plot(px, py, color="tab:blue", lw=0.6, alpha=0.6, zorder=2)
-    size = math.sqrt(room.outline.area)
-    for m in room.mounts:
-        on = m.id in ids
-        ax.plot(
-            *m.position,
-            marker="o" if on else ".",
-            ms=9 if on else 5,
-            color="tab:red" if on else "0.5",
-            zorder=5,
-        )
-        dx, dy = math.cos(m.heading) * 0.06 * size, math.sin(m.heading) * 0.06 * size
-        if on:
-            ax.annotate(
-                "",
-                xy=(m.position[0] + dx, m.position[1] + dy),
-                xytext=m.position,
-                arrowprops={"arrowstyle": "->", "color": "tab:red"},
-                zorder=6,
-            )
-        ax.annotate(
-            m.id,
-            m.position,
-            textcoords="offset points",
-            xytext=(4, 4),
-            fontsize=8,
-            color="black" if on else "0.45",
-            zorder=6,
-        )
+    cams = Cameras.from_mounts([room.mount(m) for m in ids]) if ids else None
     title = "Recommended cameras" if plan.feasible else "Best achievable cameras (target not met)"
-    ax.set_title(f"{title}: {len(ids)}", pad=16)
-    ax.margins(0.04)
-    fig.tight_layout()
+    fig, _ = plan_drawing(room, cams, title=f"{title}: {len(ids)}, {room.name}")
     return fig
 
 
@@ -388,8 +323,29 @@ def sensitivity_figure(plan: Plan) -> Figure:
     return fig
 
 
+def pixel_density_figure(plan: Plan) -> Figure:
+    """The chosen cameras' pixel-density map in DORI bands (`output.density_figure`); a figure
+    saying so when this build has no coverage map yet (`occplan.model.coverage`)."""
+    room = plan.room
+    ch = plan.chosen
+    fig = None
+    if ch is not None and ch.mounts:
+        fig = density_figure(room, Cameras.from_mounts([room.mount(m) for m in ch.mounts]))
+    if fig is None:
+        fig = Figure(figsize=(6.4, 1.2))
+        fig.text(
+            0.02,
+            0.5,
+            "Pixel-density map not available (no chosen cameras or no coverage map in this build).",
+            fontsize=9,
+            va="center",
+        )
+    return fig
+
+
 FIGURES: dict[str, Callable[[Plan], Figure]] = {
     "plan": plan_figure,
+    "pixel_density": pixel_density_figure,
     "rmse_vs_cameras": rmse_vs_cameras,
     "pareto": pareto_figure,
     "required_rmse_occ": required_prior_figure,
