@@ -2,8 +2,9 @@
 
 `tests/golden/*.json` was written by `python tests/test_golden.py --write` at commit f4e4232 (before the
 restructuring of issue 11) and is only rewritten on purpose, when a change is meant to move numbers.
-Every reported field is compared exactly (floats bit for bit through JSON's shortest repr), except
-wall-clock timings and file paths.
+Every field the fixture stores is compared exactly (floats bit for bit through JSON's shortest repr),
+except wall-clock timings and file paths; fields added later (issue 14's metrics) are not in it and
+are left out of the comparison (`_stored`), so a new field never needs a rewrite.
 """
 
 from __future__ import annotations
@@ -106,17 +107,30 @@ def _load(name: str) -> dict:
     return json.loads((GOLDEN / f"{name}.json").read_text())
 
 
+def _stored(new, old):
+    """`new` restricted to the keys the fixture `old` has, at every depth (a key the fixture has
+    and `new` lacks stays missing, so the comparison still fails)."""
+    if isinstance(new, dict) and isinstance(old, dict):
+        return {k: _stored(new[k], old[k]) for k in old if k in new}
+    if isinstance(new, list) and isinstance(old, list) and len(new) == len(old):
+        return [_stored(a, b) for a, b in zip(new, old, strict=True)]
+    return new
+
+
 def test_runs_give_the_numbers_they_gave_before_the_restructuring():
-    assert collect_runs() == _load("runs")
+    old = _load("runs")
+    assert _stored(collect_runs(), old) == old
 
 
 def test_regions_of_every_sample_room_are_unchanged():
-    assert collect_regions() == _load("regions")
+    old = _load("regions")
+    assert _stored(collect_regions(), old) == old
 
 
 @pytest.mark.slow
 def test_the_readme_plan_at_quick_fidelity_is_unchanged(tmp_path):
-    assert collect_plan(tmp_path / "r.sqlite") == _load("plan_quick")
+    old = _load("plan_quick")
+    assert _stored(collect_plan(tmp_path / "r.sqlite"), old) == old
 
 
 if __name__ == "__main__":

@@ -277,7 +277,8 @@ def test_track_command_json(capsys, tmp_path):
     assert set(out) == {
         "rmse_tr", "rmse_tr_runs", "rmse_tr_ci95", "rmse_occ", "rmse_max", "prior", "cameras",
         "occluders", "particles", "steps", "runs", "seed", "derived_seeds", "recoveries", "seconds",
-        "ms_per_step",
+        "ms_per_step", "p95_error", "track_loss", "track_loss_distance", "anees", "anees_bounds",
+        "zones",
     }  # fmt: skip
     assert len(out["rmse_tr_runs"]) == 2
     assert out["rmse_tr"] == pytest.approx(np.mean(out["rmse_tr_runs"]))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import re
 import sys
 from pathlib import Path
@@ -61,6 +62,9 @@ def summary_table(room: Any, summaries: list[Any], title: str) -> Table:
         ("runs", "right"),
         ("RMSE_tr", "right"),
         ("95% CI", "right"),
+        ("P95", "right"),
+        ("loss", "right"),
+        ("ANEES", "right"),
         ("RMSE_occ", "right"),
         ("RMSE_max", "right"),
         ("ms/step", "right"),
@@ -75,9 +79,46 @@ def summary_table(room: Any, summaries: list[Any], title: str) -> Table:
             str(s.runs),
             _fmt(s.rmse_tr),
             _ci(s.rmse_tr, s.rmse_tr_ci95),
+            _fmt(s.extra.get("p95_error", math.nan)),
+            _pct(s.extra.get("track_loss", math.nan)),
+            _fmt(s.extra.get("anees", math.nan)),
             _fmt(s.rmse_occ),
             _fmt(s.rmse_max),
             _fmt(s.ms_per_step),
+        )
+    return t
+
+
+def _pct(x: float) -> str:
+    """A share as a percentage, one decimal; `-` for a missing value."""
+    return "-" if not math.isfinite(x) else f"{100 * x:.1f}%"
+
+
+#: Per-zone statistics of a summary, in column order (CSV: `zone:<name>:<statistic>`).
+ZONE_STATS = ("rmse", "p95", "dori_probability", "steps")
+
+
+def zone_table(room: Any, summaries: list[Any]) -> Table | None:
+    """One row per (configuration, zone): the zone's mean RMSE, P95, DORI probability and steps
+    over the runs; None when no configuration has zones."""
+    from rich import box
+
+    rows = [(s, name, z) for s in summaries for name, z in s.zones.items()]
+    if not rows:
+        return None
+    t = Table(title="zones (means over runs)", title_justify="left", box=box.SIMPLE_HEAD)
+    for col in ("cameras", "prior", "M", "zone", "steps", "RMSE", "P95", "DORI prob."):
+        t.add_column(col, justify="left" if col in ("cameras", "prior", "zone") else "right")
+    for s, name, z in rows:
+        t.add_row(
+            escape(camera_set_label(room, s.cameras)),
+            str(s.prior),
+            str(s.n_occluders),
+            escape(name),
+            format_number(z.get("steps", math.nan), 0, fixed=True, missing="-"),
+            _fmt(z.get("rmse", math.nan)),
+            _fmt(z.get("p95", math.nan)),
+            _pct(z.get("dori_probability", math.nan)),
         )
     return t
 
@@ -95,6 +136,9 @@ SUMMARY_COLUMNS = (
     "rmse_tr_ci95_hi",
     "rmse_occ",
     "rmse_max",
+    "p95_error",
+    "track_loss",
+    "anees",
     "recoveries",
     "ms_per_step",
 )
@@ -104,9 +148,11 @@ def write_summaries(out: Path, room: Any, result: Any, settings: dict[str, Any])
     """sweep.csv (one row per configuration) and sweep.json (configurations and every run)."""
     out.mkdir(parents=True, exist_ok=True)
     summaries = result.summaries()
+    zone_names = list(dict.fromkeys(name for s in summaries for name in s.zones))
+    zone_cols = [f"zone:{name}:{k}" for name in zone_names for k in ZONE_STATS]
     with (out / "sweep.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(SUMMARY_COLUMNS)
+        w.writerow([*SUMMARY_COLUMNS, *zone_cols])
         for s in summaries:
             w.writerow(
                 [
@@ -122,8 +168,16 @@ def write_summaries(out: Path, room: Any, result: Any, settings: dict[str, Any])
                     s.rmse_tr_ci95[1],
                     s.rmse_occ,
                     s.rmse_max,
+                    s.extra.get("p95_error", math.nan),
+                    s.extra.get("track_loss", math.nan),
+                    s.extra.get("anees", math.nan),
                     s.recoveries,
                     s.ms_per_step,
+                    *(
+                        s.zones.get(name, {}).get(k, math.nan)
+                        for name in zone_names
+                        for k in ZONE_STATS
+                    ),
                 ]
             )
     from occplan.engine.store import plain
@@ -248,6 +302,9 @@ def sweep(
             f"({result.seconds:.1f} s)",
         )
     )
+    zones = zone_table(room, result.summaries())
+    if zones is not None:
+        console.print(zones)
     if out is not None:
         console.print(f"wrote {escape(str(out / 'sweep.csv'))} and sweep.json", highlight=False)
 

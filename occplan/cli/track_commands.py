@@ -21,7 +21,7 @@ from occplan.cli.options import (
     RoomArg,
     check_output_file,
 )
-from occplan.output.format import format_interval
+from occplan.output.format import format_interval, format_number
 
 
 @app.command("track")
@@ -77,6 +77,15 @@ def track_command(
         "recoveries": summary.recoveries,
         "seconds": summary.seconds,
         "ms_per_step": summary.ms_per_step,
+        "p95_error": _finite(summary.p95_error),
+        "track_loss": _finite(summary.track_loss),
+        "track_loss_distance": _finite(summary.track_loss_distance),
+        "anees": _finite(summary.anees),
+        "anees_bounds": [_finite(b) for b in summary.anees_bounds],
+        "zones": {
+            name: {k: _finite(v) if k != "steps" else v for k, v in z.items()}
+            for name, z in summary.zones.items()
+        },
     }
     if plot is not None:
         _plot_run(room, summary.first, plot)
@@ -87,12 +96,16 @@ def track_command(
         title=f"{room.name}: cameras {','.join(summary.cameras)}, M = {summary.n_occluders}, "
         f"prior {summary.prior}, L = {particles}, T = {steps}, seed {seed}"
     )
-    for col in ("run", "RMSE_tr", "RMSE_occ", "unseen", "recoveries", "ms/step"):
+    cols = ("run", "RMSE_tr", "P95", "track loss", "ANEES", "RMSE_occ", "unseen", "recoveries")
+    for col in (*cols, "ms/step"):
         table.add_column(col, justify="right")
     for r, x in enumerate(summary.results):
         table.add_row(
             str(r),
             f"{x.rmse_tr:.3f}",
+            _num(x.p95_error, 3),
+            _pct(x.track_loss),
+            _num(x.anees, 2),
             f"{x.rmse_occ:.3f}",
             f"{100 * x.unseen_share:.1f}%",
             str(x.recoveries),
@@ -106,12 +119,47 @@ def track_command(
         f"RMSE_max = {summary.rmse_max:.3f} ({room.units})",
         highlight=False,
     )
+    lo_a, hi_a = summary.anees_bounds
+    console.print(
+        f"P95 = {_num(summary.p95_error, 3)}; track loss (error > "
+        f"{_num(summary.track_loss_distance, 2)}) = {_pct(summary.track_loss)}; "
+        f"ANEES = {_num(summary.anees, 2)} (1 = consistent filter; 95% band "
+        f"{format_interval(lo_a, hi_a, 2, fixed=True, missing='-')})",
+        highlight=False,
+    )
+    if summary.zones:
+        console.print(_zone_table(summary.zones, room.units))
     if plot is not None:
         console.print(f"wrote plot {escape(str(plot))}", highlight=False)
 
 
 def _finite(v: float) -> float | None:
     return float(v) if math.isfinite(v) else None
+
+
+def _num(v: float, digits: int) -> str:
+    return format_number(v, digits, fixed=True, missing="-")
+
+
+def _pct(v: float) -> str:
+    return "-" if not math.isfinite(v) else f"{100 * v:.1f}%"
+
+
+def _zone_table(zones: dict[str, dict[str, float]], units: str) -> Table:
+    """One row per zone: mean over runs of its RMSE, P95, DORI probability and steps inside."""
+    t = Table(title=f"zones (means over runs, {units})", title_justify="left")
+    t.add_column("zone", justify="left")
+    for col in ("steps", "RMSE", "P95", "DORI probability"):
+        t.add_column(col, justify="right")
+    for name, z in zones.items():
+        t.add_row(
+            escape(name),
+            _num(z.get("steps", math.nan), 0),
+            _num(z.get("rmse", math.nan), 3),
+            _num(z.get("p95", math.nan), 3),
+            _pct(z.get("dori_probability", math.nan)),
+        )
+    return t
 
 
 def _plot_run(room: Any, detail: Any, path: Path) -> None:

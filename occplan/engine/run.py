@@ -15,11 +15,12 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
+from occplan.engine.metrics import run_metrics
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras
 from occplan.model.room import Room
@@ -42,7 +43,11 @@ class RunResult:
     rmse_tr: RMS of the tracker's 2-D Euclidean error over all steps; rmse_occ / rmse_max: of the
     occluder priors (section 5); recoveries: re-seedings of the cloud; visibility: per camera id, the
     share of steps it saw the object or why not (fov, static, people, missed); seconds: the whole
-    run; ms_per_step: the tracker alone."""
+    run; ms_per_step: the tracker alone. Beside RMSE_tr (`occplan.engine.metrics`, docs/metrics.md):
+    p95_error (95th percentile of the per-step error), track_loss (share of steps with an error
+    above track_loss_distance), anees (average NEES of the posterior, 1 when consistent;
+    anees_skipped steps had a degenerate covariance), zones ({name: {rmse, p95, dori_probability,
+    steps}} per room zone). Records stored before these existed read back as NaN / 0 / {}."""
 
     rmse_tr: float
     rmse_occ: float
@@ -55,21 +60,36 @@ class RunResult:
     global_reseeds: int = 0  # recoveries that needed a re-seed from the current step alone
     unseen_share: float = 0.0  # share of steps no camera saw the object
     likelihood_ms_per_step: float = 0.0  # the likelihood evaluations alone, per step
+    p95_error: float = math.nan
+    track_loss: float = math.nan
+    track_loss_distance: float = math.nan
+    anees: float = math.nan
+    anees_skipped: int = 0
+    zones: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["visibility"] = {k: dict(v) for k, v in self.visibility.items()}
+        d["zones"] = {k: dict(v) for k, v in self.zones.items()}
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RunResult:
         known = {f.name for f in fields(cls)}
         # the store writes non-finite numbers as null: read them back as NaN
-        kw = {k: math.nan if v is None else v for k, v in d.items() if k in known}
+        kw: dict[str, Any] = {k: math.nan if v is None else v for k, v in d.items() if k in known}
         kw["recoveries"] = int(kw.get("recoveries", 0))
         kw["sir_fallbacks"] = int(kw.get("sir_fallbacks", 0))
         kw["global_reseeds"] = int(kw.get("global_reseeds", 0))
+        kw["anees_skipped"] = int(kw.get("anees_skipped", 0))
         kw["visibility"] = {str(k): dict(v) for k, v in dict(kw.get("visibility", {})).items()}
+        kw["zones"] = {
+            str(k): {
+                n: (int(x) if n == "steps" else math.nan if x is None else float(x))
+                for n, x in dict(v).items()
+            }
+            for k, v in dict(kw.get("zones", {})).items()
+        }
         return cls(**kw)
 
 
@@ -125,6 +145,7 @@ def run_detailed(
         progress=progress,
         scene=scene,
     )
+    metrics = run_metrics(room, cams, trace, res.estimates, res.covariances)
     result = RunResult(
         rmse_tr=res.rmse_tr,
         rmse_occ=float(pri.rmse_occ),
@@ -137,6 +158,12 @@ def run_detailed(
         global_reseeds=int(res.global_reseeds),
         unseen_share=float(trace.unseen_share()),
         likelihood_ms_per_step=float(res.likelihood_ms_per_step),
+        p95_error=metrics.p95_error,
+        track_loss=metrics.track_loss,
+        track_loss_distance=metrics.track_loss_distance,
+        anees=metrics.anees,
+        anees_skipped=metrics.anees_skipped,
+        zones=metrics.zones,
     )
     return RunDetail(result=result, trace=trace, priors=pri, track=res, cameras=cams)
 

@@ -4,8 +4,9 @@ A sweep's runs are `RunRecord`s (config, typed result, whether it came from the 
 `summarize` groups them by configuration (the config with run and seed blanked) and gives one
 `ConfigSummary` each: mean RMSE_tr with its two-sided 95% interval
 (`occplan.engine.stats.t_interval`: Student t on the log scale, never below zero), the per-run
-values, mean RMSE_occ, RMSE_max, recoveries, per-camera visibility shares and timings, and the
-means of the result's other numeric fields.
+values, mean RMSE_occ, RMSE_max, recoveries, per-camera visibility shares and timings, the means
+of the result's other numeric fields (P95, track loss, ANEES, ...: `extra`) and per-zone means
+(`zones`, `mean_zones`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from occplan.engine.config import RunConfig
 from occplan.engine.stats import t_interval
 from occplan.prior_spec import PriorSpec
 
-__all__ = ["ConfigSummary", "RunOutcome", "RunRecord", "summarize"]
+__all__ = ["ConfigSummary", "RunOutcome", "RunRecord", "finite_mean", "mean_zones", "summarize"]
 
 
 class RunOutcome(Protocol):
@@ -72,6 +73,7 @@ class ConfigSummary:
     ms_per_step: float
     seconds: float
     extra: dict[str, float] = field(default_factory=dict)  # means of the other numeric fields
+    zones: dict[str, dict[str, float]] = field(default_factory=dict)  # `mean_zones` of the runs
 
     @property
     def cameras(self) -> tuple[str, ...]:
@@ -110,6 +112,7 @@ class ConfigSummary:
             "ms_per_step": self.ms_per_step,
             "seconds": self.seconds,
             **self.extra,
+            "zones": {k: dict(v) for k, v in self.zones.items()},
         }
 
 
@@ -119,11 +122,24 @@ _HEADLINE = frozenset(
 )
 
 
-def _finite_mean(values: Sequence[float]) -> float:
+def finite_mean(values: Sequence[float]) -> float:
     """Mean of the finite values (a run without a number, NaN, does not pull the mean); NaN when
     none is finite."""
     xs = [float(v) for v in values if math.isfinite(v)]
     return float(np.mean(xs)) if xs else math.nan
+
+
+def mean_zones(
+    zones_of_runs: Iterable[Mapping[str, Mapping[str, float]]],
+) -> dict[str, dict[str, float]]:
+    """Per zone and statistic (rmse, p95, dori_probability, steps), the mean over the runs of the
+    finite values (a run that never entered the zone has NaN there and does not pull the mean)."""
+    acc: dict[str, dict[str, list[float]]] = {}
+    for zones in zones_of_runs:
+        for name, stats_ in zones.items():
+            for k, x in stats_.items():
+                acc.setdefault(str(name), {}).setdefault(k, []).append(float(x))
+    return {z: {k: finite_mean(xs) for k, xs in d.items()} for z, d in acc.items()}
 
 
 @functools.cache
@@ -159,15 +175,16 @@ def summarize(records: Iterable[RunRecord]) -> list[ConfigSummary]:
                 rmse_tr=m,
                 rmse_tr_ci95=(lo, hi),
                 rmse_tr_runs=rmse_runs,
-                rmse_occ=_finite_mean([r.rmse_occ for r in results]),
-                rmse_max=_finite_mean([r.rmse_max for r in results]),
-                recoveries=_finite_mean([r.recoveries for r in results]),
+                rmse_occ=finite_mean([r.rmse_occ for r in results]),
+                rmse_max=finite_mean([r.rmse_max for r in results]),
+                recoveries=finite_mean([r.recoveries for r in results]),
                 visibility={
                     c: {k: float(np.mean(xs)) for k, xs in d.items()} for c, d in vis.items()
                 },
-                ms_per_step=_finite_mean([r.ms_per_step for r in results]),
-                seconds=_finite_mean([r.seconds for r in results]),
-                extra={k: _finite_mean([getattr(r, k) for r in results]) for k in extra_keys},
+                ms_per_step=finite_mean([r.ms_per_step for r in results]),
+                seconds=finite_mean([r.seconds for r in results]),
+                extra={k: finite_mean([getattr(r, k) for r in results]) for k in extra_keys},
+                zones=mean_zones(getattr(r, "zones", {}) for r in results),
             )
         )
     return out

@@ -3,20 +3,25 @@
 `track_runs` simulates run r of a configuration with the world seed `run_seed(seed, r)` (as a
 sweep does), keeps every run's `RunResult` and run 0's `RunDetail` (trace, priors, estimates, for
 a plot), and summarises them: mean RMSE_tr over runs with its two-sided Student-t 95% interval
-(`occplan.engine.stats.t_interval`), mean RMSE_occ and RMSE_max, recoveries and timings. The room's
+(`occplan.engine.stats.t_interval`), mean RMSE_occ and RMSE_max, the means of P95, track loss and
+ANEES (with the chi-square band of a consistent filter, `occplan.engine.metrics.anees_bounds`) and
+of each zone's metrics, recoveries and timings. The room's
 geometry for the cameras (`occplan.model.scene.Scene`: visibility map, free floor) is derived once
 and shared by the runs.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
+from occplan.engine.metrics import anees_bounds
 from occplan.engine.run import RunDetail, RunResult, run_detailed
 from occplan.engine.stats import Interval, t_interval
+from occplan.engine.summary import finite_mean, mean_zones
 from occplan.errors import ParameterError
 from occplan.model.room import Room
 from occplan.model.scene import CameraChoice, Scene
@@ -57,6 +62,12 @@ class TrackSummary:
     recoveries: int  # total over runs
     seconds: float  # total over runs
     ms_per_step: float  # mean over runs (the tracker alone)
+    p95_error: float = math.nan  # mean over runs of each run's 95th-percentile error
+    track_loss: float = math.nan  # mean over runs of the share of steps lost
+    track_loss_distance: float = math.nan  # the error above which a step is lost
+    anees: float = math.nan  # mean over runs of each run's ANEES
+    anees_bounds: tuple[float, float] = (math.nan, math.nan)  # 95% band of a consistent filter
+    zones: dict[str, dict[str, float]] = field(default_factory=dict)  # per-zone means over runs
 
     @property
     def runs(self) -> int:
@@ -133,4 +144,11 @@ def track_runs(
         recoveries=int(sum(x.recoveries for x in results)),
         seconds=float(sum(x.seconds for x in results)),
         ms_per_step=float(np.mean([x.ms_per_step for x in results])),
+        p95_error=finite_mean([x.p95_error for x in results]),
+        track_loss=finite_mean([x.track_loss for x in results]),
+        track_loss_distance=finite_mean([x.track_loss_distance for x in results]),
+        anees=finite_mean([x.anees for x in results]),
+        # the steps ANEES averaged (degenerate ones skipped), over all runs
+        anees_bounds=anees_bounds(1, sum(steps - x.anees_skipped for x in results)),
+        zones=mean_zones(x.zones for x in results),
     )

@@ -7,7 +7,8 @@ weighted particles of t-1, the measurements Z(t) (η derived from them) and the 
 2. Resample (systematic by default); parents i^ℓ.
 3. Draw u_ℓ(t) ~ f(u(t) | u_{i^ℓ}(t-1)) by the regime model.
 4. Second-stage log-weights log f(Z, η | u_ℓ) - log f(Z, η | κ_{i^ℓ}); normalise (logsumexp).
-5. Estimate: the posterior mean Σ_ℓ w_ℓ x_ℓ.
+5. Estimate: the posterior mean Σ_ℓ w_ℓ x_ℓ, and its weighted covariance (recorded per step for
+   the consistency check ANEES, `occplan.engine.metrics`).
 
 The parts, each in its own module: the importance density and the first stage
 (`occplan.tracking.proposal`), the likelihood (`occplan.tracking.likelihood`, its occlusion model
@@ -99,6 +100,8 @@ class TrackResult:
     sir_fallbacks: int = 0
     global_reseeds: int = 0
     likelihood_ms_per_step: float = 0.0  # the likelihood evaluations alone (paper's Fig. 13)
+    # (T, 2, 2) weighted covariance of the posterior particles at each step (for ANEES)
+    covariances: np.ndarray | None = None
 
 
 class Tracker:
@@ -146,6 +149,7 @@ class Tracker:
         self.sir_fallbacks = 0
         self.global_reseeds = 0
         self.likelihood_seconds = 0.0
+        self._w = np.ones(L)
 
     # -- the likelihood -------------------------------------------------------------------------
 
@@ -251,7 +255,15 @@ class Tracker:
     def estimate(self) -> np.ndarray:
         """Posterior mean of the position."""
         w = np.exp(self.logw - np.max(self.logw))
+        self._w = w
         return (w @ self.x) / w.sum()
+
+    def covariance(self, mean: np.ndarray) -> np.ndarray:
+        """(2, 2) weighted covariance of the particle positions about `mean` (the posterior's, as
+        `estimate` last returned it; its weights are reused)."""
+        w = self._w
+        d = self.x - mean
+        return (w * d.T) @ d / w.sum()
 
 
 def track(
@@ -292,11 +304,13 @@ def track(
     )
     model = occlusion_model_for(priors.spec)
     est = np.empty((T, 2))
+    cov = np.empty((T, 2, 2))
     t0 = time.perf_counter()
     done = 0
     for t in range(T):
         occlusion = tracker.like.occlusion(model, *priors.at(t))
         est[t] = tracker.step(trace.measurements[t], occlusion)
+        cov[t] = tracker.covariance(est[t])
         if progress is not None and (t + 1) % _PROGRESS_EVERY == 0:
             progress(t + 1 - done)
             done = t + 1
@@ -314,4 +328,5 @@ def track(
         sir_fallbacks=tracker.sir_fallbacks,
         global_reseeds=tracker.global_reseeds,
         likelihood_ms_per_step=1000.0 * tracker.likelihood_seconds / max(T, 1),
+        covariances=cov,
     )
