@@ -233,7 +233,7 @@ def test_regions_prints_and_reports_coverage(monkeypatch):
     out = res.stdout
     assert "seen by no camera" in out and "seen by ≥ 3 cameras" in out
     assert "not met" in out and "2 of 3 met" in out
-    assert "east" in out and "at ≥ 25 px/m" in out
+    assert "east" in out and "(detect, ≥ 25 px/m)" in out
 
 
 def test_show_states_the_geometric_requirements(monkeypatch, tmp_path):

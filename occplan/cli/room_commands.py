@@ -502,36 +502,44 @@ def _print_coverage(room, summary, checks) -> None:
         return f"required {sense} {need}: {word}"
 
     cov = room.requirements.min_coverage
-    table = Table(
-        title="coverage",
-        caption=f"on a grid of {summary.points:,} points {summary.spacing:.3g} {room.units} apart",
-        show_header=False,
-    )
+    grid = f"on a grid of {summary.points:,} points {summary.spacing:.3g} {room.units} apart"
+    table = Table(title="coverage", show_header=False)
     table.add_column("")
     table.add_column("", justify="right")
-    table.add_column("")
-    table.add_row("seen by no camera", pct(summary.blind_fraction), verdict("max_blind_fraction"))
+    rows = [("seen by no camera", pct(summary.blind_fraction), verdict("max_blind_fraction"))]
     for k in sorted({1, 2, 3, *(() if cov is None else (cov.cameras,))}):
         here = cov is not None and k == cov.cameras
-        table.add_row(
-            f"seen by ≥ {k} camera{'s' if k != 1 else ''}",
-            pct(summary.k_fractions[k]),
-            verdict("min_coverage") if here else "",
+        rows.append(
+            (
+                f"seen by ≥ {k} camera{'s' if k != 1 else ''}",
+                pct(summary.k_fractions[k]),
+                verdict("min_coverage") if here else "",
+            )
         )
+    if any(r[2] for r in rows):
+        table.add_column("")
+    for r in rows:
+        table.add_row(*(r if any(x[2] for x in rows) else r[:2]))
     console.print(table)
+    console.print(f"[dim]shares of the free floor {escape(grid)}[/]", highlight=False)
     if summary.zones:
-        zones = Table(title="zones")
+        zones = Table(title="zones (static coverage)")
         zones.add_column("zone")
         zones.add_column("min cameras", justify="right")
-        zones.add_column("")
-        zones.add_column("seen at its px/m", justify="right")
-        for name, z in summary.zones.items():
-            dens = "n/a"
+        judged = any(c.what.startswith("zones.") for c in checks)
+        if judged:
+            zones.add_column("")
+        zones.add_column("seen at its pixel density", justify="right")
+        for z_room in room.zones:
+            z = summary.zones[z_room.name]
+            dens = "none asked"
             if z.px_per_m is not None and z.density_share is not None:
-                dens = f"{pct(z.density_share)} at ≥ {format_number(z.px_per_m)} px/m"
-            zones.add_row(
-                escape(name), str(z.min_cameras), verdict(f"zones.{name}.min_cameras"), dens
-            )
+                band = f"{z_room.dori}, " if z_room.dori and z_room.min_px_per_m is None else ""
+                dens = f"{pct(z.density_share)} ({band}≥ {format_number(z.px_per_m)} px/m)"
+            cells = [escape(z_room.name), str(z.min_cameras)]
+            if judged:
+                cells.append(verdict(f"zones.{z_room.name}.min_cameras"))
+            zones.add_row(*cells, dens)
         console.print(zones)
     if checks:
         held = sum(c.met for c in checks)
