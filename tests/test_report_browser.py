@@ -10,6 +10,7 @@ import os
 import re
 import shutil
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -82,14 +83,18 @@ def probe(html_file: Path, width: int, height: int = 800) -> tuple[dict, str]:
     return json.loads(html_lib.unescape(found[1])), console
 
 
-@pytest.fixture(scope="module")
-def written(tmp_path_factory) -> Path:
-    """A report of the retail store (heights, walls, a notch) with a fake evaluator."""
-    room = load_room("rooms/retail-store.toml")
-    p = plan(room, 4.5, "20:60", evaluator=FakeEvaluator(rmse_max=2.0), **FAST)
-    out = tmp_path_factory.mktemp("browser")
+def write_sample(out: Path, room_file: str = "rooms/paper-sim.toml") -> Path:
+    """A report of a room (priced in EUR, north along +y) planned with the fake evaluator."""
+    room = load_room(room_file)
+    room = replace(room, costs=replace(room.costs, currency="EUR"), north_deg=90.0)
+    p = plan(room, 4.5, "20:60", evaluator=FakeEvaluator(rmse_max=21.0), **FAST)
     report.write_report(p, out)
     return out / "report.html"
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory) -> Path:
+    return write_sample(tmp_path_factory.mktemp("browser"))
 
 
 @pytest.mark.parametrize("width", [1280, 800])
@@ -151,8 +156,5 @@ if __name__ == "__main__":  # python tests/test_report_browser.py: the picture i
     import tempfile
 
     sys.path.insert(0, str(Path(__file__).parent))
-    out = Path(tempfile.mkdtemp())
-    room = load_room("rooms/retail-store.toml")
-    p = plan(room, 4.5, "20:60", evaluator=FakeEvaluator(rmse_max=2.0), **FAST)
-    report.write_report(p, out)
-    print(screenshot(out / "report.html", Path("docs/figures/report_first_page.png")))
+    page = write_sample(Path(tempfile.mkdtemp()), *sys.argv[1:])
+    print(screenshot(page, Path("docs/figures/report_first_page.png")))
