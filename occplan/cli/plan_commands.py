@@ -28,6 +28,24 @@ from occplan.output.format import (
 from occplan.output.words import status_legend
 
 EXIT_INFEASIBLE = 3
+#: The room file of the recommended cameras that `--report` writes beside the report.
+DEPLOYMENT_FILE = "deployment.toml"
+
+
+def write_deployment(plan: Any, path: Path) -> Path:
+    """`path`: a room file whose mounts are exactly the chosen cameras, each at its physical mount
+    with its chosen model, heading and height (`occplan.model.options.deployment_room`), so that
+    `occplan track PATH --cameras all` re-simulates it and `occplan regions PATH` gives its
+    coverage."""
+    from dataclasses import replace
+
+    from occplan.model.options import deployment_room, deployment_toml
+
+    room = deployment_room(plan.site_room or plan.room, plan.chosen.mounts)
+    # the requirements the plan was asked (the CLI's overrides included): `regions` checks them
+    room = replace(room, requirements=plan.requirements)
+    path.write_text(deployment_toml(room), encoding="utf-8")
+    return path
 
 
 def _fmt(x: float | None) -> str:
@@ -78,6 +96,7 @@ def _summary(plan: Any) -> None:
             )
         for advice in plan.advice:
             console.print(f"  would need: {escape(words.advice_text(advice, u))}", highlight=False)
+    _guarantees(plan)
     for key, what in (("one_less", "one camera less"), ("one_more", "one camera more")):
         nb = getattr(plan.neighbours, key)
         if nb is not None and plan.chosen is not None:
@@ -88,6 +107,48 @@ def _summary(plan: Any) -> None:
                 highlight=False,
             )
     _refined_table(plan)
+
+
+def _guarantee_value(g: Any) -> str:
+    if g.kind in ("blind_fraction", "k_coverage", "track_loss", "zone_dori"):
+        return f"{g.value:.1%}" if g.value == g.value else "-"
+    return f"{_fmt(g.value)}{' ' + g.unit if g.unit else ''}"
+
+
+def _guarantees(plan: Any) -> None:
+    """What the chosen deployment guarantees: each required value by its bound, the coverage,
+    the binding requirement, and the N-1 table."""
+    if plan.chosen is None:
+        return
+    conf = f"{plan.confidence:.0%}"
+    for g in plan.guarantees:
+        if g.required is None and g.kind not in ("p95_error", "blind_fraction", "k_coverage"):
+            continue
+        if g.required is None:
+            verdict = "[dim](reported)[/]"
+        else:
+            mark = "[green]met[/]" if g.met else "[red]missed[/]"
+            bound = (
+                ""
+                if not g.simulated
+                else f", {conf} {'upper' if g.sense.value == '<=' else 'lower'} {_fmt(g.judged)}"
+            )
+            verdict = f"{escape(g.sense.value)} {g.required:g}{bound}: {mark}"
+            if g.binding:
+                verdict += " [bold](binding)[/]"
+        console.print(
+            f"  {escape(g.requirement)} {escape(_guarantee_value(g))} {verdict}", highlight=False
+        )
+    for x in plan.camera_loss:
+        how = "simulated" if x.simulated else "ranked by the model, not simulated"
+        vals = (
+            f"RMSE_tr {_fmt(x.rmse_tr)} (95% CI {_interval(x.rmse_lower, x.rmse_upper)}), "
+            f"P95 {_fmt(x.p95_error)}"
+            if x.simulated
+            else f"predicted RMSE {_fmt(x.predicted_rmse)}"
+        )
+        ok = "[green]meets[/]" if x.meets else "[red]misses[/]"
+        console.print(f"  without {escape(x.camera)}: {vals}: {ok} ({how})", highlight=False)
 
 
 def _refined_table(plan: Any) -> None:
@@ -152,7 +213,28 @@ def _refined_table(plan: Any) -> None:
 def plan_command(
     room_file: RoomArg,
     target_rmse: float = typer.Option(
-        ..., "--target-rmse", help="Required tracking RMSE (room units).", show_default=False
+        None,
+        "--target-rmse",
+        help="Required tracking RMSE (room units). Default: the room's [requirements] target_rmse.",
+        show_default=False,
+    ),
+    p95: float = typer.Option(
+        None,
+        "--p95",
+        help="Required 95th percentile of the per-step error (room units); overrides the room's.",
+        show_default=False,
+    ),
+    max_blind: float = typer.Option(
+        None,
+        "--max-blind",
+        help="Largest share of the free floor no camera may see (0-1); overrides the room's.",
+        show_default=False,
+    ),
+    survive_camera_loss: bool = typer.Option(
+        None,
+        "--survive-camera-loss/--no-survive-camera-loss",
+        help="Every requirement must hold with any one camera out. Default: the room's.",
+        show_default=False,
     ),
     occluders: str = typer.Option(
         None,
@@ -178,12 +260,16 @@ def plan_command(
         None, "--store", help="Results store (default .occplan/results.sqlite)."
     ),
     report: Path = typer.Option(
-        None, "--report", help="Write report.html, report.md, report.json, placement.csv, figures."
+        None,
+        "--report",
+        help="Write report.html, report.md, report.json, placement.csv, figures and deployment.toml "
+        "(a room file of the recommended cameras).",
     ),
     seed: int = typer.Option(0, "--seed", help="Base seed; run r uses run_seed(seed, r)."),
     json_out: bool = typer.Option(False, "--json", help="Print the plan as JSON on stdout."),
 ) -> None:
-    """Recommend the cheapest cameras + occluder priors that track to --target-rmse.
+    """Recommend the cheapest cameras + occluder priors meeting every requirement (--target-rmse,
+    --p95, --max-blind, --survive-camera-loss and the room's [requirements] and [[zones]]).
 
     Screens every camera set (named, evenly spaced, optimised) with every prior mode of the room's
     costs table, drops the clearly infeasible or dominated, refines the rest by cost; exit code 3 when
@@ -201,11 +287,12 @@ def plan_command(
     from occplan.output.report import write_report
     from occplan.output.serialise import plan_json
     from occplan.planning.evaluate import EngineEvaluator
-    from occplan.planning.plan import parse_occluders
+    from occplan.planning.plan import parse_occluders, requirements_of
     from occplan.planning.plan import plan as make_plan
 
     room = load_room(resolve_room_path(room_file))
     levels = parse_occluders(occluders, room)
+    requirements_of(room, target_rmse, p95, max_blind, survive_camera_loss)  # fail before work
     fid = fidelity_of(fidelity)
     ex = cli_executor(executor, workers, scheduler, (None, None, None))
 
@@ -227,6 +314,9 @@ def plan_command(
                     levels,
                     max_cameras=max_cameras,
                     confidence=confidence,
+                    p95_error=p95,
+                    max_blind_fraction=max_blind,
+                    survive_camera_loss=survive_camera_loss,
                     fidelity=fid,
                     evaluator=evaluator,
                     on_stage=stage,
@@ -237,6 +327,8 @@ def plan_command(
     if report is not None:
         stage(f"writing the report to {report}")
         write_report(result, report, CLI_WORDING)
+        if result.chosen is not None:
+            write_deployment(result, report / DEPLOYMENT_FILE)
     if json_out:
         sys.stdout.write(plan_json(result, CLI_WORDING) + "\n")
     else:
@@ -244,7 +336,7 @@ def plan_command(
         if report is not None:
             console.print(
                 f"report: {escape(str(report / 'report.html'))} (and report.md, report.json, "
-                "placement.csv, figures/)",
+                f"placement.csv, figures/, {DEPLOYMENT_FILE})",
                 highlight=False,
             )
     if not result.feasible:

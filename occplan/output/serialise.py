@@ -11,9 +11,17 @@ from typing import Any
 
 from occplan.output.words import API_WORDING, Wording
 from occplan.planning.configuration import Configuration
+from occplan.planning.guarantees import CameraLoss, Guarantee
 from occplan.planning.plan import Plan
 
-__all__ = ["config_dict", "placement_rows", "plan_json", "plan_to_dict"]
+__all__ = [
+    "config_dict",
+    "deployment_rows",
+    "guarantee_dict",
+    "placement_rows",
+    "plan_json",
+    "plan_to_dict",
+]
 
 
 def _finite(x: float | None) -> float | None:
@@ -149,10 +157,81 @@ def _prediction(plan: Plan) -> dict[str, float]:
     return out
 
 
-def plan_to_dict(plan: Plan, wording: Wording = API_WORDING) -> dict[str, Any]:
-    """The plan as the plain dict of the plan command's JSON (docs/planner.md, "JSON")."""
-    room = plan.room
+def _requirements(plan: Plan) -> dict[str, Any]:
+    r = plan.requirements
+    cov = r.min_coverage
     return {
+        "target_rmse": r.target_rmse,
+        "p95_error": r.p95_error,
+        "max_blind_fraction": r.max_blind_fraction,
+        "min_coverage": None if cov is None else {"cameras": cov.cameras, "fraction": cov.fraction},
+        "survive_camera_loss": r.survive_camera_loss,
+        "max_track_loss": r.max_track_loss,
+        "track_loss_distance": r.track_loss_distance,
+    }
+
+
+def guarantee_dict(g: Guarantee) -> dict[str, Any]:
+    """One guarantee: what is required, the value, its interval, the judged bound and margin."""
+    return {
+        "requirement": g.requirement,
+        "kind": g.kind,
+        "zone": g.zone or None,
+        "sense": g.sense.value,
+        "required": g.required,
+        "value": _finite(g.value),
+        "lower": _finite(g.lower),
+        "upper": _finite(g.upper),
+        "judged": _finite(g.judged),
+        "margin": _finite(g.margin),
+        "unit": g.unit,
+        "simulated": g.simulated,
+        "met": g.met,
+        "binding": g.binding,
+    }
+
+
+def _camera_loss(loss: CameraLoss) -> dict[str, Any]:
+    return {
+        "camera": loss.camera,
+        "rmse_tr": _finite(loss.rmse_tr),
+        "rmse_tr_ci95": [_finite(loss.rmse_lower), _finite(loss.rmse_upper)],
+        "p95_error": _finite(loss.p95_error),
+        "p95_error_ci95": [_finite(loss.p95_lower), _finite(loss.p95_upper)],
+        "predicted_rmse": _finite(loss.predicted_rmse),
+        "meets": loss.meets,
+        "simulated": loss.simulated,
+    }
+
+
+def deployment_rows(plan: Plan) -> list[dict[str, Any]]:
+    """The chosen option per camera: its camera id, the physical mount (site), the catalogue model
+    (id and name; "" for the room's default model), heading (degrees CCW from +x) and height."""
+    ch = plan.chosen
+    if ch is None:
+        return []
+    rows = []
+    for cid in ch.mounts:
+        m = plan.room.mount(cid)
+        rows.append(
+            {
+                "camera": cid,
+                "mount": m.site_id,
+                "model_id": m.model.model_id,
+                "model_name": m.model.name,
+                "heading_deg": round(math.degrees(m.heading), 6),
+                "height": m.model.height,
+            }
+        )
+    return rows
+
+
+def plan_to_dict(plan: Plan, wording: Wording = API_WORDING) -> dict[str, Any]:
+    """The plan as the plain dict of the plan command's JSON (docs/planner.md, "JSON"). A plan
+    with requirements beyond RMSE_tr, zones or mount options adds `requirements`, `guarantees`,
+    `binding`, `camera_loss` and `deployment` (a plain plan stays the document it was)."""
+    room = plan.room
+    out = {
         "room": room.name,
         "room_file": room.source,
         "units": room.units,
@@ -178,6 +257,16 @@ def plan_to_dict(plan: Plan, wording: Wording = API_WORDING) -> dict[str, Any]:
         "runs_computed": plan.runs_computed,
         "runs_cached": plan.runs_cached,
     }
+    if plan.has_requirements:
+        binding = plan.binding
+        out |= {
+            "requirements": _requirements(plan),
+            "guarantees": [guarantee_dict(g) for g in plan.guarantees],
+            "binding": None if binding is None else binding.requirement,
+            "camera_loss": [_camera_loss(x) for x in plan.camera_loss],
+            "deployment": deployment_rows(plan),
+        }
+    return out
 
 
 def _json_clean(obj: Any) -> Any:

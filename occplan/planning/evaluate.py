@@ -8,7 +8,7 @@ configurations compared on the same runs differ only by what they are (docs/plan
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -20,7 +20,7 @@ from occplan.engine.sweep import Sweep, run_sweep
 from occplan.model.room import Room
 from occplan.prior_spec import PriorSpec
 
-__all__ = ["EngineEvaluator", "EvalRequest", "Evaluator", "Samples"]
+__all__ = ["METRICS", "ZONE_METRICS", "EngineEvaluator", "EvalRequest", "Evaluator", "Samples"]
 
 
 @dataclass(frozen=True)
@@ -35,13 +35,46 @@ class EvalRequest:
     runs: int
 
 
+#: The per-run metrics a requirement can be judged on (`Samples.metric`): RMSE_tr, the 95th
+#: percentile of the per-step error, the track-loss share, ANEES, and per zone its RMSE, P95 and
+#: DORI probability (`RunResult.zones`).
+METRICS = ("rmse_tr", "p95_error", "track_loss", "anees")
+ZONE_METRICS = {"zone_rmse": "rmse", "zone_p95": "p95", "zone_dori": "dori_probability"}
+
+
 @dataclass(frozen=True)
 class Samples:
-    """Per-run results of an `EvalRequest` (run r of every configuration shares its world seed)."""
+    """Per-run results of an `EvalRequest` (run r of every configuration shares its world seed).
+
+    Beside RMSE_tr (issue 14): per run the P95 error, the track-loss share, ANEES and the zones'
+    {name: {rmse, p95, dori_probability, steps}}; empty when the evaluator does not give them."""
 
     rmse_tr: tuple[float, ...]
     rmse_occ: tuple[float, ...] = ()
     rmse_max: float = math.nan
+    p95_error: tuple[float, ...] = ()
+    track_loss: tuple[float, ...] = ()
+    anees: tuple[float, ...] = ()
+    zones: tuple[Mapping[str, Mapping[str, float]], ...] = ()
+
+    def metric(self, kind: str, zone: str = "") -> tuple[float, ...]:
+        """The finite per-run values of one metric (`METRICS`, or a `ZONE_METRICS` key of `zone`;
+        a run whose person never entered the zone gives none)."""
+        if kind in ZONE_METRICS:
+            key = ZONE_METRICS[kind]
+            raw = [_nan_if_missing(z.get(zone, {}).get(key)) for z in self.zones]
+        else:
+            raw = [_nan_if_missing(v) for v in getattr(self, kind)]
+        return tuple(v for v in raw if math.isfinite(v))
+
+    def metric_interval(self, kind: str, confidence: float, zone: str = "") -> tuple[float, ...]:
+        """(mean, lower, upper): the one-sided bounds at `confidence` of a metric's mean over runs
+        (`engine.stats.t_interval`, the interval of a non-negative quantity); NaN with no run."""
+        x = self.metric(kind, zone)
+        if not x:
+            return (math.nan, math.nan, math.nan)
+        i = t_interval(x, confidence, two_sided=False)
+        return (i.mean, *i.bounds)
 
     @property
     def runs(self) -> int:
@@ -136,9 +169,14 @@ def _samples(records: Sequence[Any]) -> Samples:
         rmse_max=float(np.nanmean([_nan_if_missing(r.rmse_max) for r in runs]))
         if runs
         else math.nan,
+        p95_error=tuple(_nan_if_missing(getattr(r, "p95_error", None)) for r in runs),
+        track_loss=tuple(_nan_if_missing(getattr(r, "track_loss", None)) for r in runs),
+        anees=tuple(_nan_if_missing(getattr(r, "anees", None)) for r in runs),
+        zones=tuple(dict(getattr(r, "zones", None) or {}) for r in runs),
     )
 
 
 def _nan_if_missing(x: float | None) -> float:
-    """A result field as a float; NaN when the store gave it back as null (non-finite on write)."""
+    """A result field as a float; NaN when the store gave it back as null (non-finite on write) or
+    the run does not have it."""
     return math.nan if x is None else float(x)

@@ -90,3 +90,4 @@ class CameraLoss:
     p95_upper: float
     meets: bool
     simulated: bool = True  # False: ranked by the information model only, not simulated
+    predicted_rmse: float = math.nan  # the information model's RMSE without this camera

@@ -8,8 +8,15 @@ priors, to track a person to a target RMSE_tr in a crowd of M people at the lowe
 2. prior options and their costs from the room's costs table (`planning.candidates.prior_options`);
 3. racing through the experiment engine (`planning.race.run_race`: screen, drop, refine by cost,
    tighten; every status move in `planning.status`);
-4. the recommendation (the cheapest configuration whose upper confidence bound meets the target at
-   every crowd size), else the best achievable, and the trade-offs (`planning.tradeoffs`).
+4. the recommendation (the cheapest configuration meeting every requirement at every crowd size,
+   each by its own confidence bound: `planning.requirements_check`; with `survive_camera_loss`
+   also with any one camera out: `planning.camera_loss`), else the best achievable, and the
+   trade-offs (`planning.tradeoffs`); what the recommendation guarantees, the binding requirement
+   and its N-1 table.
+
+A room with mount options (`[[mounts]]` models, headings, heights) is planned on
+`occplan.model.options.option_room(room)`: one candidate camera per (mount, option), at most one
+per mount.
 
 Simulations are requested through an `Evaluator` (default: `EngineEvaluator`, the experiment engine
 with its results store), so a repeated plan reuses every run and tests can inject a fake.
@@ -20,16 +27,21 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 from occplan.engine.fidelity import Fidelity, fidelity_of
 from occplan.errors import ParameterError
+from occplan.model.requirements import Requirements
 from occplan.model.room import Room
 from occplan.planning import candidates, placement
+from occplan.planning.camera_loss import LossCheck
 from occplan.planning.candidates import CameraCandidate, Placements, PriorOption
 from occplan.planning.configuration import Configuration
 from occplan.planning.evaluate import EngineEvaluator, Evaluator
+from occplan.planning.guarantees import CameraLoss, Guarantee
 from occplan.planning.race import Race, recommend, run_race
+from occplan.planning.requirements_check import Judge, checks_of
+from occplan.planning.status import Status
 from occplan.planning.tradeoffs import (
     Advice,
     Neighbours,
@@ -40,7 +52,16 @@ from occplan.planning.tradeoffs import (
 )
 from occplan.prior_spec import PriorSpec
 
-__all__ = ["DEFAULT_FIDELITY", "Goal", "Plan", "goal_of", "parse_occluders", "plan"]
+__all__ = [
+    "DEFAULT_FIDELITY",
+    "Goal",
+    "Plan",
+    "goal_of",
+    "loss_ranking",
+    "parse_occluders",
+    "plan",
+    "requirements_of",
+]
 
 DEFAULT_FIDELITY = "standard"
 
@@ -48,13 +69,16 @@ DEFAULT_FIDELITY = "standard"
 @dataclass(frozen=True)
 class Goal:
     """What a plan is asked: RMSE_tr at most `target_rmse`, judged by the one-sided upper bound at
-    level `confidence`, at every crowd size of `crowd_levels`, with N in `n_values` cameras."""
+    level `confidence`, at every crowd size of `crowd_levels`, with N in `n_values` cameras, and
+    every other requirement of `requirements` (the room's, with the caller's overrides; its
+    target_rmse is `target_rmse`)."""
 
     target_rmse: float
     crowd_levels: tuple[int, ...]
     confidence: float
     max_cameras: int
     n_values: tuple[int, ...]
+    requirements: Requirements = field(default_factory=Requirements)
 
 
 def parse_occluders(spec: str | int | None, room: Room) -> tuple[int, ...]:
@@ -76,17 +100,58 @@ def parse_occluders(spec: str | int | None, room: Room) -> tuple[int, ...]:
     return tuple(sorted({a, (a + b) // 2, b}))
 
 
+def requirements_of(
+    room: Room,
+    target_rmse: float | None = None,
+    p95_error: float | None = None,
+    max_blind_fraction: float | None = None,
+    survive_camera_loss: bool | None = None,
+) -> Requirements:
+    """The room's `[requirements]` with the caller's values where given (ParameterError naming a
+    bad one; target_rmse is required from one or the other)."""
+    req = room.requirements
+    target = req.target_rmse if target_rmse is None else target_rmse
+    if target is None:
+        raise ParameterError(
+            "target_rmse", f"is required: give it, or target_rmse in {room.source} [requirements]"
+        )
+    if not (isinstance(target, int | float) and math.isfinite(target) and target > 0):
+        raise ParameterError("target_rmse", f"must be a positive number, got {target!r}")
+    if p95_error is not None and not (math.isfinite(p95_error) and p95_error > 0):
+        raise ParameterError("p95_error", f"must be a positive number, got {p95_error!r}")
+    if max_blind_fraction is not None and not 0 <= max_blind_fraction <= 1:
+        raise ParameterError(
+            "max_blind_fraction", f"must be a share in [0, 1], got {max_blind_fraction!r}"
+        )
+    return replace(
+        req,
+        target_rmse=float(target),
+        p95_error=req.p95_error if p95_error is None else float(p95_error),
+        max_blind_fraction=(
+            req.max_blind_fraction if max_blind_fraction is None else float(max_blind_fraction)
+        ),
+        survive_camera_loss=(
+            req.survive_camera_loss if survive_camera_loss is None else bool(survive_camera_loss)
+        ),
+    )
+
+
 def goal_of(
     room: Room,
-    target_rmse: float,
+    target_rmse: float | None,
     occluders: int | str | Sequence[int] | None,
     max_cameras: int | None,
     min_cameras: int,
     confidence: float,
+    *,
+    p95_error: float | None = None,
+    max_blind_fraction: float | None = None,
+    survive_camera_loss: bool | None = None,
 ) -> Goal:
-    """Check `plan`'s inputs (ParameterError naming the bad one) and state them as a `Goal`."""
-    if not (math.isfinite(target_rmse) and target_rmse > 0):
-        raise ParameterError("target_rmse", f"must be a positive number, got {target_rmse!r}")
+    """Check `plan`'s inputs (ParameterError naming the bad one) and state them as a `Goal`.
+    `room` is the room planned (its mounts the candidate cameras; at most one per site)."""
+    req = requirements_of(room, target_rmse, p95_error, max_blind_fraction, survive_camera_loss)
+    assert req.target_rmse is not None
     if not 0.5 <= confidence < 1:
         raise ParameterError("confidence", f"must be in [0.5, 1), got {confidence!r}")
     if occluders is None or isinstance(occluders, int | str):
@@ -95,13 +160,14 @@ def goal_of(
         levels = tuple(sorted({int(m) for m in occluders}))
         if not levels or min(levels) < 0:
             raise ParameterError("occluders", "crowd sizes must be >= 0")
-    k = len(room.mounts)
+    k = len({m.site_id for m in room.mounts})
     kmax = k if max_cameras is None else int(max_cameras)
     if kmax < 1:
         raise ParameterError("max_cameras", f"must be at least 1, got {max_cameras!r}")
     kmax = min(kmax, k)
     nmin = min(max(1, min_cameras), kmax)
-    return Goal(float(target_rmse), levels, confidence, kmax, tuple(range(nmin, kmax + 1)))
+    ns = tuple(range(nmin, kmax + 1))
+    return Goal(req.target_rmse, levels, confidence, kmax, ns, req)
 
 
 @dataclass
@@ -120,6 +186,25 @@ class Plan:
     seconds: float = 0.0
     runs_computed: int = 0
     runs_cached: int = 0
+    guarantees: tuple[Guarantee, ...] = ()
+    camera_loss: tuple[CameraLoss, ...] = ()
+    site_room: Room | None = None  # the room file's room (mounts with options); None: `room`
+
+    @property
+    def requirements(self) -> Requirements:
+        return self.goal.requirements
+
+    @property
+    def binding(self) -> Guarantee | None:
+        """The requirement with the smallest relative margin (None when nothing is required)."""
+        return next((g for g in self.guarantees if g.binding), None)
+
+    @property
+    def has_requirements(self) -> bool:
+        """True when the plan asks more than RMSE_tr, or chooses among mount options."""
+        req = replace(self.requirements, target_rmse=None)
+        has_options = self.site_room is not None and self.site_room is not self.room
+        return not req.is_empty or bool(self.room.zones) or has_options
 
     @property
     def target_rmse(self) -> float:
@@ -199,30 +284,86 @@ def _check_placements(geometry: Placements, room: Room, goal: Goal) -> Placement
     return geometry
 
 
+def _option_room(room: Room) -> Room:
+    """The room planned: `occplan.model.options.option_room` (the same room without options)."""
+    if not any(m.options for m in room.mounts):
+        return room
+    from occplan.model.options import option_room
+
+    return option_room(room)
+
+
+def loss_ranking(
+    model: placement.InformationModel, ids: tuple[str, ...]
+) -> list[tuple[str, float]]:
+    """Each camera of `ids` with the predicted RMSE without it, worst loss first
+    (`placement.loss_ranking`)."""
+    return list(placement.loss_ranking(model, ids))
+
+
+def _geometry_filter(judge: Judge, configs: Sequence[Configuration]) -> list[Configuration]:
+    """The configurations whose camera set meets the geometric requirements; the others are
+    marked not screened, with what they miss (static coverage: no simulation can change it).
+    When none meets them, all are raced (each will miss the target, the closest is the best
+    achievable)."""
+    if not judge.geometric_required:
+        return list(configs)
+    missed = {
+        id(c): [g.requirement for g in judge.geometric(c.mounts, True) if not g.met]
+        for c in configs
+    }
+    keep = [c for c in configs if not missed[id(c)]]
+    if not keep:
+        return list(configs)
+    for c in configs:
+        if missed[id(c)]:
+            c.advance(Status.NOT_SCREENED, "static coverage misses " + ", ".join(missed[id(c)]))
+    return keep
+
+
 def plan(
     room: Room,
-    target_rmse: float,
+    target_rmse: float | None = None,
     occluders: int | str | Sequence[int] | None = None,
     *,
     max_cameras: int | None = None,
     min_cameras: int = 2,
     confidence: float = 0.95,
+    p95_error: float | None = None,
+    max_blind_fraction: float | None = None,
+    survive_camera_loss: bool | None = None,
     fidelity: str | Fidelity = DEFAULT_FIDELITY,
     evaluator: Evaluator | None = None,
     visual_hull: bool = True,
     n_grid: int = placement.DEFAULT_GRID_POINTS,
     batch: int = 4,
     placements: Placements | None = None,
+    coverage: Callable[[tuple[str, ...]], object] | None = None,
     on_stage: Callable[[str], None] | None = None,
 ) -> Plan:
-    """Recommend the cheapest deployment meeting `target_rmse` (the module docstring's steps).
+    """Recommend the cheapest deployment meeting every requirement (the module docstring's steps).
 
+    `target_rmse`, `p95_error`, `max_blind_fraction`, `survive_camera_loss`: override the room's
+    `[requirements]` (target_rmse is required from one or the other).
     `occluders`: a crowd size, a list of them, or "A:B" (A, midpoint, B; the worst case governs).
     `evaluator`: default `EngineEvaluator()` (no store). `batch`: configurations refined at a time.
-    `placements`: step 1's result of an earlier plan of this room (`candidates.placements`)."""
+    `placements`: step 1's result of an earlier plan of this room (`candidates.placements`).
+    `coverage(ids)`: a camera set's `CoverageSummary` (default: `occplan.model.coverage`)."""
     t0 = time.perf_counter()
     say = on_stage or (lambda _msg: None)
-    goal = goal_of(room, target_rmse, occluders, max_cameras, min_cameras, confidence)
+    site_room = room
+    room = _option_room(room)
+    goal = goal_of(
+        room,
+        target_rmse,
+        occluders,
+        max_cameras,
+        min_cameras,
+        confidence,
+        p95_error=p95_error,
+        max_blind_fraction=max_blind_fraction,
+        survive_camera_loss=survive_camera_loss,
+    )
     fid = fidelity_of(fidelity)
     evaluator = evaluator or EngineEvaluator()
     m, ns = max(goal.crowd_levels), goal.n_values
@@ -235,12 +376,32 @@ def plan(
     priors = candidates.prior_options(room, visual_hull)
     configs = [Configuration(c, p) for c in geometry.candidates for p in priors]
     # 3. racing, 4. the recommendation (or the best achievable) and the trade-offs
-    race = Race(room, evaluator, fid.planner, goal.confidence, goal.target_rmse, goal.crowd_levels)
-    best, achievable = recommend(race, configs, run_race(race, configs, ns, batch, say), say)
+    judge = Judge(room, checks_of(room, goal.requirements), goal.confidence, coverage)
+    race = Race(
+        room,
+        evaluator,
+        fid.planner,
+        goal.confidence,
+        goal.target_rmse,
+        goal.crowd_levels,
+        judge=judge,
+    )
+    losses = LossCheck(race, lambda ids: loss_ranking(geometry.model, ids))
+    if goal.requirements.survive_camera_loss:
+        race.survives = losses
+    raced = _geometry_filter(judge, configs)
+    best, achievable = recommend(race, raced, run_race(race, raced, ns, batch, say), say)
     extremes = fid.planner.sensitivity_extremes
     tradeoffs = trade_offs(
         race, configs, best, best or achievable, priors, ns, goal.max_cameras, extremes, say
     )
+    chosen = best or achievable
+    guarantees: tuple[Guarantee, ...] = ()
+    table: tuple[CameraLoss, ...] = ()
+    if chosen is not None:
+        guarantees = judge.guarantees(chosen.mounts, chosen.refined)
+        say(f"camera loss: the recommendation without each of its {chosen.n_cameras} cameras")
+        table = losses.table(chosen)
     return Plan(
         room=room,
         goal=goal,
@@ -254,4 +415,7 @@ def plan(
         seconds=time.perf_counter() - t0,
         runs_computed=evaluator.computed,
         runs_cached=evaluator.cached,
+        guarantees=guarantees,
+        camera_loss=table,
+        site_room=site_room,
     )

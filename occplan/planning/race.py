@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -19,10 +20,12 @@ from occplan.engine.stats import t_interval
 from occplan.model.room import Room
 from occplan.planning.configuration import Configuration
 from occplan.planning.evaluate import EvalRequest, Evaluator, Samples
+from occplan.planning.requirements_check import Judge
 from occplan.planning.status import Status
 from occplan.prior_spec import PriorMode, PriorSpec
 
 __all__ = [
+    "LossJudge",
     "Race",
     "best_achievable",
     "cheapest_meeting",
@@ -39,10 +42,24 @@ _EXTREMES = (PriorMode.NONE, PriorMode.PERFECT)
 Say = Callable[[str], None]
 
 
+class LossJudge(Protocol):
+    """`survive_camera_loss` (`planning.camera_loss.LossCheck`): calling it on a configuration
+    says whether it meets the requirements with any one camera out; `known` is that answer when it
+    was computed for the configuration's current runs, else None."""
+
+    def __call__(self, c: Configuration) -> bool: ...
+
+    def known(self, c: Configuration) -> bool | None: ...
+
+
 @dataclass
 class Race:
     """One planning race: the room, the evaluator, the effort, and the question (target RMSE_tr,
-    confidence, crowd sizes). `screen` and `refine` never ask for the same runs twice."""
+    confidence, crowd sizes). `screen` and `refine` never ask for the same runs twice.
+
+    `judge` (issue 14) judges the requirements beyond RMSE_tr (None, or one with nothing more
+    required: today's race exactly); `survives(c)` says whether c meets them with any one camera
+    out (None: not required; `planning.camera_loss.LossCheck`)."""
 
     room: Room
     evaluator: Evaluator
@@ -50,6 +67,26 @@ class Race:
     confidence: float
     target: float
     levels: tuple[int, ...]
+    judge: Judge | None = None
+    survives: LossJudge | None = field(default=None, repr=False)
+
+    def meets(self, c: Configuration) -> bool:
+        """c meets every requirement: RMSE_tr by its upper bound at every crowd size (refined runs),
+        then each other requirement by its own bound, then (if asked) any one camera lost."""
+        if not c.meets(self.target, self.confidence):
+            return False
+        j = self.judge
+        if j is not None and j.extra:
+            if not (j.geometric_ok(c.mounts) and j.simulated_ok(c.refined)):
+                return False
+        return self.survives is None or self.survives(c)
+
+    def screened_ok(self, c: Configuration, m: int) -> bool:
+        """c's screening runs clearly meet the simulated requirements (the cost cut of screening)."""
+        if c.screen[m].bounds(self.confidence)[1] > self.target:
+            return False
+        j = self.judge
+        return j is None or not j.extra or j.simulated_ok({m: c.screen[m]})
 
     def screen(self, configs: Sequence[Configuration]) -> None:
         """Screening runs at the largest crowd size for the configurations that have none yet."""
@@ -93,13 +130,23 @@ class Race:
             raise RuntimeError("evaluator returned a wrong number of results")
         return out
 
+    def no_worse(self, a: Samples, b: Samples) -> bool:
+        """a is no worse than b (runs at one crowd size) by the mean of every other required
+        simulated value: a clearly lower RMSE_tr then dominates only when this holds too."""
+        j = self.judge
+        if j is None or not j.extra:
+            return True
+        return j.no_worse(a, b)
+
     def decided(self, c: Configuration) -> bool:
-        """True when every crowd level's interval lies on one side of the target (or max runs)."""
+        """True when every crowd level's interval lies on one side of the target (or max runs), and
+        so does every other required simulated value's."""
         for s in c.refined.values():
             lo, hi = s.bounds(self.confidence)
             if lo <= self.target < hi and s.runs < self.effort.max_runs:
                 return False
-        return True
+        j = self.judge
+        return j is None or not j.extra or j.decided(c.refined, self.effort.max_runs)
 
     def more_runs(self, configs: Sequence[Configuration]) -> int:
         """Two runs more than the most any of `configs` has, capped at the maximum."""
@@ -153,7 +200,7 @@ def extremes_leave_open(
         lo, hi = c.screen[m].bounds(race.confidence)
         if c.mode is PriorMode.PERFECT and lo > race.target * (1.0 + race.effort.screen_slack):
             return False
-        if c.mode is PriorMode.NONE and hi <= race.target:
+        if c.mode is PriorMode.NONE and hi <= race.target and race.screened_ok(c, m):
             return False
     return True
 
@@ -230,7 +277,7 @@ def screen_by_camera_count(
             say(_screen_message(n, len(rest), "the other prior modes", race.effort))
             race.screen(rest)
         for c in group:
-            if c.screen and c.screen[m].bounds(race.confidence)[1] <= race.target:
+            if c.screen and race.screened_ok(c, m):
                 cut = min(cut, c.cost)
 
 
@@ -240,10 +287,15 @@ def screen_by_camera_count(
 
 
 def prune_screened(
-    configs: Sequence[Configuration], target: float, confidence: float, slack: float = 0.0
+    configs: Sequence[Configuration],
+    target: float,
+    confidence: float,
+    slack: float = 0.0,
+    no_worse: Callable[[Samples, Samples], bool] | None = None,
 ) -> None:
     """Mark configurations clearly infeasible (lower bound above target x (1 + slack)) or dominated
-    (one costing no more is clearly better on the same seeds)."""
+    (one costing no more is clearly better on the same seeds and, with `no_worse`
+    (`Race.no_worse`), no worse by any other requirement)."""
     live = [c for c in configs if c.screen]
     for c in live:
         s = next(iter(c.screen.values()))
@@ -258,12 +310,16 @@ def prune_screened(
             if a is b or a.cost > b.cost:
                 continue
             sa = next(iter(a.screen.values()))
-            if paired_better(sa, sb, confidence):
+            if paired_better(sa, sb, confidence) and (no_worse is None or no_worse(sa, sb)):
                 b.advance(Status.DOMINATED, f"screening: {a.label} costs no more and is better")
                 break
 
 
-def prune_refined(configs: Sequence[Configuration], confidence: float) -> None:
+def prune_refined(
+    configs: Sequence[Configuration],
+    confidence: float,
+    no_worse: Callable[[Samples, Samples], bool] | None = None,
+) -> None:
     """Mark a refined configuration dominated when another refined one costing no more is clearly
     better on the same seeds at every crowd size (paired upper bound of the difference below 0): if
     it met the target, so would the other, at no more cost, so it needs no more runs."""
@@ -273,7 +329,9 @@ def prune_refined(configs: Sequence[Configuration], confidence: float) -> None:
             if a is b or a.cost > b.cost or a.status is Status.DOMINATED:
                 continue
             if all(
-                m in a.refined and paired_better(a.refined[m], s, confidence)
+                m in a.refined
+                and paired_better(a.refined[m], s, confidence)
+                and (no_worse is None or no_worse(a.refined[m], s))
                 for m, s in b.refined.items()
             ):
                 b.advance(Status.DOMINATED, f"refined: {a.label} costs no more and is better")
@@ -286,11 +344,19 @@ def prune_refined(configs: Sequence[Configuration], confidence: float) -> None:
 
 
 def cheapest_meeting(
-    configs: Sequence[Configuration], target: float, confidence: float
+    configs: Sequence[Configuration],
+    target: float,
+    confidence: float,
+    meets: Callable[[Configuration], bool] | None = None,
 ) -> Configuration | None:
-    """The cheapest refined configuration meeting the target (ties: the lower worst-case mean)."""
-    ok = [c for c in configs if c.meets(target, confidence)]
-    return min(ok, key=lambda c: (c.cost, c.worst_mean(), c.mounts)) if ok else None
+    """The cheapest refined configuration meeting the target (ties: the lower worst-case mean);
+    with `meets` (`Race.meets`), the cheapest of those that also meets every other requirement
+    (tried in order of cost, so a camera-loss check simulates only what it must)."""
+    ok = sorted(
+        (c for c in configs if c.meets(target, confidence)),
+        key=lambda c: (c.cost, c.worst_mean(), c.mounts),
+    )
+    return next((c for c in ok if meets is None or meets(c)), None)
 
 
 def _refine_round(race: Race, chunk: Sequence[Configuration], say: Say) -> None:
@@ -328,7 +394,7 @@ def race_by_cost(
     goes on. Returns the cheapest configuration meeting the target, or None."""
     best: Configuration | None = None
     while True:
-        prune_refined(pool, race.confidence)
+        prune_refined(pool, race.confidence, race.no_worse)
         open_ = [
             c
             for c in pool
@@ -346,7 +412,7 @@ def race_by_cost(
             best = tight
             continue
         _refine_round(race, open_[:batch], say)
-        best = cheapest_meeting(configs, race.target, race.confidence)
+        best = cheapest_meeting(configs, race.target, race.confidence, race.meets)
 
 
 def tighten(
@@ -361,7 +427,7 @@ def tighten(
         if s.runs >= f.max_runs or (hi - lo) / 2 <= f.tight * s.mean:
             break
         race.refine([best], min(f.max_runs, s.runs + 2))
-    return cheapest_meeting(configs, race.target, race.confidence)
+    return cheapest_meeting(configs, race.target, race.confidence, race.meets)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -375,7 +441,7 @@ def run_race(
     """Screen, drop, refine by cost and tighten (docs/planner.md, step 3); every refined
     configuration ends as meeting or missing the target. Returns the cheapest meeting it, or None."""
     screen_by_camera_count(race, configs, n_values, say)
-    prune_screened(configs, race.target, race.confidence, race.effort.screen_slack)
+    prune_screened(configs, race.target, race.confidence, race.effort.screen_slack, race.no_worse)
     pool = sorted(
         (c for c in configs if c.status is Status.SCREENED),
         key=lambda c: (c.cost, c.worst_mean()),
@@ -393,7 +459,24 @@ def run_race(
 
 
 def _judged(c: Configuration, race: Race) -> Status:
-    return Status.MEETS_TARGET if c.meets(race.target, race.confidence) else Status.MISSES_TARGET
+    """Meets target when every requirement holds by its bound; misses target otherwise (the note
+    names what is missed beyond RMSE_tr). Camera loss is judged only where the race checked it
+    (the configurations it had to: the cheapest meeting everything else)."""
+    if not c.meets(race.target, race.confidence):
+        return Status.MISSES_TARGET
+    j = race.judge
+    missed = j.failures(c.mounts, c.refined) if j is not None and j.extra else []
+    loss = race.survives
+    if not missed and loss is not None:
+        known = loss.known(c)
+        if known is None:
+            c.add_note("camera loss not checked (costs more than the recommendation)")
+        elif not known:
+            missed = ["a requirement with one camera out"]
+    if missed:
+        c.add_note("misses " + ", ".join(missed))
+        return Status.MISSES_TARGET
+    return Status.MEETS_TARGET
 
 
 def best_achievable(race: Race, configs: Sequence[Configuration]) -> Configuration | None:
