@@ -310,3 +310,35 @@ def test_track_json_reports_the_new_metrics(rooms_dir):
     text = CliRunner().invoke(app, [*args, "--steps", "60", "--particles", "100"])
     assert text.exit_code == 0, text.output
     assert "P95" in text.stdout and "ANEES" in text.stdout and "track loss" in text.stdout
+
+
+def test_track_and_sweep_report_the_zones_of_a_room_file(rooms_dir, tmp_path):
+    """retail-store.toml's [[zones]]: per-zone numbers in track --json and the sweep's CSV."""
+    import csv
+
+    from occplan.cli import app
+    from occplan.model.room import load_room
+
+    path = str(rooms_dir / "retail-store.toml")
+    names = [z.name for z in load_room(path).zones]
+    assert names
+    small = ["--cameras", "4", "--occluders", "5", "--steps", "40", "--particles", "100"]
+    res = CliRunner().invoke(app, ["track", path, *small, "--json"])
+    assert res.exit_code == 0, res.output
+    zones = json.loads(res.stdout)["zones"]
+    assert list(zones) == names
+    for z in zones.values():
+        assert set(z) == {"rmse", "p95", "dori_probability", "steps"}
+    assert sum(z["steps"] for z in zones.values()) > 0
+    text = CliRunner().invoke(app, ["track", path, *small])
+    assert "DORI probability" in text.stdout and names[0] in text.stdout
+    out = tmp_path / "sweep"
+    args = ["sweep", path, *small, "--runs", "1", "--workers", "1"]
+    res = CliRunner().invoke(app, [*args, "--store", str(tmp_path / "s.sqlite"), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    (row,) = list(csv.DictReader((out / "sweep.csv").open()))
+    for key in ("p95_error", "track_loss", "anees", *(f"zone:{n}:rmse" for n in names)):
+        assert key in row, key
+    assert float(row["p95_error"]) > 0
+    doc = json.loads((out / "sweep.json").read_text())
+    assert list(doc["configurations"][0]["zones"]) == names

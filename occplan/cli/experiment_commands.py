@@ -81,7 +81,7 @@ def summary_table(room: Any, summaries: list[Any], title: str) -> Table:
             _ci(s.rmse_tr, s.rmse_tr_ci95),
             _fmt(s.extra.get("p95_error", math.nan)),
             _pct(s.extra.get("track_loss", math.nan)),
-            _fmt(s.extra.get("anees", math.nan)),
+            format_number(s.extra.get("anees", math.nan), 3, missing="-"),
             _fmt(s.rmse_occ),
             _fmt(s.rmse_max),
             _fmt(s.ms_per_step),

@@ -105,7 +105,7 @@ def track_command(
             f"{x.rmse_tr:.3f}",
             _num(x.p95_error, 3),
             _pct(x.track_loss),
-            _num(x.anees, 2),
+            format_number(x.anees, 3, missing="-"),
             f"{x.rmse_occ:.3f}",
             f"{100 * x.unseen_share:.1f}%",
             str(x.recoveries),
@@ -123,7 +123,7 @@ def track_command(
     console.print(
         f"P95 = {_num(summary.p95_error, 3)}; track loss (error > "
         f"{_num(summary.track_loss_distance, 2)}) = {_pct(summary.track_loss)}; "
-        f"ANEES = {_num(summary.anees, 2)} (1 = consistent filter; 95% band "
+        f"ANEES = {format_number(summary.anees, 3, missing='-')} (1 = consistent filter; 95% band "
         f"{format_interval(lo_a, hi_a, 2, fixed=True, missing='-')})",
         highlight=False,
     )
