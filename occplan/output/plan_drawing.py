@@ -116,7 +116,7 @@ def printable_scale(room: Room, max_width_in: float, max_height_in: float) -> in
     """The largest standard scale 1:S (smallest S) at which the whole plan figure fits in
     `max_width_in` x `max_height_in` (margins, legend and colour bar included)."""
     x0, y0, x1, y1, _ = _extent(room)
-    legend_in = _legend_rows(9, 3) * _LEGEND_ROW_IN + 0.3
+    legend_in = _legend_rows(10, 2) * _LEGEND_ROW_IN + 0.3  # the most entries, two columns
     for s in STANDARD_SCALES:
         k = _inches_per_unit(s, room.units)
         w = (x1 - x0) * k + _LEFT_IN + _RIGHT_IN
@@ -161,7 +161,16 @@ def plan_drawing(
     # The legend's entries are known before drawing: count them to size the figure.
     fig_w = ax_w + _LEFT_IN + _RIGHT_IN
     ncols = 3 if fig_w >= 6.0 else 2
-    n_entries = 4 + bool(room.static_occluders) + bool(room.zones) + (not room.is_2d)
+    has_cams = cameras is not None and len(cameras) > 0
+    n_entries = (
+        1  # outline
+        + 3 * (visibility is not None)  # blind floor, seen by, field of view
+        + bool(room.static_occluders)
+        + bool(room.zones)
+        + (show_mounts and len(room.mounts) > (len(cameras) if cameras is not None else 0))
+        + 2 * has_cams  # camera, heading
+        + (has_cams and not room.is_2d)  # blind below a camera
+    )
     legend_in = _legend_rows(n_entries, ncols) * _LEGEND_ROW_IN + 0.3
     fig_h = ax_h + _TOP_IN + legend_in
     fig = Figure(figsize=(fig_w, fig_h), dpi=dpi)
@@ -219,7 +228,7 @@ def plan_drawing(
             Line2D([], [], ls="none", marker="o", mfc=CAMERA_COLOR, mec="black", label="camera")
         )
         texts = place_labels(fig, ax, cameras, obstacles)
-    bar = _scale_bar(ax, room, x0, x1, y0, size)
+    bar = _scale_bar(ax, room, x0, x1, y0, size, k)
     if room.north_deg is not None:
         _north_arrow(fig, (_LEFT_IN, legend_in, ax_w, ax_h), room.north_deg)
     fig.legend(
@@ -485,18 +494,22 @@ def _overlap(a, b) -> bool:
 
 
 def _scale_bar(
-    ax: Axes, room: Room, x0: float, x1: float, y0: float, size: float
+    ax: Axes, room: Room, x0: float, x1: float, y0: float, size: float, inches_per_unit: float
 ) -> tuple[float, float, float]:
-    """A black-and-white bar below the floor; returns (start, end, y) in room units."""
+    """A black-and-white bar below the floor (the middle tick labelled when there is room);
+    returns (start, end, y) in room units."""
     minx = room.outline.bounds[0]
-    length = _nice(0.25 * (x1 - x0))
+    length = _nice(0.3 * (x1 - x0))
     y = y0 + 0.025 * size
     h = 0.008 * size
     half = length / 2
     ax.add_patch(Rectangle((minx, y), half, h, facecolor="black", edgecolor="black", lw=0.6))
     ax.add_patch(Rectangle((minx + half, y), half, h, facecolor="white", edgecolor="black", lw=0.6))
     unit = room.units if room.units != "unit" else ("unit" if length == 1 else "units")
-    for x, s in ((minx, "0"), (minx + half, f"{half:g}"), (minx + length, f"{length:g} {unit}")):
+    ticks = [(minx, "0"), (minx + length, f"{length:g} {unit}")]
+    if length * inches_per_unit >= 1.3:
+        ticks.insert(1, (minx + half, f"{half:g}"))
+    for x, s in ticks:
         ax.annotate(
             s,
             (x, y + h),
