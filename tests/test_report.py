@@ -19,7 +19,7 @@ from occplan.planning import evaluate
 from occplan.planning.plan import plan
 
 HOSTILE = "<script>alert('x')</script> & Co"
-FILES = ("report.html", "report.md", "report.json", "placement.csv")
+FILES = ("report.html", "report.md", "report.json", "report.pdf", "placement.csv")
 FIGS = (
     "plan",
     "rmse_vs_cameras",

@@ -1,5 +1,5 @@
 """The planner's report: report.html (self-contained, figures embedded), report.md, report.json,
-placement.csv and the figures as PNG and SVG (see docs/planner.md, "Reading the report").
+report.pdf (`output.pdf_report`), placement.csv and the figures as PNG and SVG (see docs/planner.md, "Reading the report").
 
 The report is built once as a list of blocks (`output.report_blocks`) and rendered to Markdown and
 to HTML, so the two always say the same. It leads with what an engineer hands on
@@ -68,9 +68,11 @@ def report_dict(plan: Plan, wording: Wording = API_WORDING) -> dict:
 def write_report(
     plan: Plan, out_dir: str | Path, wording: Wording = API_WORDING
 ) -> dict[str, Path]:
-    """Write report.html, report.md, report.json, placement.csv and figures/*.png|svg into out_dir
+    """Write report.html, report.md, report.json, report.pdf (A4), placement.csv and
+    figures/*.png|svg into out_dir
     (`wording`: how the report names settings; the CLI passes its own)."""
     from occplan.output.figures import save_figures
+    from occplan.output.pdf_report import write_pdf
     from occplan.output.serialise import _json_clean
 
     out = Path(out_dir)
@@ -90,6 +92,7 @@ def write_report(
     text = json.dumps(_json_clean(report_dict(plan, wording)), indent=2)
     files["report.json"].write_text(text, encoding="utf-8")
     files["placement.csv"] = write_placement_csv(plan, out / "placement.csv")
+    files["report.pdf"] = write_pdf(plan, out, wording=wording)
     for name, v in figs.items():
         files[f"figures/{name}.png"] = v["png"]
         files[f"figures/{name}.svg"] = v["svg"]
