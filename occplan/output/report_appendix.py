@@ -136,6 +136,5 @@ def _error_map(plan: Plan, wording: Wording) -> Details:
 def appendix(plan: Plan, wording: Wording) -> list[Block]:
     """The appendix: its heading and the collapsed parts."""
     parts = (_method, _configurations, _placement, _error_map)
-    return [Heading("Appendix: how the recommendation was found", anchor="appendix")] + [
-        part(plan, wording) for part in parts
-    ]
+    out: list[Block] = [Heading("Appendix: how the recommendation was found", anchor="appendix")]
+    return out + [part(plan, wording) for part in parts]
