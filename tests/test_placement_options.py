@@ -152,6 +152,21 @@ def test_the_optimised_candidate_meets_the_zone_requirement_when_a_deployment_ca
     )
 
 
+def test_when_no_deployment_meets_the_requirement_the_candidates_stay():
+    """Without the tele option nothing reaches the door's density: the candidates are kept for the
+    race to judge (and the plan to show the best achievable), none is dropped."""
+    zone = Zone("door", DOOR, min_px_per_m=100.0, dori_probability=0.9)
+    room = option_room(tele_at="none", zones=(zone,))
+    geometry = candidates.placements(room, 40, [2, 3], n_grid=60)
+    assert geometry.rejected == () and {c.n_cameras for c in geometry.candidates} == {2, 3}
+    assert all(
+        coverage_check.shortfalls(
+            geometry.coverage, room.requirements, room.zones, geometry.model.index(c.mounts)
+        )
+        for c in geometry.candidates
+    )
+
+
 def test_the_k_coverage_requirement_is_met_by_repair():
     """Two cameras must see as much floor twice as the best pair does (brute force over every
     deployment): the best-information pair misses it, the repaired optimised pair meets it."""

@@ -137,7 +137,8 @@ def camera_candidates(
 
     Named sets naming a camera that is not a candidate (a physical mount with options) and sets
     using one mount twice are left out. With `coverage`, a candidate missing the room's geometric
-    requirements is left out too, and appended to `rejected` when given."""
+    requirements is left out too (appended to `rejected` when given) if another candidate with
+    as many cameras meets them; when none of that N does, all are kept."""
     order = {m: i for i, m in enumerate(room.mount_ids)}
     found: dict[tuple[str, ...], list[str]] = {}
 
@@ -159,18 +160,25 @@ def camera_candidates(
         if even is not None:
             add(even, "evenly spaced")
         add(selections[n].mount_ids, "optimised")
-    out = []
-    for ids, sources in found.items():
-        cand = camera_candidate(room, model, ids, sources)
-        if coverage is not None:
-            short = coverage_check.shortfalls(
-                coverage, room.requirements, room.zones, model.index(ids)
+    out = [camera_candidate(room, model, ids, sources) for ids, sources in found.items()]
+    if coverage is not None:
+        short = {
+            c.mounts: coverage_check.shortfalls(
+                coverage, room.requirements, room.zones, model.index(c.mounts)
             )
-            if short:
+            for c in out
+        }
+        # drop the failing sets of an N only when some set of that N meets the requirements: when
+        # none does, they stay (the race judges them, the plan shows the best achievable)
+        meeting = {c.n_cameras for c in out if not short[c.mounts]}
+        kept = []
+        for c in out:
+            if short[c.mounts] and c.n_cameras in meeting:
                 if rejected is not None:
-                    rejected.append(Rejected(cand, short))
-                continue
-        out.append(cand)
+                    rejected.append(Rejected(c, short[c.mounts]))
+            else:
+                kept.append(c)
+        out = kept
     out.sort(key=lambda c: (c.n_cameras, c.predicted_rmse, c.mounts))
     return out
 
