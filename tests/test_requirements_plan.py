@@ -241,3 +241,33 @@ def test_samples_bound_each_metric_by_its_own_runs():
     assert m == pytest.approx(2.2) and lo < m < hi
     assert s.metric_interval("zone_p95", 0.95, "a")[0] == 3.0
     assert all(math.isnan(v) for v in s.metric_interval("track_loss", 0.95))
+
+
+def test_the_n_minus_1_table_of_a_large_deployment_simulates_the_two_worst_losses():
+    from occplan.engine.fidelity import QUICK
+    from occplan.planning.camera_loss import LOSSES_SIMULATED, LossCheck
+    from occplan.planning.candidates import CameraCandidate, PriorOption
+    from occplan.planning.configuration import Configuration
+    from occplan.planning.race import Race
+    from occplan.prior_spec import PriorSpec
+
+    room = paper_room()
+    ev = FakeEvaluator()
+    race = Race(room, ev, QUICK.planner, 0.95, 10.0, (40,))
+    ids = room.mount_ids[:7]
+    c = Configuration(
+        CameraCandidate(ids, ("test",), 7.0, 1.0), PriorOption(PriorSpec.of("none"), 0, 0)
+    )
+    race.refine([c], 3)
+    rank = [(m, 10.0 - i) for i, m in enumerate(reversed(ids))]  # worst first: the last mount
+    check = LossCheck(race, lambda _ids: rank)
+    before = len(ev.requests)
+    rows = check.table(c)
+    assert [r.camera for r in rows] == [m for m, _ in rank]
+    assert [r.simulated for r in rows] == [True] * LOSSES_SIMULATED + [False] * 5
+    simulated = {r.cameras for r in ev.requests[before:]}
+    assert simulated == {tuple(i for i in ids if i != m) for m, _ in rank[:LOSSES_SIMULATED]}
+    assert all(math.isnan(r.rmse_tr) and r.predicted_rmse > 0 for r in rows if not r.simulated)
+    assert all(r.meets for r in rows)  # the fake's 6-camera sets meet RMSE_tr 10
+    assert check(c) and check.known(c) is True
+    assert len(ev.requests) == before + LOSSES_SIMULATED  # survival reused the table's runs

@@ -109,10 +109,16 @@ def _summary(plan: Any) -> None:
     _refined_table(plan)
 
 
-def _guarantee_value(g: Any) -> str:
-    if g.kind in ("blind_fraction", "k_coverage", "track_loss", "zone_dori"):
-        return f"{g.value:.1%}" if g.value == g.value else "-"
-    return f"{_fmt(g.value)}{' ' + g.unit if g.unit else ''}"
+_SHARES = ("blind_fraction", "k_coverage", "track_loss", "zone_dori")
+
+
+def _guarantee_value(g: Any, x: float | None) -> str:
+    """A guarantee's value (or its requirement) in its unit: shares as percentages."""
+    if x is None or x != x:
+        return "-"
+    if g.kind in _SHARES:
+        return f"{x:.1%}"
+    return f"{_fmt(x)}{' ' + g.unit if g.unit else ''}"
 
 
 def _guarantees(plan: Any) -> None:
@@ -122,22 +128,24 @@ def _guarantees(plan: Any) -> None:
         return
     conf = f"{plan.confidence:.0%}"
     for g in plan.guarantees:
+        if g.kind == "rmse_tr":
+            continue  # said above
         if g.required is None and g.kind not in ("p95_error", "blind_fraction", "k_coverage"):
             continue
+        value = _guarantee_value(g, g.value)
         if g.required is None:
             verdict = "[dim](reported)[/]"
         else:
             mark = "[green]met[/]" if g.met else "[red]missed[/]"
-            bound = (
-                ""
-                if not g.simulated
-                else f", {conf} {'upper' if g.sense.value == '<=' else 'lower'} {_fmt(g.judged)}"
-            )
-            verdict = f"{escape(g.sense.value)} {g.required:g}{bound}: {mark}"
-            if g.binding:
-                verdict += " [bold](binding)[/]"
+            side = "upper" if g.sense.value == "<=" else "lower"
+            bound = f" ({conf} {side} {_guarantee_value(g, g.judged)})" if g.simulated else ""
+            verdict = f"{escape(g.sense.value)} {_guarantee_value(g, g.required)}: {mark}"
+            value += bound
+        console.print(f"  {escape(g.requirement)} {escape(value)} {verdict}", highlight=False)
+    if plan.binding is not None:
         console.print(
-            f"  {escape(g.requirement)} {escape(_guarantee_value(g))} {verdict}", highlight=False
+            f"  binding requirement: {escape(plan.binding.requirement)} (smallest relative margin)",
+            highlight=False,
         )
     for x in plan.camera_loss:
         how = "simulated" if x.simulated else "ranked by the model, not simulated"
