@@ -137,7 +137,7 @@ def test_guarantees_and_the_n_minus_1_table_are_stated(planned):
     assert "| RMSE\\_tr (binding) | ≤ 4.5 m | 3.9 m | 3.7–4.2 | 0.3 m | yes |" in sec.replace(
         "RMSE_tr", "RMSE\\_tr"
     )
-    assert "| blind floor | reported (not required) | 10.9% | exact (floor grid) |" in sec
+    assert "| blind floor | not required | 10.9% | exact (floor grid) |  |  |" in sec
     assert "| 2-coverage | ≥ 80.0% | 75.0% | exact (floor grid) | -5.0 points | NO |" in sec
     assert "10.9% of the free floor is seen by no camera" in sec
     for c in p.chosen.mounts:

@@ -70,7 +70,7 @@ def _value(g: Guarantee, x: float | None) -> str:
 
 def _required(g: Guarantee) -> str:
     if g.required is None:
-        return "reported (not required)"
+        return "not required"
     sign = "≤" if g.sense is Sense.AT_MOST else "≥"
     return f"{sign} {_value(g, g.required)}"
 
@@ -217,7 +217,7 @@ def _guarantee_rows(plan: Plan) -> tuple[tuple[str, ...], ...]:
             interval = f"{_value(g, g.lower)}{INTERVAL_DASH}{_value(g, g.upper)}"
         else:
             interval = format_interval(g.lower, g.upper)
-        met = "not required" if g.required is None else ("yes" if g.met else "NO")
+        met = "" if g.required is None else ("yes" if g.met else "NO")
         name = g.requirement + (" (binding)" if g is binding or g.binding else "")
         rows.append((name, _required(g), _value(g, g.value), interval, _margin(g), met))
     return tuple(rows)
@@ -246,12 +246,13 @@ def _guarantees_section(plan: Plan, wording: Wording) -> list[Block]:
     if rows:
         out.append(
             Table(
-                ("requirement", "required", "value", "95% CI", "margin", "met"),
+                ("requirement", "required", "value", f"{conf} bounds", "margin", "met"),
                 rows,
-                f"Simulated values are means over runs with their 95% interval, judged by their "
-                f"one-sided {conf} bound (an error's upper, a probability's lower bound); the "
-                "margin is how far that bound is inside the requirement. Geometric values (blind "
-                "floor, K-coverage) are exact on the floor grid.",
+                f"Simulated values are means over runs with their one-sided {conf} lower and "
+                "upper confidence bounds; a requirement is judged by one of them (an error's "
+                "upper, a probability's lower bound) and the margin is how far that bound is "
+                "inside the requirement. Geometric values (blind floor, K-coverage) are exact on "
+                "the floor grid.",
             )
         )
     else:
