@@ -152,6 +152,24 @@ def test_the_optimised_candidate_meets_the_zone_requirement_when_a_deployment_ca
     )
 
 
+def test_the_repairs_tables_give_the_coverage_maps_shortfalls():
+    zones = (
+        Zone("door", DOOR, min_px_per_m=100.0, min_cameras=2),
+        Zone("corner", box(0, 0, 30, 30), min_cameras=1, dori="detect", dori_probability=0.5),
+    )
+    need = Requirements(max_blind_fraction=0.01, min_coverage=Coverage(cameras=3, fraction=0.5))
+    room = option_room(zones=zones, requirements=need)
+    model = placement.information_model(room, 40, n_grid=60)
+    cov = coverage_check.candidate_coverage(model)
+    tables = coverage_check.ShortfallTables(cov, need, zones)
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 4, 6):
+        for _ in range(4):
+            sel = np.sort(rng.choice(len(model.mounts), n, replace=False))
+            want = coverage_check.total_shortfall(model, cov, sel)
+            assert tables.total(sel) == pytest.approx(want, abs=1e-9)
+
+
 def test_when_no_deployment_meets_the_requirement_the_candidates_stay():
     """Without the tele option nothing reaches the door's density: the candidates are kept for the
     race to judge (and the plan to show the best achievable), none is dropped."""

@@ -220,7 +220,7 @@ def placements(
     guard = None
     if coverage_check.has_geometric_requirements(room.requirements, room.zones):
         cov = coverage_check.candidate_coverage(model)
-        guard = coverage_check.CoverageGuard(cov)
+        guard = coverage_check.CoverageGuard.of(model, cov)
     selections = {
         n: placement.select_cameras(model, n, relaxation=relaxation, guard=guard) for n in n_values
     }

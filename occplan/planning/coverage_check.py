@@ -20,6 +20,7 @@ check on the rounded set is exact.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -31,6 +32,7 @@ from occplan.planning.placement import InformationModel
 
 __all__ = [
     "CoverageGuard",
+    "ShortfallTables",
     "candidate_coverage",
     "has_geometric_requirements",
     "keeper",
@@ -99,34 +101,89 @@ def shortfalls(
     return out
 
 
+class ShortfallTables:
+    """The room's geometric requirements as arrays over every candidate of a coverage map, to
+    evaluate `shortfalls`' total for a set and for a set plus each candidate at once (the repair's
+    inner loop): the same shares as `CoverageMap`'s queries (tests compare them)."""
+
+    def __init__(self, coverage: CoverageMap, requirements: Requirements, zones: Sequence[Zone]):
+        self.sees = np.asarray(coverage.sees, dtype=np.int32)
+        self.w = coverage.grid.weights
+        self.req = requirements
+        #: (weights normalised, sees (P_z, K), threshold) per zone min_cameras / density requirement
+        self.zone_k: list[tuple[np.ndarray, np.ndarray, int]] = []
+        self.zone_px: list[tuple[np.ndarray, np.ndarray, float]] = []
+        for z in zones:
+            if z.min_cameras is None and z.px_per_m is None:
+                continue
+            mask = coverage.grid.zone_mask(z)
+            wz = coverage.grid.weights[mask]
+            wz = wz / wz.sum() if wz.sum() > 0.0 else np.full(len(wz), 1.0 / max(len(wz), 1))
+            if z.min_cameras is not None:
+                self.zone_k.append((wz, self.sees[mask], z.min_cameras))
+            if z.px_per_m is not None:
+                ok = (coverage.density[mask] >= z.px_per_m).astype(np.int32)
+                self.zone_px.append((wz, ok, z.dori_probability))
+
+    def adding(self, rest: np.ndarray) -> np.ndarray:
+        """(K,) the total shortfall of `rest` plus candidate b, for every b."""
+        rest = np.asarray(rest, dtype=int)
+        total = np.zeros(self.sees.shape[1])
+
+        def gap(x: np.ndarray) -> np.ndarray:
+            return np.where(x > 1e-12, x, 0.0)
+
+        counts = self.sees[:, rest].sum(axis=1)[:, None] + self.sees  # (P, K)
+        r = self.req
+        if r.max_blind_fraction is not None:
+            total += gap(self.w @ (counts == 0) - r.max_blind_fraction)
+        if r.min_coverage is not None:
+            total += gap(r.min_coverage.fraction - self.w @ (counts >= r.min_coverage.cameras))
+        for wz, sees, k in self.zone_k:
+            c = sees[:, rest].sum(axis=1)[:, None] + sees
+            total += gap(1.0 - wz @ (c >= k))
+        for wz, ok, prob in self.zone_px:
+            c = ok[:, rest].sum(axis=1)[:, None] + ok
+            total += gap(prob - wz @ (c > 0))
+        return total
+
+    def total(self, selection: np.ndarray) -> float:
+        """The total shortfall of one set."""
+        sel = np.asarray(selection, dtype=int)
+        return float(self.adding(sel[:-1])[sel[-1]]) if len(sel) else math.inf
+
+
 def repair(
     model: InformationModel,
     coverage: CoverageMap,
     selection: Sequence[int] | np.ndarray,
     max_swaps: int = 50,
+    tables: ShortfallTables | None = None,
 ) -> np.ndarray:
     """Swap cameras of `selection` (one for one, at most one per physical mount) while that lowers
     the total shortfall of the room's geometric requirements, the best swap first (ties: the higher
     objective); returns the selection (unchanged when it meets them or no swap helps)."""
+    room = model.room
+    tab = tables or ShortfallTables(coverage, room.requirements, room.zones)
     sel = np.sort(np.asarray(selection, dtype=int))
-    total = total_shortfall(model, coverage, sel)
-    k = len(model.mounts)
+    total = tab.total(sel)
     for _ in range(max_swaps):
         if total <= 0:
             break
         best: tuple[float, float, np.ndarray] | None = None
         for a in range(len(sel)):
             rest = np.delete(sel, a)
-            taken = model.site_of[rest]
-            for b in range(k):
-                if b in sel or model.site_of[b] in taken:
-                    continue
+            t = tab.adding(rest)
+            t[np.isin(model.site_of, model.site_of[rest])] = np.inf  # one camera per mount
+            t[sel] = np.inf
+            low = float(t.min())
+            if not low < total - 1e-12 or (best is not None and low > best[0] + 1e-12):
+                continue
+            for b in np.flatnonzero(t <= low + 1e-12):
                 trial = np.sort(np.append(rest, b))
-                t = total_shortfall(model, coverage, trial)
-                if t < total - 1e-12:
-                    key = (t, -model.objective(trial))
-                    if best is None or key < best[:2]:
-                        best = (key[0], key[1], trial)
+                key = (low, -model.objective(trial))
+                if best is None or key < best[:2]:
+                    best = (key[0], key[1], trial)
         if best is None:
             break
         total, sel = best[0], best[2]
@@ -142,23 +199,34 @@ def total_shortfall(
 
 
 def keeper(
-    model: InformationModel, coverage: CoverageMap, start: Sequence[int] | np.ndarray
+    model: InformationModel,
+    coverage: CoverageMap,
+    start: Sequence[int] | np.ndarray,
+    tables: ShortfallTables | None = None,
 ) -> Callable[[np.ndarray], bool]:
     """The `keep` test of `placement.improve_by_swaps`: a swap may not raise the total shortfall
     above that of `start` (so a set that meets the requirements keeps meeting them)."""
-    limit = total_shortfall(model, coverage, start) + 1e-12
-    return lambda trial: total_shortfall(model, coverage, trial) <= limit
+    room = model.room
+    tab = tables or ShortfallTables(coverage, room.requirements, room.zones)
+    limit = tab.total(np.asarray(start, dtype=int)) + 1e-12
+    return lambda trial: tab.total(trial) <= limit
 
 
 @dataclass(frozen=True, eq=False)
 class CoverageGuard:
     """The geometric requirements as a `placement.Guard`: `repair` after rounding, `keeper` for
-    the swaps (`placement.select_cameras(..., guard=CoverageGuard(candidate_coverage(model)))`)."""
+    the swaps (`placement.select_cameras(..., guard=CoverageGuard.of(model, candidate_coverage(model)))`)."""
 
     coverage: CoverageMap
+    tables: ShortfallTables
+
+    @classmethod
+    def of(cls, model: InformationModel, coverage: CoverageMap) -> CoverageGuard:
+        room = model.room
+        return cls(coverage, ShortfallTables(coverage, room.requirements, room.zones))
 
     def repair(self, model: InformationModel, selection: np.ndarray) -> np.ndarray:
-        return repair(model, self.coverage, selection)
+        return repair(model, self.coverage, selection, tables=self.tables)
 
     def keeper(self, model: InformationModel, start: np.ndarray) -> Callable[[np.ndarray], bool]:
-        return keeper(model, self.coverage, start)
+        return keeper(model, self.coverage, start, tables=self.tables)
