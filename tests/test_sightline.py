@@ -231,6 +231,8 @@ def test_heights_that_reduce_to_2d_give_the_2d_numbers(name: str) -> None:
             d["camera_model"].pop(k, None)
         for o in d["static_occluders"]:
             o.pop("height", None)
+        for m in d["mounts"]:  # mount height options (issue 14)
+            m.pop("heights", None)
         flat = room_from_dict(d)
     high = _reduced(flat, 1.7)
     assert flat.is_2d and not high.is_2d
@@ -263,6 +265,8 @@ def test_heights_change_what_is_seen() -> None:
         d["camera_model"].pop(k, None)
     for o in d["static_occluders"]:
         o.pop("height", None)
+    for m in d["mounts"]:  # mount height options (issue 14)
+        m.pop("heights", None)
     flat = room_from_dict(d)
     tf = simulate_world(flat, None, flat.crowd.count, 200, seed=5)
     people_flat = np.mean([s["people"] for s in tf.visibility_stats().values()])

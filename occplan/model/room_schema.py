@@ -401,7 +401,12 @@ def room_summary(room: Room) -> str:
     parts = [
         f"{room.name!r}",
         f"floor {area}",
-        f"{len(room.mounts)} mounts",
+        f"{len(room.mounts)} mounts"
+        + (
+            f" ({n_opt} camera options)"
+            if (n_opt := sum(len(m.options) or 1 for m in room.mounts)) > len(room.mounts)
+            else ""
+        ),
         f"{n_occ} static occluder{'s' if n_occ != 1 else ''}",
         f"{len(room.camera_sets)} camera set{'s' if len(room.camera_sets) != 1 else ''}",
     ]
