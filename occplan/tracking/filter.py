@@ -43,9 +43,15 @@ from occplan.model.visibility import VisibilityMap
 from occplan.model.world import WorldTrace
 from occplan.priors.occluder_priors import OccluderPriors
 from occplan.tracking import recovery
-from occplan.tracking.likelihood import Likelihood, OcclusionModel, occlusion_model_for
+from occplan.tracking.likelihood import (
+    Likelihood,
+    NoInformation,
+    OcclusionModel,
+    occlusion_model_for,
+)
 from occplan.tracking.proposal import RandomWaypointProposal, first_stage
 from occplan.tracking.resampling import get_resampler, normalised
+from occplan.tracking.robust import PriorReliability, RobustOccluders
 
 __all__ = ["Tracker", "TrackerSettings", "TrackResult", "track"]
 
@@ -63,6 +69,11 @@ class TrackerSettings:
     init_factor: int = 20  # candidates per particle at the start and at a global re-seed
     reseed_angle_std: float = 0.03  # rad: spread of the bearing-line proposal of a re-seed
     roughen_copies: int = 10  # jittered copies per particle in a local recovery (0: none)
+    # robust priors (issue 16, `occplan.tracking.robust`): the priors' occlusion model mixed with
+    # the no-prior model at a weight learned online; False: the paper's model exactly
+    robust_priors: bool = False
+    robust_forgetting: float = 0.98  # γ of the weight's update (memory ~ 1 / (1 - γ) steps)
+    robust_floor: float = 1e-3  # the weight stays in [floor, 1 - floor]
 
     def __post_init__(self) -> None:
         if self.n_particles < 1:
@@ -76,6 +87,7 @@ class TrackerSettings:
             raise ParameterError(
                 "roughen_copies", f"must not be negative, got {self.roughen_copies}"
             )
+        PriorReliability(self.robust_forgetting, self.robust_floor)  # checks both
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -102,6 +114,8 @@ class TrackResult:
     likelihood_ms_per_step: float = 0.0  # the likelihood evaluations alone (paper's Fig. 13)
     # (T, 2, 2) weighted covariance of the posterior particles at each step (for ANEES)
     covariances: np.ndarray | None = None
+    # (T,) the robust priors' weight w after each step (None without robust priors)
+    prior_weights: np.ndarray | None = None
 
 
 class Tracker:
@@ -150,6 +164,11 @@ class Tracker:
         self.global_reseeds = 0
         self.likelihood_seconds = 0.0
         self._w = np.ones(L)
+        self.reliability = (
+            PriorReliability(settings.robust_forgetting, settings.robust_floor)
+            if settings.robust_priors
+            else None
+        )
 
     # -- the likelihood -------------------------------------------------------------------------
 
@@ -226,6 +245,8 @@ class Tracker:
         """Advance the filter with the measurements z (N,) of this step and the step's occlusion
         model (`Likelihood.occlusion`); returns the estimate (2,)."""
         z = np.asarray(z, dtype=np.float64).reshape(-1)
+        if self.reliability is not None and not isinstance(occlusion, NoInformation):
+            occlusion = self.reliability.model(occlusion)
         if not self.started:
             self.started = True
             if not self._reseed(z, occlusion):
@@ -234,7 +255,10 @@ class Tracker:
                 self.recoveries += 1
             return self.estimate()
         kappa = self.predicted()
-        first, ll_k, fell_back = first_stage(self.logw, self.log_likelihood(kappa, z, occlusion))
+        ll_kappa = self.log_likelihood(kappa, z, occlusion)
+        if isinstance(occlusion, RobustOccluders):
+            self.reliability.update(self.logw, ll_kappa, occlusion, self.like.cams)
+        first, ll_k, fell_back = first_stage(self.logw, ll_kappa)
         self.sir_fallbacks += fell_back
         parents = self.resample(normalised(first), self.rng)
         self.propagate(parents)
@@ -305,12 +329,15 @@ def track(
     model = occlusion_model_for(priors.spec)
     est = np.empty((T, 2))
     cov = np.empty((T, 2, 2))
+    weights = np.full(T, np.nan)
     t0 = time.perf_counter()
     done = 0
     for t in range(T):
         occlusion = tracker.like.occlusion(model, *priors.at(t))
         est[t] = tracker.step(trace.measurements[t], occlusion)
         cov[t] = tracker.covariance(est[t])
+        if tracker.reliability is not None:
+            weights[t] = tracker.reliability.weight
         if progress is not None and (t + 1) % _PROGRESS_EVERY == 0:
             progress(t + 1 - done)
             done = t + 1
@@ -329,4 +356,5 @@ def track(
         global_reseeds=tracker.global_reseeds,
         likelihood_ms_per_step=1000.0 * tracker.likelihood_seconds / max(T, 1),
         covariances=cov,
+        prior_weights=weights if tracker.reliability is not None else None,
     )

@@ -1,0 +1,163 @@
+"""Robust priors (issue 16): each prior mode's occlusion model mixed with the no-prior model, with a
+weight learned online from how well the priors explained the measurements (docs/tracker.md,
+"Robust priors").
+
+p(η | x) = w p_prior(η | x) + (1 - w) p_none,ρ(η | x). The no-prior model here is
+`likelihood.NoInformation` made a distribution over η: a camera that sees x through the static
+occluders and its FOV is blocked by the crowd with probability ρ (the crowd's blocking rate,
+estimated online), so
+
+    p_none,ρ(η | x) = NoInformation(η | x) · (1 - ρ)^|O| · Π_{j sees x, j ∉ O} (1 - p_j (1 - ρ)),
+
+O the cameras that detect the object. As a function of x it is `NoInformation` times the factor of
+the cameras that see x and miss it; ρ → 1 gives `NoInformation` up to a constant. Both components
+are distributions over η, so their ratio is a Bayes factor: after each step, with the cloud
+{ω_ℓ, κ_ℓ} that the first stage weighs,
+
+    logit w_t = γ logit w_{t-1} + log Σ_ℓ ω_ℓ f(Z | η, κ_ℓ) p_prior(η | κ_ℓ)
+                                - log Σ_ℓ ω_ℓ f(Z | η, κ_ℓ) p_none,ρ(η | κ_ℓ),
+
+the Bayesian model weight with forgetting γ (w_t ∝ w_{t-1}^γ m_t), clamped to [floor, 1 - floor]
+so that neither model is ever ruled out for good. ρ is the share of (camera that sees the object,
+step) pairs with a miss not explained by p_detect, from the first-stage posterior's visibility
+counts, forgotten at the same rate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from occplan.errors import ParameterError
+from occplan.tracking import kernels
+from occplan.tracking.likelihood import NoInformation, OcclusionModel
+
+__all__ = ["PriorReliability", "RobustOccluders", "log_pattern_blocked"]
+
+RHO_RANGE = (0.02, 0.98)  # the crowd's blocking rate ρ is kept inside this range
+
+
+def log_pattern_blocked(
+    points: np.ndarray, visible: np.ndarray, seen: np.ndarray, cams: np.ndarray, rho: float
+) -> np.ndarray:
+    """(L,) log p_none,ρ(η | x): `NoInformation` with each visible camera blocked w.p. ρ."""
+    out = NoInformation().log_pattern(points, visible, seen, cams)
+    p = cams[:, kernels.PDET]
+    out += int(np.count_nonzero(seen)) * math.log1p(-rho)
+    miss = ~seen
+    if miss.any():
+        out += visible[:, miss].astype(np.float64) @ np.log1p(-p[miss] * (1.0 - rho))
+    return out
+
+
+class RobustOccluders(OcclusionModel):
+    """p(η | x) = w p_prior(η | x) + (1 - w) p_none,ρ(η | x) for one step (module docstring).
+
+    `log_pattern` keeps its last evaluation's components (`last`: points' visibility and the two
+    components' log p) for `PriorReliability.update`."""
+
+    def __init__(self, prior: OcclusionModel, weight: float, rho: float) -> None:
+        if not 0.0 <= weight <= 1.0:
+            raise ParameterError("weight", f"must lie in [0, 1], got {weight}")
+        if not 0.0 < rho < 1.0:
+            raise ParameterError("rho", f"must lie in (0, 1), got {rho}")
+        self.prior = prior
+        self.weight = float(weight)
+        self.rho = float(rho)
+        self.last: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    @classmethod
+    def of_step(cls, means, covs, diameter, *, exact=False, zcut=None, **opts) -> RobustOccluders:
+        """The Gaussian priors of one step mixed half and half with p_none at ρ = 1/2."""
+        from occplan.tracking.likelihood import GaussianOccluders
+
+        prior = GaussianOccluders.of_step(means, covs, diameter, exact=exact, zcut=zcut, **opts)
+        return cls(prior, 0.5, 0.5)
+
+    def log_pattern(self, points, visible, seen, cams) -> np.ndarray:
+        lp_prior = self.prior.log_pattern(points, visible, seen, cams)
+        lp_none = log_pattern_blocked(points, visible, seen, cams, self.rho)
+        w = self.weight
+        with np.errstate(divide="ignore"):
+            out = np.logaddexp(
+                math.log(w) + lp_prior if w > 0 else -np.inf, math.log1p(-w) + lp_none
+            )
+        self.last = (visible, seen, lp_prior, lp_none)
+        return out
+
+
+def _logsumexp(a: np.ndarray) -> float:
+    top = np.max(a) if len(a) else -np.inf
+    if not np.isfinite(top):
+        return -math.inf
+    return float(top + math.log(np.sum(np.exp(a - top))))
+
+
+class PriorReliability:
+    """The online weight w of a run's priors and the crowd's blocking rate ρ (module docstring).
+
+    `forgetting` γ in (0, 1]: memory of about 1 / (1 - γ) steps; `floor`: w stays in
+    [floor, 1 - floor]; start w = 1/2, ρ = 1/2 (one pseudo-observation each way)."""
+
+    def __init__(self, forgetting: float = 0.98, floor: float = 1e-3) -> None:
+        if not 0.0 < forgetting <= 1.0:
+            raise ParameterError("robust_forgetting", f"must lie in (0, 1], got {forgetting}")
+        if not 0.0 < floor < 0.5:
+            raise ParameterError("robust_floor", f"must lie in (0, 0.5), got {floor}")
+        self.forgetting = float(forgetting)
+        self.max_logit = math.log((1.0 - floor) / floor)
+        self.logit = 0.0
+        self.misses = 1.0  # forgotten counts of unexplained misses and of chances to see
+        self.chances = 2.0
+        self.rho = 0.5
+
+    @property
+    def weight(self) -> float:
+        return 1.0 / (1.0 + math.exp(-self.logit))
+
+    def model(self, prior: OcclusionModel) -> RobustOccluders:
+        """This step's mixture of `prior` with p_none,ρ at the current weight and rate."""
+        return RobustOccluders(prior, self.weight, self.rho)
+
+    def update(
+        self, logw: np.ndarray, log_lik: np.ndarray, occlusion: RobustOccluders, cams: np.ndarray
+    ) -> None:
+        """Learn from one step: `logw` (L,) the cloud's log-weights, `log_lik` (L,) the mixture's
+        log f(Z, η | κ_ℓ) that `occlusion` last evaluated (at the κ_ℓ), `cams` the camera table."""
+        if occlusion.last is None:
+            return
+        visible, seen, lp_prior, lp_none = occlusion.last
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lp_mix = np.logaddexp(
+                math.log(occlusion.weight) + lp_prior if occlusion.weight > 0 else -np.inf,
+                math.log1p(-occlusion.weight) + lp_none,
+            )
+            ok = np.isfinite(lp_mix)
+            meas = np.where(ok, log_lik - np.where(ok, lp_mix, 0.0), -np.inf)
+        m_prior = _logsumexp(logw + meas + lp_prior)
+        m_none = _logsumexp(logw + meas + lp_none)
+        if math.isinf(m_prior) and math.isinf(m_none):
+            llr = 0.0
+        elif math.isinf(m_prior):
+            llr = -self.max_logit
+        elif math.isinf(m_none):
+            llr = self.max_logit
+        else:
+            llr = m_prior - m_none
+        g = self.forgetting
+        self.logit = min(max(g * self.logit + llr, -self.max_logit), self.max_logit)
+        # ρ from the first-stage posterior's visibility counts
+        post = logw + log_lik
+        top = np.max(post)
+        if not np.isfinite(top):
+            return
+        pw = np.exp(post - top)
+        pw /= pw.sum()
+        vis = visible.astype(np.float64)
+        self.chances = g * self.chances + float(pw @ vis.sum(axis=1))
+        self.misses = g * self.misses + float(pw @ vis[:, ~seen].sum(axis=1))
+        p = float(np.mean(cams[:, kernels.PDET]))
+        share = self.misses / max(self.chances, 1e-12)
+        rho = (share - (1.0 - p)) / max(p, 1e-12)
+        self.rho = min(max(rho, RHO_RANGE[0]), RHO_RANGE[1])
