@@ -4,9 +4,19 @@ erf x = 1 - (1 + a1 x + ... + a6 x^6)^-16 with |error| <= 3e-7 (2.6e-7 measured)
 multiplications and one division, so the likelihood's loops over occluders vectorise (no SVML on
 these machines, so libm's erf/exp would be scalar calls). It is odd, monotone and saturates at
 |x| = 4 (ERF_CLIP), so every q_s^m(x) of eq. 4 built from it stays in [0, 1].
+
+Its tails are poor (absolute error 3e-7, so erfc's relative error is 2% near 1e-5 and erfc = 0
+beyond |x| = 4), which makes small q and small p(η | x) wrong. `erfc_tail` is accurate in the
+tails: the Numerical Recipes Chebyshev form erfc z = t exp(-z² + P(t)), t = 1/(1 + z/2), relative
+error <= 1.2e-7 for all z >= 0, with exp evaluated by a polynomial and squarings (`exp_neg`: no
+libm call, so it vectorises), clipped at TAIL_CLIP = 6 (erfc 6 = 2e-17). `erf_pair_tail(x, y)` =
+erf x + erf y from erfc differences, small arguments by erf's series: every factor of eq. 4 to
+about 1e-7 relative down to 1e-16 (docs/tracker.md, "Tail accuracy").
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -17,7 +27,12 @@ __all__ = [
     "FASTMATH",
     "erf_fast",
     "erf_fast_array",
+    "erf_pair_tail",
+    "erf_pair_tail_array",
     "erf_sum_parts",
+    "erfc_tail",
+    "exp_neg",
+    "TAIL_CLIP",
 ]
 
 # Abramowitz & Stegun 7.1.28
@@ -76,4 +91,114 @@ def erf_fast_array(x):
     o = out.ravel()
     for k in range(flat.shape[0]):
         o[k] = erf_fast(flat[k])
+    return out
+
+
+# --- Tail-accurate forms (issue 16) -------------------------------------------------------------
+TAIL_CLIP = 6.0  # erfc_tail(z) = erfc_tail(6) = 2.2e-17 for z >= 6 (negligible next to 1e-12)
+_EXP_SHIFT = 0.2915  # exp(y) = (e^-0.2915 exp(y/64 + 0.2915))^64 for y in [-37.3, 0]
+_EXP_C = math.exp(-_EXP_SHIFT)
+_INV_FACT = tuple(1.0 / math.factorial(n) for n in range(10))
+_I0, _I1, _I2, _I3, _I4, _I5, _I6, _I7, _I8, _I9 = _INV_FACT
+_TWO_OVER_SQRT_PI = 2.0 / math.sqrt(math.pi)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def exp_neg(y):
+    """exp(y) for y in [-37.3, 0.3] to 1e-10 relative, vectorisable (no libm call): Taylor of
+    degree 9 around the middle of [-37.3/64, 0], then six squarings."""
+    u = y * (1.0 / 64.0) + _EXP_SHIFT
+    p = _I0 + u * (
+        _I1
+        + u
+        * (_I2 + u * (_I3 + u * (_I4 + u * (_I5 + u * (_I6 + u * (_I7 + u * (_I8 + u * _I9)))))))
+    )
+    p = p * _EXP_C
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    return p * p
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def erfc_tail(z):
+    """erfc(|z|) to 1.2e-7 relative (Numerical Recipes' erfcc), |z| clipped at TAIL_CLIP."""
+    z = min(abs(z), TAIL_CLIP)
+    t = 1.0 / (1.0 + 0.5 * z)
+    p = -1.26551223 + t * (
+        1.00002368
+        + t
+        * (
+            0.37409196
+            + t
+            * (
+                0.09678418
+                + t
+                * (
+                    -0.18628806
+                    + t
+                    * (
+                        0.27886807
+                        + t * (-1.13520398 + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))
+                    )
+                )
+            )
+        )
+    )
+    return t * exp_neg(p - z * z)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _erf_series(x):
+    """erf x by its Taylor series to 1e-12 relative for |x| <= 0.5."""
+    u = x * x
+    p = 1.0 - u * (
+        1.0 / 3.0
+        - u
+        * (
+            1.0 / 10.0
+            - u
+            * (
+                1.0 / 42.0
+                - u
+                * (
+                    1.0 / 216.0
+                    - u
+                    * (
+                        1.0 / 1320.0
+                        - u * (1.0 / 9360.0 - u * (1.0 / 75600.0 - u * (1.0 / 685440.0)))
+                    )
+                )
+            )
+        )
+    )
+    return _TWO_OVER_SQRT_PI * x * p
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def erf_pair_tail(x, y):
+    """erf x + erf y, accurate relative to the result when it is small (x + y > 0 in eq. 4's use):
+    both |x|, |y| >= 1/2: (s_x + s_y) - s_x erfc|x| - s_y erfc|y| (a difference of small erfcs
+    when the signs differ); otherwise each erf alone (the series below 1/2). Branch-free."""
+    sx = 1.0 if x >= 0.0 else -1.0
+    sy = 1.0 if y >= 0.0 else -1.0
+    ex = erfc_tail(x)
+    ey = erfc_tail(y)
+    big = (sx + sy) - sx * ex - sy * ey
+    fx = _erf_series(x) if abs(x) < 0.5 else sx * (1.0 - ex)
+    fy = _erf_series(y) if abs(y) < 0.5 else sy * (1.0 - ey)
+    return big if (abs(x) >= 0.5 and abs(y) >= 0.5) else fx + fy
+
+
+@njit(cache=True)
+def erf_pair_tail_array(x, y):
+    """erf_pair_tail over two arrays of one shape (for tests)."""
+    out = np.empty_like(x)
+    fx = x.ravel()
+    fy = y.ravel()
+    o = out.ravel()
+    for k in range(fx.shape[0]):
+        o[k] = erf_pair_tail(fx[k], fy[k])
     return out

@@ -65,7 +65,8 @@ class TrackerSettings:
     n_particles: int = 1000
     resampler: str = "systematic"
     motion: MotionParams = field(default_factory=MotionParams)
-    erf: str = "fast"  # "exact": math.erf in q_s^m (slower, for checks)
+    erf: str = "fast"  # "exact": math.erf in q_s^m (slower, for checks); "tail": accurate tails
+    occlusion_region: str = "rectangle"  # "capsule": A_s(x) plus half-discs (issue 16)
     init_factor: int = 20  # candidates per particle at the start and at a global re-seed
     reseed_angle_std: float = 0.03  # rad: spread of the bearing-line proposal of a re-seed
     roughen_copies: int = 10  # jittered copies per particle in a local recovery (0: none)
@@ -79,8 +80,13 @@ class TrackerSettings:
         if self.n_particles < 1:
             raise ParameterError("n_particles", f"must be at least 1, got {self.n_particles}")
         get_resampler(self.resampler)
-        if self.erf not in ("fast", "exact"):
-            raise ParameterError("erf", f"must be 'fast' or 'exact', got {self.erf!r}")
+        if self.erf not in ("fast", "exact", "tail"):
+            raise ParameterError("erf", f"must be 'fast', 'exact' or 'tail', got {self.erf!r}")
+        if self.occlusion_region not in ("rectangle", "capsule"):
+            raise ParameterError(
+                "occlusion_region",
+                f"must be 'rectangle' or 'capsule', got {self.occlusion_region!r}",
+            )
         if self.init_factor < 1:
             raise ParameterError("init_factor", f"must be at least 1, got {self.init_factor}")
         if self.roughen_copies < 0:
@@ -144,7 +150,14 @@ class Tracker:
         # mounting heights (issue 13): people block only the part of each sight line below their
         # heads; (0, 1) per camera in a 2-D room, the paper's model
         span = people_block_span(cameras, room.crowd_height, room.visible_height)
-        self.like = Likelihood(cameras, self.diameter, self.visibility, erf=settings.erf, span=span)
+        self.like = Likelihood(
+            cameras,
+            self.diameter,
+            self.visibility,
+            erf=settings.erf,
+            span=span,
+            occlusion_region=settings.occlusion_region,
+        )
         self.space = scene.object_space
         self.resample = get_resampler(settings.resampler)
         self.proposal = RandomWaypointProposal(

@@ -48,6 +48,7 @@ from occplan.tracking.occlusion_kernels import (
     PriorTables,
     _q_row_exact,
     _q_row_fast,
+    capsule_overlap,
     occlusion_probability_all,
     prior_tables,
 )
@@ -202,6 +203,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     ibuf = np.empty(a, dtype=np.int64)
     sidx = np.empty(a, dtype=np.int64)
     base2 = np.empty((1, a))
+    pb = np.empty(a)  # the capsule's disc B(x, D/2) (occlusion_kernels.capsule_overlap)
     log_pdet_o = log_detect_seen(seen, cams)
     for l in range(n_p):  # noqa: E741
         x = points[l, 0]
@@ -248,6 +250,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                 _q_row_exact(rx / r, ry / r, lo, hi, i, tables, half_d, qz, j, False)
             else:
                 _q_row_fast(rx / r, ry / r, lo, hi, i, tables, half_d, qz, j, False, buf, ibuf)
+        extra = capsule_overlap(x, y, seen, cams, tables, half_d, base2, qz, nz, pb)
         # Group the occluders by the unseen cameras their q touches. Untouched: the same factor
         # for every subset T. Touching one camera j: factor (1 - base) when j is not in T and
         # (1 - base - q_j) when it is, so their product over T is Π_j (g1_j if j in T else g0_j).
@@ -309,7 +312,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                     acc[t, jj] = v
                     prod *= max(1.0 - v, 0.0)
                 total += coef[t] * prod
-        total *= common
+        total = total * common + extra
         out[l] = math.log(total) + log_pdet_o if total > 0.0 else -np.inf
 
 

@@ -50,7 +50,7 @@ import numpy as np
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, in_field_of_view
 from occplan.prior_spec import PriorMode, PriorSpec
-from occplan.tracking import kernels
+from occplan.tracking import kernels, occlusion_kernels
 
 __all__ = [
     "GaussianOccluders",
@@ -159,11 +159,26 @@ class GaussianPriors:
     def __len__(self) -> int:
         return len(self.means)
 
-    def tables(self, cams: np.ndarray, active: np.ndarray | None = None) -> tuple:
-        """(kernel tables, order) for the active occluders (default all); see kernels.prior_tables."""
+    def tables(
+        self,
+        cams: np.ndarray,
+        active: np.ndarray | None = None,
+        *,
+        tail: bool = False,
+        capsule: bool = False,
+    ) -> tuple:
+        """(kernel tables, order) for the active occluders (default all); see kernels.prior_tables.
+        `tail`: the rectangle by the tail-accurate erf; `capsule`: q over the capsule."""
         idx = np.arange(len(self)) if active is None else active
         return kernels.prior_tables(
-            cams, self.means, self.lam, self.major, self.iso, np.ascontiguousarray(idx)
+            cams,
+            self.means,
+            self.lam,
+            self.major,
+            self.iso,
+            np.ascontiguousarray(idx),
+            bool(tail),
+            bool(capsule),
         )
 
 
@@ -186,10 +201,32 @@ def _visible(points: np.ndarray, cameras: Cameras, visibility) -> np.ndarray:
     return vis
 
 
+ERF_MODES = ("fast", "exact", "tail")
+OCCLUSION_REGIONS = ("rectangle", "capsule")
+
+
 def _exact(erf: str) -> bool:
-    if erf not in ("exact", "fast"):
-        raise ParameterError("erf", f"must be 'exact' or 'fast', got {erf!r}")
+    if erf not in ERF_MODES:
+        raise ParameterError("erf", f"must be one of {', '.join(ERF_MODES)}, got {erf!r}")
     return erf == "exact"
+
+
+def _capsule(region: str, cams: np.ndarray | None = None) -> bool:
+    """True for the capsule; refuses a capsule whose correction (d) would not hold (heights)."""
+    if region not in OCCLUSION_REGIONS:
+        raise ParameterError(
+            "occlusion_region", f"must be 'rectangle' or 'capsule', got {region!r}"
+        )
+    if region == "capsule" and cams is not None:
+        bad = np.nonzero(~((cams[:, kernels.THI] == 1.0) & (cams[:, kernels.TLO] < 1.0)))[0]
+        if len(bad):
+            raise ParameterError(
+                "occlusion_region",
+                f"the capsule needs every camera's blockable part of the sight line to reach the "
+                f"object (t_hi = 1, t_lo < 1); camera {int(bad[0])} has "
+                f"[{cams[bad[0], kernels.TLO]:g}, {cams[bad[0], kernels.THI]:g}]",
+            )
+    return region == "capsule"
 
 
 def occlusion_probability(
@@ -201,19 +238,23 @@ def occlusion_probability(
     *,
     erf: str = "exact",
     span: Span | None = None,
+    occlusion_region: str = "rectangle",
 ) -> np.ndarray:
     """q_s^m(x) of eq. 4 for L points, N cameras and K occluder priors: (L, N, K).
 
     The probability that occluder m's centre lies in the rectangle A_s(x) of width D from camera s
     to x, in the erf form of the paper (small-D approximation (b)); with mounting heights, `span`
     (see `camera_table`) shortens it to the part of the sight line below the people's heads.
-    `erf="fast"` uses the tracker's polynomial erf (error <= 3e-7)."""
+    `erf="fast"` uses the tracker's polynomial erf (error <= 3e-7), `"tail"` the fast erfc-based
+    form accurate in the tails. `occlusion_region="capsule"`: the region the world blocks, the
+    rectangle plus half-discs of radius D/2 at both ends (docs/tracker.md, "The occlusion region")."""
     pts = _points(points)
     pri = GaussianPriors.build(prior_means, prior_covs, diameter)
     cams = camera_table(cameras, span)
+    capsule = _capsule(occlusion_region, cams)
     if len(pri) == 0:
         return np.zeros((len(pts), len(cameras), 0))
-    tables, order = pri.tables(cams)
+    tables, order = pri.tables(cams, tail=erf == "tail", capsule=capsule)
     return kernels.occlusion_probability_all(
         pts, cams, tables, order, len(pri), 0.5 * float(diameter), _exact(erf)
     )
@@ -229,16 +270,34 @@ def all_clear_probability(
     *,
     erf: str = "exact",
     span: Span | None = None,
+    occlusion_region: str = "rectangle",
 ) -> np.ndarray:
     """p_S^mv(x) of eq. 5 for the cameras S = `subset` (indices or a bool mask; default all): (L,).
 
-    Π_m max(0, 1 - Σ_{s∈S} q_s^m(x)), clamped at 0 where approximation (d) overshoots."""
+    Π_m max(0, 1 - Σ_{s∈S} q_s^m(x)), clamped at 0 where approximation (d) overshoots. With the
+    capsule, the cameras' regions overlap in the disc B(x, D/2) they all contain: Π_m max(0,
+    1 - P_B^m - Σ_{s∈S} max(q_s^m - P_B^m, 0)) for S nonempty."""
     q = occlusion_probability(
-        points, cameras, prior_means, prior_covs, diameter, erf=erf, span=span
+        points,
+        cameras,
+        prior_means,
+        prior_covs,
+        diameter,
+        erf=erf,
+        span=span,
+        occlusion_region=occlusion_region,
     )
     sel = np.arange(len(cameras)) if subset is None else np.asarray(subset)
     if sel.dtype == bool:
         sel = np.nonzero(sel)[0]
+    if occlusion_region == "capsule" and len(sel) and q.shape[2]:
+        pri = GaussianPriors.build(prior_means, prior_covs, diameter)
+        tables, order = pri.tables(camera_table(cameras, span), tail=True, capsule=True)
+        pb = occlusion_kernels.disc_probability_all(
+            _points(points), camera_table(cameras, span), tables, order, len(pri), 0.5 * diameter
+        )
+        union = pb + np.clip(q[:, sel, :] - pb[:, None, :], 0.0, None).sum(axis=1)
+        return np.prod(np.clip(1.0 - union, 0.0, None), axis=1)
     return np.prod(np.clip(1.0 - q[:, sel, :].sum(axis=1), 0.0, None), axis=1)
 
 
@@ -259,8 +318,12 @@ class OcclusionModel(ABC):
         *,
         exact: bool = False,
         zcut: float | None = None,
+        tail: bool = False,
+        capsule: bool = False,
     ) -> OcclusionModel:
-        """The model of one step's priors: means (K, 2) and covs (K, 2, 2)."""
+        """The model of one step's priors: means (K, 2) and covs (K, 2, 2); `tail`, `capsule`:
+        the tail-accurate erf and the capsule region (Gaussian priors only; the others ignore
+        them: known positions already block by the world's capsule rule)."""
 
     @abstractmethod
     def log_pattern(
@@ -274,7 +337,7 @@ class NoInformation(OcclusionModel):
     """Prior mode `none`: consistency with the static occluders and the FOV only (section 5)."""
 
     @classmethod
-    def of_step(cls, means, covs, diameter, *, exact=False, zcut=None) -> NoInformation:
+    def of_step(cls, means, covs, diameter, *, exact=False, zcut=None, **_) -> NoInformation:
         return cls()
 
     def log_pattern(self, points, visible, seen, cams) -> np.ndarray:
@@ -291,7 +354,7 @@ class KnownPositions(OcclusionModel):
     diameter: float
 
     @classmethod
-    def of_step(cls, means, covs, diameter, *, exact=False, zcut=None) -> KnownPositions:
+    def of_step(cls, means, covs, diameter, *, exact=False, zcut=None, **_) -> KnownPositions:
         return cls(_points(means), float(diameter))
 
     def log_pattern(self, points, visible, seen, cams) -> np.ndarray:
@@ -307,16 +370,23 @@ class GaussianOccluders(OcclusionModel):
     """Gaussian priors (μ_m, Σ_m): prior modes `sigma-v=S` and `visual-hull` (eqs. 4-6, 4.3).
 
     `exact`: math.erf in q_s^m (else the fast erf); `zcut`: drop occluders that cannot reach any
-    line of sight of the cloud (None: keep all)."""
+    line of sight of the cloud (None: keep all; the culling's reach covers the capsule's ends, which
+    lie within D/2 of the wedge); `tail`: the tail-accurate erf; `capsule`: the capsule region
+    with its correction of assumption (d)."""
 
     priors: GaussianPriors
     diameter: float
     exact: bool = False
     zcut: float | None = None
+    tail: bool = False
+    capsule: bool = False
 
     @classmethod
-    def of_step(cls, means, covs, diameter, *, exact=False, zcut=None) -> GaussianOccluders:
-        return cls(GaussianPriors.build(means, covs, diameter), float(diameter), exact, zcut)
+    def of_step(
+        cls, means, covs, diameter, *, exact=False, zcut=None, tail=False, capsule=False
+    ) -> GaussianOccluders:
+        pri = GaussianPriors.build(means, covs, diameter)
+        return cls(pri, float(diameter), exact, zcut, tail, capsule)
 
     def log_pattern(self, points, visible, seen, cams) -> np.ndarray:
         out = np.empty(len(points))
@@ -334,7 +404,7 @@ class GaussianOccluders(OcclusionModel):
                 half_d,
                 self.zcut,
             )
-        tables, _ = priors.tables(cams, active)
+        tables, _ = priors.tables(cams, active, tail=self.tail, capsule=self.capsule)
         kernels.log_pattern_gaussian(points, visible, seen, cams, tables, half_d, self.exact, out)
         return out
 
@@ -363,6 +433,7 @@ def pattern_probability(
     visibility=None,
     erf: str = "exact",
     span: Span | None = None,
+    occlusion_region: str = "rectangle",
 ) -> np.ndarray:
     """p(η | x) for L points and one occlusion pattern `seen` (N,) bool: (L,).
 
@@ -381,16 +452,20 @@ def pattern_probability(
     if not (isinstance(occlusion, type) and issubclass(occlusion, OcclusionModel)):
         raise ParameterError("occlusion", f"expected an OcclusionModel class, got {occlusion!r}")
     vis = _visible(pts, cameras, visibility)
-    exact = _exact(erf)
+    opts = dict(
+        exact=_exact(erf),
+        tail=erf == "tail",
+        capsule=_capsule(occlusion_region, camera_table(cameras, span)),
+    )
     if prior_means is None:
         means = np.zeros((0, 2))
         model = (
             NoInformation()
             if occlusion is GaussianOccluders
-            else occlusion.of_step(means, None, diameter, exact=exact)
+            else occlusion.of_step(means, None, diameter, **opts)
         )
     else:
-        model = occlusion.of_step(prior_means, prior_covs, diameter, exact=exact)
+        model = occlusion.of_step(prior_means, prior_covs, diameter, **opts)
     return np.exp(model.log_pattern(pts, vis, seen, camera_table(cameras, span)))
 
 
@@ -409,7 +484,8 @@ def measurement_log_likelihood(points: np.ndarray, z: np.ndarray, cameras: Camer
 class Likelihood:
     """log f(Z, η | x) for the tracker: one object per (camera set, occluder diameter).
 
-    `erf="fast"` (default) uses the polynomial erf; `zcut` (default kernels.ZCUT) enables dropping
+    `erf="fast"` (default) uses the polynomial erf (`"tail"`: accurate in the tails, `"exact"`:
+    math.erf); `occlusion_region`: "rectangle" (the paper's A_s(x)) or "capsule"; `zcut` (default kernels.ZCUT) enables dropping
     occluders that cannot reach any line of sight of the cloud (None: keep all); `span` as in
     `camera_table` (None: the 2-D model)."""
 
@@ -422,13 +498,16 @@ class Likelihood:
         erf: str = "fast",
         zcut: float | None = kernels.ZCUT,
         span: Span | None = None,
+        occlusion_region: str = "rectangle",
     ) -> None:
         self.cameras = cameras
         self.diameter = float(diameter)
         self.visibility = visibility
         self.exact = _exact(erf)
+        self.tail = erf == "tail"
         self.zcut = zcut
         self.cams = camera_table(cameras, span)
+        self.capsule = _capsule(occlusion_region, self.cams)
 
     def visible(self, points: np.ndarray) -> np.ndarray:
         return _visible(_points(points), self.cameras, self.visibility)
@@ -437,7 +516,15 @@ class Likelihood:
         self, model: type[OcclusionModel], means: np.ndarray, covs: np.ndarray | None
     ) -> OcclusionModel:
         """One step's occlusion model of kind `model` with this likelihood's D, erf and zcut."""
-        return model.of_step(means, covs, self.diameter, exact=self.exact, zcut=self.zcut)
+        return model.of_step(
+            means,
+            covs,
+            self.diameter,
+            exact=self.exact,
+            zcut=self.zcut,
+            tail=self.tail,
+            capsule=self.capsule,
+        )
 
     def log_likelihood(
         self,

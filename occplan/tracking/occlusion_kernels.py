@@ -14,7 +14,14 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from occplan.tracking.erf import ERF_CLIP, FASTMATH, erf_sum_parts
+from occplan.tracking.erf import (
+    ERF_CLIP,
+    FASTMATH,
+    TAIL_CLIP,
+    erf_pair_tail,
+    erf_sum_parts,
+    exp_neg,
+)
 
 # Camera table columns (one row per camera): see `camera_table` in occplan.tracking.likelihood.
 # TLO, THI: the part [t_lo, t_hi] of each sight line c + t (x - c) the people can block (issue 13).
@@ -26,7 +33,10 @@ class PriorTables(NamedTuple):
     (Σ = σ² I) first, then general ones. Per camera i and prior m: μ_m - c_i (`*_dmx`, `*_dmy`,
     (N, A)); general priors also adj(Σ_m)(μ_m - c_i) in the eigenframe, λ_maj v⊥·w (`gen_w0`)
     and λ_min v·w (`gen_w1`), w = μ_m - c_i; per prior the major axis v (`vx`, `vy`), the
-    eigenvalues (`lmin`, `lmaj`) and 1/sqrt(det Σ) (`isd`); isotropic ones k = 1/sqrt(2 σ²)."""
+    eigenvalues (`lmin`, `lmaj`) and 1/sqrt(det Σ) (`isd`); isotropic ones k = 1/sqrt(2 σ²).
+    `opts` (2,) int64: [tail, capsule]: tail = 1 evaluates the rectangle with the tail-accurate
+    erf (`erf_pair_tail`), capsule = 1 adds the half-discs at both ends of the blockable part of
+    the sight line (issue 16); [0, 0] is the paper's eq. 4 with the fast erf, bit for bit."""
 
     iso_dmx: np.ndarray
     iso_dmy: np.ndarray
@@ -40,6 +50,7 @@ class PriorTables(NamedTuple):
     lmin: np.ndarray
     lmaj: np.ndarray
     isd: np.ndarray
+    opts: np.ndarray
 
 
 # --- q_s^m(x) for one (particle, camera) pair and all (active) occluders ----------------------
@@ -52,6 +63,18 @@ class PriorTables(NamedTuple):
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _q_row_fast(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf):
+    """q over the active occluders for one (particle, camera): the rectangle by the fast erf
+    (the tail-accurate one when tab.opts[0]), plus the capsule's half-discs when tab.opts[1]."""
+    if tab.opts[0] != 0:
+        _q_row_rect(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf, TAIL_CLIP, True)
+    else:
+        _q_row_rect(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf, ERF_CLIP, False)
+    if tab.opts[1] != 0:
+        _q_row_ends(ex, ey, lo, hi, i, tab, half_d, out, o, buf, ibuf)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _q_row_rect(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf, clip, tail):
     # No array views in here: each view costs reference-count traffic per call.
     iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
     gen_dmx, gen_dmy, gen_w0, gen_w1 = tab.gen_dmx, tab.gen_dmy, tab.gen_w0, tab.gen_w1
@@ -61,7 +84,6 @@ def _q_row_fast(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf):
     if not add:
         for m in range(out.shape[1]):
             out[o, m] = 0.0
-    clip = ERF_CLIP
     # isotropic: across args k(D/2 ∓ b), along args k (a - lo) and k (hi - a)
     n = 0
     for m in range(n_iso):
@@ -80,12 +102,19 @@ def _q_row_fast(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf):
         ibuf[n] = m
         if keep:
             n += 1
-    for j in range(n):
-        k = buf[2, j]
-        b = buf[0, j]
-        na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
-        nc, dc = erf_sum_parts(k * buf[4, j], k * buf[1, j])
-        buf[3, j] = 0.25 * (na * nc) / (da * dc)
+    if tail:
+        for j in range(n):
+            k = buf[2, j]
+            b = buf[0, j]
+            fa = erf_pair_tail(k * (half_d - b), k * (half_d + b))
+            buf[3, j] = 0.25 * fa * erf_pair_tail(k * buf[4, j], k * buf[1, j])
+    else:
+        for j in range(n):
+            k = buf[2, j]
+            b = buf[0, j]
+            na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
+            nc, dc = erf_sum_parts(k * buf[4, j], k * buf[1, j])
+            buf[3, j] = 0.25 * (na * nc) / (da * dc)
     for j in range(n):
         out[o, ibuf[j]] += buf[3, j]
     # general Σ: conditional along-ray mean e·adj(Σ)(μ-c) / Var b, screened without square roots
@@ -112,17 +141,24 @@ def _q_row_fast(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf):
         ibuf[n] = m
         if keep:
             n += 1
-    for j in range(n):
-        k = 1.0 / math.sqrt(2.0 * buf[2, j])
-        b = buf[0, j]
-        na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
-        nc, dc = erf_sum_parts(k * buf[4, j], k * buf[1, j])
-        buf[3, j] = 0.25 * (na * nc) / (da * dc)
+    if tail:
+        for j in range(n):
+            k = 1.0 / math.sqrt(2.0 * buf[2, j])
+            b = buf[0, j]
+            fa = erf_pair_tail(k * (half_d - b), k * (half_d + b))
+            buf[3, j] = 0.25 * fa * erf_pair_tail(k * buf[4, j], k * buf[1, j])
+    else:
+        for j in range(n):
+            k = 1.0 / math.sqrt(2.0 * buf[2, j])
+            b = buf[0, j]
+            na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
+            nc, dc = erf_sum_parts(k * buf[4, j], k * buf[1, j])
+            buf[3, j] = 0.25 * (na * nc) / (da * dc)
     for j in range(n):
         out[o, n_iso + ibuf[j]] += buf[3, j]
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy")
 def _q_row_exact(ex, ey, lo, hi, i, tab, half_d, out, o, add):
     """Every term with math.erf, general formula (isotropic priors included)."""
     iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
@@ -150,14 +186,166 @@ def _q_row_exact(ex, ey, lo, hi, i, tab, half_d, out, o, add):
         across = math.erf(k * (half_d - b)) + math.erf(k * (half_d + b))
         along = math.erf(c_) + math.erf(e_ - lo * sbb * isd[m] * k)
         out[o, n_iso + m] += 0.25 * across * along
+    if tab.opts[1] != 0:
+        buf = np.empty((5, n_iso + isd.shape[0]))
+        ibuf = np.empty(n_iso + isd.shape[0], dtype=np.int64)
+        _q_row_ends(ex, ey, lo, hi, i, tab, half_d, out, o, buf, ibuf)
+
+
+# --- The capsule (issue 16): the half-discs at the ends, and assumption (d) ---------------------
+# The world blocks a sight line when an occluder's centre is within D/2 of its blockable part
+# [lo, hi] (a capsule). Eq. 4's rectangle is its middle; the ends are two half-discs of radius
+# r = D/2 centred at c + lo e (facing the camera) and c + hi e (facing away from it). A half-disc's
+# mass for a Gaussian (a', b) in its own frame (a' >= 0 outwards, b across) is the 1-D integral
+#     ∫_0^r φ(a') P(|b| <= sqrt(r² - a'²) | a') da',
+# with the substitution a' = r sin θ, t = tan(θ/2) (rational: no trigonometry, smooth at a' = r),
+# over the part of [0, r] within Z = 8.5 standard deviations of the along mean, by a fixed
+# Gauss-Legendre rule (GL_NODES) with the tail-accurate erf and exp.
+
+GL_NODES = 8
+_GLX, _GLW = np.polynomial.legendre.leggauss(GL_NODES)
+_GLX = 0.5 * (_GLX + 1.0)  # on [0, 1]
+_GLW = 0.5 * _GLW
+ZEND = 8.5  # along-mean window of a half-disc integral (exp argument >= -36.2, in exp_neg's range)
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _half_disc(mua, mub, saa, sab, det, r):
+    """P(a >= 0, a² + b² <= r²) for (a, b) Gaussian: means (mua, mub), Var a = saa, Cov = sab,
+    det = det Σ (so Var(b | a) = det / saa without cancellation)."""
+    sa = math.sqrt(saa)
+    s0 = min(max(mua - ZEND * sa, 0.0), r) / r
+    s1 = min(max(mua + ZEND * sa, 0.0), r) / r
+    t0 = s0 / (1.0 + math.sqrt(max(1.0 - s0 * s0, 0.0)))
+    t1 = s1 / (1.0 + math.sqrt(max(1.0 - s1 * s1, 0.0)))
+    h = t1 - t0
+    beta = sab / saa
+    kk = 1.0 / math.sqrt(2.0 * det / saa)
+    ka = 0.5 / saa
+    acc = 0.0
+    for n in range(GL_NODES):
+        t = t0 + h * _GLX[n]
+        t2 = t * t
+        inv = 1.0 / (1.0 + t2)
+        s = 2.0 * r * t * inv
+        w = r * (1.0 - t2) * inv
+        d = s - mua
+        m = mub + beta * d
+        f = _GLW[n] * (1.0 - t2) * inv * inv * exp_neg(-d * d * ka)
+        acc += f * erf_pair_tail(kk * (w - m), kk * (w + m))
+    return acc * h * r * _INV_SQRT_2PI / sa  # ds/dt = 2 r (1 - t²)/(1 + t²)²; ΔΦ = pair / 2
+
+
+@njit(cache=True, inline="always")
+def _moments(tab, i, m, ex, ey):
+    """Along/across means and covariance of occluder row m (iso first) for camera i, ray e."""
+    n_iso = tab.iso_k.shape[0]
+    if m < n_iso:
+        dx = tab.iso_dmx[i, m]
+        dy = tab.iso_dmy[i, m]
+        v = 0.5 / (tab.iso_k[m] * tab.iso_k[m])
+        return ex * dx + ey * dy, ex * dy - ey * dx, v, 0.0, v, v * v
+    g = m - n_iso
+    dx = tab.gen_dmx[i, g]
+    dy = tab.gen_dmy[i, g]
+    e1 = ex * tab.vx[g] + ey * tab.vy[g]
+    e0 = ey * tab.vx[g] - ex * tab.vy[g]
+    lmaj = tab.lmaj[g]
+    lmin = tab.lmin[g]
+    saa = lmaj * e1 * e1 + lmin * e0 * e0
+    sbb = lmaj * e0 * e0 + lmin * e1 * e1
+    return ex * dx + ey * dy, ex * dy - ey * dx, saa, e0 * e1 * (lmin - lmaj), sbb, lmin * lmaj
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _q_row_ends(ex, ey, lo, hi, i, tab, r, out, o, buf, ibuf):
+    """Adds the two half-discs of the capsule to q (out[o, :]), screened: a half-disc is skipped
+    when its along window or the across band |b| <= r is more than ZEND deviations away."""
+    a = out.shape[1]
+    for end in range(2 if r > 0.0 else 0):
+        n = 0
+        for m in range(a):
+            mua, mub, saa, sab, sbb, det = _moments(tab, i, m, ex, ey)
+            if end == 0:
+                mua = mua - hi  # outwards beyond x
+            else:
+                mua = lo - mua  # outwards behind the start of the blockable part
+                sab = -sab
+            lim = ZEND * ZEND
+            da = mua - r
+            db = abs(mub) - r
+            keep = (mua > 0.0 or mua * mua < lim * saa) and (da < 0.0 or da * da < lim * saa)
+            keep = keep and (db < 0.0 or db * db < lim * sbb)
+            buf[0, n] = mua
+            buf[1, n] = mub
+            buf[2, n] = saa
+            buf[3, n] = sab
+            buf[4, n] = det
+            ibuf[n] = m
+            if keep:
+                n += 1
+        for j in range(n):
+            buf[0, j] = _half_disc(buf[0, j], buf[1, j], buf[2, j], buf[3, j], buf[4, j], r)
+        for j in range(n):
+            out[o, ibuf[j]] += buf[0, j]
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def disc_row(px, py, cams, tab, r, pb):
+    """pb[m] = P(occluder m's centre within r = D/2 of the point (px, py)): the disc every
+    camera's capsule contains (the half-discs facing +x and -x)."""
+    a = pb.shape[0]
+    dxc = cams[0, CX] - px
+    dyc = cams[0, CY] - py
+    for m in range(a):
+        mua, mub, saa, sab, sbb, det = _moments(tab, 0, m, 1.0, 0.0)
+        mua += dxc
+        mub += dyc
+        far = mua * mua + mub * mub
+        reach = r + ZEND * math.sqrt(max(saa, sbb))
+        if far > reach * reach or r <= 0.0:
+            pb[m] = 0.0
+            continue
+        pb[m] = _half_disc(mua, mub, saa, sab, det, r) + _half_disc(-mua, mub, saa, -sab, det, r)
+
+
+@njit(cache=True, error_model="numpy")
+def capsule_overlap(px, py, seen, cams, tab, r, base, qz, nz, pb):
+    """Assumption (d) for the capsule: every camera's capsule contains the disc B(x, D/2), so
+    the cameras' regions are taken as disjoint apart from that disc: P(m blocks some camera of
+    S) = P_B + Σ_{s∈S} (q_s - P_B) for S nonempty. Rewrites base (Σ over the seen cameras O of
+    q, row 0) and qz (rows 0..nz-1, the unseen cameras') to that form, and returns what eq. 6's
+    sum must add: 1 - Π_m (1 - P_B^m) when O is empty (its T = ∅ term is 1, not Π (1 - P_B)),
+    else 0. A no-op returning 0 unless tab.opts[1] (the capsule)."""
+    if tab.opts[1] == 0:
+        return 0.0
+    disc_row(px, py, cams, tab, r, pb)
+    n_o = 0
+    for i in range(cams.shape[0]):
+        if seen[i] and (px != cams[i, CX] or py != cams[i, CY]):
+            n_o += 1
+    a = pb.shape[0]
+    prod = 1.0
+    for m in range(a):
+        p = pb[m]
+        if n_o == 0:
+            base[0, m] = p
+        else:
+            base[0, m] = max(base[0, m] - (n_o - 1) * p, p)
+        for j in range(nz):
+            qz[j, m] = max(qz[j, m] - p, 0.0)
+        prod *= max(1.0 - p, 0.0)
+    return 1.0 - prod if n_o == 0 else 0.0
 
 
 # --- Prior tables -----------------------------------------------------------------------------
 
 
 @njit(cache=True)
-def prior_tables(cams, means, lam, major, iso, active):
-    """Tables of the active occluders for the q rows: isotropic ones first, then general ones.
+def prior_tables(cams, means, lam, major, iso, active, tail=False, capsule=False):
+    """Tables of the active occluders for the q rows: isotropic ones first, then general ones;
+    `tail`: the rectangle by the tail-accurate erf; `capsule`: q over the capsule (opts).
 
     Returns (tables, order): `PriorTables` of the Ai isotropic and Ag general priors, and order
     (Ai + Ag,) = the occluder index of each row position."""
@@ -212,8 +400,11 @@ def prior_tables(cams, means, lam, major, iso, active):
             gen_dmy[i, j] = dy
             gen_w0[i, j] = lmaj[j] * (vx[j] * dy - vy[j] * dx)  # λ_maj v⊥·w
             gen_w1[i, j] = lmin[j] * (vx[j] * dx + vy[j] * dy)  # λ_min v·w
+    opts = np.zeros(2, dtype=np.int64)
+    opts[0] = 1 if tail else 0
+    opts[1] = 1 if capsule else 0
     tables = PriorTables(
-        iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_w0, gen_w1, vx, vy, lmin, lmaj, isd
+        iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_w0, gen_w1, vx, vy, lmin, lmaj, isd, opts
     )
     return tables, order
 
@@ -229,7 +420,7 @@ def occlusion_probability_all(points, cams, tables, order, k_total, half_d, exac
     a = order.shape[0]
     out = np.zeros((n_p, n, k_total))
     row = np.empty((1, a))
-    buf = np.empty((5, a))
+    buf = np.empty((5, max(a, 1)))
     ibuf = np.empty(a, dtype=np.int64)
     for l in range(n_p):  # noqa: E741
         for i in range(n):
@@ -245,4 +436,18 @@ def occlusion_probability_all(points, cams, tables, order, k_total, half_d, exac
                 _q_row_fast(rx / r, ry / r, lo, hi, i, tables, half_d, row, 0, False, buf, ibuf)
             for j in range(a):
                 out[l, i, order[j]] = row[0, j]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def disc_probability_all(points, cams, tables, order, k_total, half_d):
+    """(L, K) P_B: the probability that occluder m's centre is within D/2 of each point."""
+    n_p = points.shape[0]
+    a = order.shape[0]
+    out = np.zeros((n_p, k_total))
+    pb = np.empty(a)
+    for l in range(n_p):  # noqa: E741
+        disc_row(points[l, 0], points[l, 1], cams, tables, half_d, pb)
+        for j in range(a):
+            out[l, order[j]] = pb[j]
     return out

@@ -1,0 +1,181 @@
+"""The capsule occlusion region (issue 16): q over the region the world blocks (an occluder centre
+within D/2 of the blockable part of the sight line) against an independent Monte Carlo oracle
+(centres drawn from the prior, counted by their distance to the segment), and the correction of
+assumption (d) for priors within D/2 of x (every camera's capsule contains that disc)."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from occplan.errors import ParameterError
+from occplan.model.camera import Cameras
+from occplan.model.room import Mount, load_room
+from occplan.tracking.filter import TrackerSettings
+from occplan.tracking.likelihood import (
+    Likelihood,
+    all_clear_probability,
+    camera_table,
+    occlusion_probability,
+    pattern_probability,
+)
+
+D = 3.33
+N_MC = 200_000  # standard error <= 0.0011: 0.01 is 9 standard errors
+
+
+def _cameras(positions):
+    model = load_room("rooms/paper-sim-open.toml").camera_model
+    mounts = [Mount(f"c{i}", tuple(p), h, model) for i, (p, h) in enumerate(positions)]
+    return Cameras.from_mounts(mounts)
+
+
+def _cov(s_major, s_minor, theta):
+    c, s = np.cos(theta), np.sin(theta)
+    r = np.array([[c, -s], [s, c]])
+    return r @ np.diag([s_major**2, s_minor**2]) @ r.T
+
+
+def _dist_to_part(p, c, x, lo=0.0, hi=1.0):
+    """Distance of points p (n, 2) to the part c + t (x - c), t in [lo, hi], of the segment."""
+    v = x - c
+    t = np.clip((p - c) @ v / (v @ v), lo, hi)
+    d = p - c - t[:, None] * v
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+def _mc_blocked(rng, mu, cov, c, x, lo=0.0, hi=1.0, n=N_MC):
+    occ = rng.multivariate_normal(mu, cov, size=n)
+    return float(np.mean(_dist_to_part(occ, c, x, lo, hi) < D / 2))
+
+
+X = np.array([24.0, 7.0])
+# priors at the camera (0, 0), at x, beyond x, behind the camera, on and off the sight line;
+# isotropic (the Kalman filter's) from 0.02 D to 2 D, and elongated ones wider than D
+PRIORS = [
+    ((0.5, 0.3), 1.0, 1.0, 0.0),
+    ((-1.0, 0.5), 1.0, 1.0, 0.0),
+    ((0.0, 0.0), 3.3, 3.3, 0.0),
+    ((-0.8, -1.0), 0.3, 0.3, 0.0),
+    ((24.5, 7.5), 1.0, 1.0, 0.0),
+    ((25.0, 6.0), 3.3, 3.3, 0.0),
+    ((25.2, 7.0), 0.3, 0.3, 0.0),
+    ((24.0, 7.0), 0.07, 0.07, 0.0),
+    ((26.0, 8.0), 2.0, 2.0, 0.0),
+    ((12.0, 4.5), 0.5, 0.5, 0.0),
+    ((12.0, 2.0), 6.0, 6.0, 0.0),
+    ((23.0, 8.0), 6.0, 4.0, 0.7),
+    ((1.0, 1.0), 5.0, 3.5, 2.0),
+    ((25.0, 6.5), 4.0, 3.4, 1.1),
+]
+
+
+@pytest.mark.parametrize("erf", ["fast", "tail", "exact"])
+def test_capsule_q_matches_monte_carlo_near_the_camera_and_near_x(erf):
+    rng = np.random.default_rng(5)
+    cams = _cameras([((0.0, 0.0), 0.0)])
+    worst_rect = 0.0
+    for mu, a, b, th in PRIORS:
+        cov = _cov(a, b, th)
+        mu = np.array(mu)
+        mc = _mc_blocked(rng, mu, cov, np.zeros(2), X)
+        q = occlusion_probability(
+            X[None], cams, mu[None], cov[None], D, erf=erf, occlusion_region="capsule"
+        )[0, 0, 0]
+        rect = occlusion_probability(X[None], cams, mu[None], cov[None], D, erf=erf)[0, 0, 0]
+        assert abs(q - mc) <= 0.01, (mu, a, b, th, q, mc)
+        worst_rect = max(worst_rect, abs(rect - mc))
+    assert worst_rect > 0.2  # the paper's rectangle misses the ends (issue 16: up to 0.26)
+
+
+def test_capsule_with_heights_is_the_capsule_of_the_blockable_part():
+    """With mounting heights people block only [t_lo, 1] of the sight line: the capsule is the
+    D/2-neighbourhood of that part (the world's rule), its half-disc at c + t_lo (x - c)."""
+    rng = np.random.default_rng(6)
+    cams = _cameras([((0.0, 0.0), 0.0)])
+    span = (np.array([0.4]), np.array([1.0]))
+    c0 = 0.4 * X
+    for mu, s in [(c0 + (0.3, -0.6), 1.0), (c0 - (1.0, 0.2), 0.5), (X + (0.5, 0.5), 2.0)]:
+        cov = np.eye(2) * s**2
+        mc = _mc_blocked(rng, np.array(mu), cov, np.zeros(2), X, 0.4, 1.0)
+        q = occlusion_probability(
+            X[None],
+            cams,
+            np.array([mu]),
+            cov[None],
+            D,
+            erf="tail",
+            span=span,
+            occlusion_region="capsule",
+        )[0, 0, 0]
+        assert abs(q - mc) <= 0.01, (mu, q, mc)
+
+
+def test_capsule_refuses_spans_that_stop_short_of_the_object():
+    cams = _cameras([((0.0, 0.0), 0.0), ((30.0, 0.0), np.pi / 2)])
+    span = (np.array([0.0, 0.0]), np.array([1.0, 0.7]))
+    with pytest.raises(ParameterError, match="occlusion_region"):
+        Likelihood(cams, D, span=span, occlusion_region="capsule")
+    with pytest.raises(ParameterError, match="occlusion_region"):
+        occlusion_probability(X[None], cams, X[None], np.eye(2)[None], D, occlusion_region="oval")
+    with pytest.raises(ParameterError, match="occlusion_region"):
+        TrackerSettings(occlusion_region="stadium")
+    assert camera_table(cams).shape[0] == 2
+    Likelihood(cams, D, span=span)  # the rectangle takes any span
+
+
+def _mc_patterns(rng, cams, x, mu, covs, n=N_MC):
+    """η's distribution at x (every camera sees x statically, p_detect = 1): the world's rule."""
+    occ = np.stack([rng.multivariate_normal(m, c, size=n) for m, c in zip(mu, covs, strict=True)])
+    seen = np.stack(
+        [
+            ~np.any(np.stack([_dist_to_part(o, c, x) < D / 2 for o in occ]), axis=0)
+            for c in cams.positions
+        ],
+        1,
+    )
+    return {eta: float(np.mean(np.all(seen == np.array(eta), axis=1))) for eta in _etas(cams)}
+
+
+def _etas(cams):
+    return list(itertools.product([False, True], repeat=len(cams)))
+
+
+def test_assumption_d_priors_within_d_over_2_of_x():
+    """A prior within D/2 of x blocks every camera at once; the capsule's correction counts that
+    disc once, so p(all cameras miss) and every other pattern match Monte Carlo within 0.01,
+    where the rectangle's p(all miss) is off by more (issue 16)."""
+    rng = np.random.default_rng(8)
+    x = np.array([20.0, 15.0])
+    cams = _cameras([((0.0, 15.0), 0.0), ((20.0, 0.0), np.pi / 2), ((40.0, 30.0), -2.5)])
+    mu = np.array([[20.3, 15.2], [10.0, 15.5], [20.0, 24.0]])
+    covs = np.stack([np.eye(2) * 0.8**2, np.eye(2) * 1.5**2, np.eye(2) * 2.0**2])
+    vis = np.ones((1, 3), bool)
+    mc = _mc_patterns(rng, cams, x, mu, covs)
+    worst = {"rectangle": 0.0, "capsule": 0.0}
+    for region in worst:
+        for erf in ("fast", "tail"):
+            total = 0.0
+            for eta in _etas(cams):
+                p = pattern_probability(
+                    x[None],
+                    np.array(eta),
+                    cams,
+                    mu,
+                    covs,
+                    D,
+                    visibility=vis,
+                    erf=erf,
+                    occlusion_region=region,
+                )[0]
+                total += p
+                worst[region] = max(worst[region], abs(p - mc[eta]))
+                if region == "capsule":
+                    assert abs(p - mc[eta]) <= 0.01, (erf, eta, p, mc[eta])
+            if region == "capsule":
+                assert total == pytest.approx(1.0, abs=0.01)
+    assert worst["rectangle"] > 0.05
+    clear = all_clear_probability(
+        x[None], cams, mu, covs, D, erf="tail", occlusion_region="capsule"
+    )[0]
+    assert abs(clear - mc[(True, True, True)]) <= 0.01
