@@ -8,7 +8,10 @@ rooms/paper-sim-open.toml, with priors none, perfect and sigma-v=8:
 - lik ms: one likelihood evaluation (of the two per step) on clouds recorded from the run;
 - ns/term: lik time / (L N M), a term being one (particle, camera, occluder) triple;
 - ref x: the plain NumPy reference (tests/reference_likelihood.py) on the same clouds, same run,
-  time ratio reference / fast.
+  time ratio reference / fast;
+- f4e4232: ms/step of the same filter on the kernel of f4e4232 (benchmarks/reference_kernel_f4e4232.py),
+  stepped alternately with today's in the same process; ratio = f4e4232 / today; same = every step's
+  estimate bit for bit equal.
 
 Targets (issue 4): >= 10x the reference for sigma-v=8, <= 3 ms per step at N = 4 on one core, time
 per step about linear in N (the paper's Fig. 13), never like 2^N.
@@ -30,7 +33,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
+import reference_kernel_f4e4232 as today  # noqa: E402
 import reference_likelihood as ref  # noqa: E402
 
 from occplan.model.room import load_room  # noqa: E402
@@ -40,7 +45,7 @@ from occplan.prior_spec import PriorMode  # noqa: E402
 from occplan.priors.produce import make_priors  # noqa: E402
 from occplan.seeding import stream  # noqa: E402
 from occplan.tracking.filter import Tracker, TrackerSettings  # noqa: E402
-from occplan.tracking.likelihood import occlusion_model_for  # noqa: E402
+from occplan.tracking.likelihood import GaussianOccluders, occlusion_model_for  # noqa: E402
 
 # the reference's names of the occlusion model of each prior mode
 REF_KIND = {PriorMode.NONE: "none", PriorMode.PERFECT: "perfect"}
@@ -48,6 +53,24 @@ REF_KIND = {PriorMode.NONE: "none", PriorMode.PERFECT: "perfect"}
 
 def cpu() -> float:
     return time.process_time()
+
+
+class TodayGaussian(GaussianOccluders):
+    """GaussianOccluders with the kernel of f4e4232 (benchmarks/reference_kernel_f4e4232.py)."""
+
+    def log_pattern(self, points, visible, seen, cams):
+        p = self.priors
+        return today.log_likelihood_pattern(
+            points, visible, seen, cams, p.means, p.lam, p.major, p.iso,
+            p.sigma_major, p.sqrt_alpha, 0.5 * self.diameter, self.zcut, self.exact,
+        )  # fmt: skip
+
+
+def as_today(occ):
+    """The same step's occlusion model on today's kernel (other kinds unchanged)."""
+    if isinstance(occ, GaussianOccluders):
+        return TodayGaussian(occ.priors, occ.diameter, occ.exact, occ.zcut)
+    return occ
 
 
 def run(room, camset: str, prior: str, steps: int, warm: int, seed: int, ref_reps: int):
@@ -60,19 +83,30 @@ def run(room, camset: str, prior: str, steps: int, warm: int, seed: int, ref_rep
     kind = REF_KIND.get(pri.spec.mode, "gaussian")
     model = occlusion_model_for(pri.spec)
     settings = TrackerSettings()
-    tr = Tracker(
-        room, cams, settings, stream(seed, "tracker"), diameter=trace.diameter, scene=scene
-    )
+    tr, tt = (
+        Tracker(room, cams, settings, stream(seed, "tracker"), diameter=trace.diameter, scene=scene)
+        for _ in range(2)
+    )  # tt: the same filter on today's kernel (f4e4232), stepped alternately with tr
     step_prior = [tr.like.occlusion(model, *pri.at(t)) for t in range(T)]
+    today_prior = [as_today(o) for o in step_prior]
     for t in range(warm):
         tr.step(trace.measurements[t], step_prior[t])
+        tt.step(trace.measurements[t], today_prior[t])
     clouds = []
-    c0 = cpu()
+    spent = spent_today = 0.0
+    same = True
     for t in range(warm, T):
         if len(clouds) < 8 and t % max(steps // 8, 1) == 0:
             clouds.append((tr.predicted(), trace.measurements[t], t))
+        c0 = cpu()
         tr.step(trace.measurements[t], step_prior[t])
-    ms_step = 1000.0 * (cpu() - c0) / steps
+        c1 = cpu()
+        tt.step(trace.measurements[t], today_prior[t])
+        spent_today += cpu() - c1
+        spent += c1 - c0
+        same = same and np.array_equal(tr.estimate(), tt.estimate())
+    ms_step = 1000.0 * spent / steps
+    ms_today = 1000.0 * spent_today / steps
     # likelihood alone, fast and reference, on the same recorded clouds
     like = tr.like
     reps = 20
@@ -108,6 +142,8 @@ def run(room, camset: str, prior: str, steps: int, warm: int, seed: int, ref_rep
         "N": N,
         "prior": prior,
         "ms_step": ms_step,
+        "ms_today": ms_today,
+        "same": same,
         "lik_ms": lik_ms,
         "ns_term": 1e6 * lik_ms / (L * N * M),
         "ref_x": ref_ms / lik_ms,
@@ -132,14 +168,17 @@ def main() -> None:
         f"occplan tracker benchmark: L=1000, M=40, paper-sim-open, {steps} timed steps, pid {os.getpid()}"
     )
     print(
-        f"{'cams':>5} {'N':>2} {'prior':>10} {'ms/step':>8} {'lik ms':>7} {'ns/term':>8} {'ref x':>7} {'max rel diff':>12}"
+        f"{'cams':>5} {'N':>2} {'prior':>10} {'ms/step':>8} {'f4e4232':>8} {'ratio':>6} {'same':>5} "
+        f"{'lik ms':>7} {'ns/term':>8} {'ref x':>7} {'max rel diff':>12}"
     )
     for camset in sets:
         for prior in args.priors.split(","):
             r = run(room, camset, prior, steps, args.warm, args.seed, ref_reps=1)
             rows.append(r)
             print(
-                f"{r['cameras']:>5} {r['N']:>2} {r['prior']:>10} {r['ms_step']:8.2f} {r['lik_ms']:7.3f} "
+                f"{r['cameras']:>5} {r['N']:>2} {r['prior']:>10} {r['ms_step']:8.2f} "
+                f"{r['ms_today']:8.2f} {r['ms_today'] / r['ms_step']:6.2f} {str(r['same']):>5} "
+                f"{r['lik_ms']:7.3f} "
                 f"{r['ns_term']:8.2f} {r['ref_x']:7.1f} {r['max_rel']:12.1e}"
             )
     by = {(r["N"], r["prior"]): r for r in rows}

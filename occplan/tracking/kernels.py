@@ -66,6 +66,7 @@ __all__ = [
     "TLO",
     "THI",
     "LOG_2PI",
+    "NZ_EXACT",
     "ZCUT",
     "PriorTables",
     "active_occluders",
@@ -79,6 +80,9 @@ __all__ = [
 ]
 
 ZCUT = 8.5  # Gaussian tail of a skipped occluder: Φ̄(8.5) ≈ 1e-17
+# Eq. 6's subset sum is exact while at most NZ_EXACT cameras that could see x report a miss (2^8
+# subsets); beyond, assumed-density filtering (`_pattern_adf`). Every paper room has N <= 8.
+NZ_EXACT = 8
 LOG_2PI = math.log(2.0 * math.pi)
 
 
@@ -180,7 +184,9 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     detection probabilities and p^mv_S(x) = Π_m max(0, 1 - Σ_{s∈S} q_s^m(x)) (eq. 5). With every
     p_i = 1 this is the recursion of eq. 6. p = 0 (log -inf) when a camera of O cannot see x.
     Occluders are grouped by the unseen cameras their q touches (below); only those touching two or
-    more need the subset sums acc_T = acc_{T minus its lowest camera} + q_lowest."""
+    more need the subset sums acc_T = acc_{T minus its lowest camera} + q_lowest, and only while
+    |Z'| <= NZ_EXACT; beyond, assumed-density filtering over the cameras of Z' (`_pattern_adf`):
+    O(|Z'| K) per particle, memory O(2^NZ_EXACT K)."""
     a = tables.iso_k.shape[0] + tables.isd.shape[0]
     n_p = points.shape[0]
     n = cams.shape[0]
@@ -192,10 +198,11 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
             if (not seen[i]) and visible[l, i]:
                 nz += 1
         nz_max = max(nz_max, nz)
-    acc = np.empty((1 << nz_max, a))
-    coef = np.empty(1 << nz_max)
-    gin = np.empty(1 << nz_max)
-    gout = np.empty(1 << nz_max)
+    nz_cap = min(nz_max, NZ_EXACT)  # subset tables only up to the exact threshold
+    acc = np.empty((1 << nz_cap, a))
+    coef = np.empty(1 << nz_cap)
+    gin = np.empty(1 << nz_cap)
+    gout = np.empty(1 << nz_cap)
     g0 = np.empty(max(nz_max, 1))
     g1 = np.empty(max(nz_max, 1))
     qz = np.empty((max(nz_max, 1), a))
@@ -203,6 +210,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     ibuf = np.empty(a, dtype=np.int64)
     sidx = np.empty(a, dtype=np.int64)
     base2 = np.empty((1, a))
+    lam = np.empty(a)
     pb = np.empty(a)  # the capsule's disc B(x, D/2) (occlusion_kernels.capsule_overlap)
     log_pdet_o = log_detect_seen(seen, cams)
     for l in range(n_p):  # noqa: E741
@@ -282,6 +290,8 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
             total = 1.0
             for j in range(nz):
                 total *= g0[j] - cams[zlist[j], PDET] * g1[j]
+        elif common > 0.0 and nz > NZ_EXACT:
+            total = _pattern_adf(nz, nm, zlist, sidx, base2, qz, g0, g1, cams, lam)
         elif common > 0.0:
             coef[0] = 1.0
             gin[0] = 1.0  # Π_{j∈T} g1_j
@@ -314,6 +324,51 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                 total += coef[t] * prod
         total = total * common + extra
         out[l] = math.log(total) + log_pdet_o if total > 0.0 else -np.inf
+
+
+@njit(cache=True, error_model="numpy")
+def _pattern_adf(nz, nm, zlist, sidx, base2, qz, g0, g1, cams, lam):
+    """Σ_T (-1)^|T| Π_{j∈T} p_j Π_m f_m(T) (eq. 6 without the common factor) when more than
+    NZ_EXACT cameras miss: the unseen cameras one at a time, each occluder touching several of
+    them kept as an independent categorical (which camera's rectangle its centre is in) and
+    updated after each camera by its exact posterior marginal (assumed-density filtering). Exact
+    when at most one occluder touches two or more unseen cameras; O(nz nm) (docs/performance.md)."""
+    total = 1.0
+    for jj in range(nm):
+        f0 = max(1.0 - base2[0, sidx[jj]], 0.0)
+        total *= f0
+        lam[jj] = 1.0 / f0 if f0 > 0.0 else 0.0  # π_m(k) = lam_m q_k^m: the prior is q / f0
+    if total == 0.0:
+        return 0.0
+    for j in range(nz):
+        if g0[j] <= 0.0:
+            return 0.0
+        s = g1[j] / g0[j]  # P(no occluder touching only camera j blocks it)
+        prod = 1.0
+        zeros = 0
+        for jj in range(nm):
+            pi = min(lam[jj] * qz[j, sidx[jj]], 1.0)
+            if pi >= 1.0:
+                zeros += 1
+            else:
+                prod *= 1.0 - pi
+        pj = cams[zlist[j], PDET]
+        clear = s * prod if zeros == 0 else 0.0
+        factor = 1.0 - pj * clear
+        total *= g0[j] * factor
+        if factor <= 0.0:
+            return 0.0
+        for jj in range(nm):
+            q = qz[j, sidx[jj]]
+            if q == 0.0:
+                continue
+            pi = min(lam[jj] * q, 1.0)
+            if pi >= 1.0:
+                r = s * prod if zeros == 1 else 0.0
+            else:
+                r = s * prod / (1.0 - pi) if zeros == 0 else 0.0
+            lam[jj] *= (1.0 - pj * r) / factor
+    return total
 
 
 # --- log p(η | x): the two extremes of section 5 (no recursion) -------------------------------
