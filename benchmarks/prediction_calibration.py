@@ -8,7 +8,8 @@ Per room, at the room's crowd: the planner's camera candidates (optimised and ev
 for three camera counts N, each simulated `--runs` times (`occplan.engine.run.run_once`, seeds
 1..R, short runs) with prior modes none and perfect. Per room and mode, and pooled over the rooms
 per mode: Spearman's rank correlation of predicted and simulated RMSE_tr, the calibration scale
-(geometric mean of simulated / predicted, `tradeoffs.quality_of`) and its geometric spread.
+(geometric mean of simulated / predicted, `tradeoffs.quality_of`) and its geometric spread, and
+the power law simulated = c x predicted^exponent fitted in logs with its residuals' spread.
 Prints a Markdown table.
 """
 
@@ -59,7 +60,9 @@ def room_points(path: Path, runs: int, steps: int, particles: int) -> dict[str, 
 
 
 def fmt(q) -> str:
-    return f"{q.spearman:.2f} | {q.ratio:.2f} | {q.spread:.2f}"
+    return (
+        f"{q.spearman:.2f} | {q.ratio:.2f} | {q.spread:.2f} | {q.exponent:.2f} | {q.fit_spread:.2f}"
+    )
 
 
 def main() -> None:
@@ -70,9 +73,9 @@ def main() -> None:
     args = ap.parse_args()
     t0 = time.perf_counter()
     pooled: dict[str, list] = {mode: [] for mode in MODES}
-    head = " | ".join(f"{m}: ρ | sim/pred | spread" for m in MODES)
+    head = " | ".join(f"{m}: ρ | sim/pred | spread | exponent | fit spread" for m in MODES)
     print(f"| room | camera sets | {head} |")
-    print("|---|---|" + "---|---|---|" * len(MODES))
+    print("|---|---|" + "---|" * 5 * len(MODES))
     for path in sorted(ROOMS.glob("*.toml")):
         pts = room_points(path, args.runs, args.steps, args.particles)
         cells = []

@@ -80,3 +80,8 @@ def test_prediction_quality_gives_the_calibration_scale_and_its_spread():
     lo, hi = q.band
     assert lo < 0.7 < hi
     assert q.calibrate(4.0) == pytest.approx(2.8)
+    # a bound whose pessimism grows with the error: the power law finds it, a scale cannot
+    q = tradeoffs.quality_of(pred, 2.0 * pred**0.5)
+    assert q.exponent == pytest.approx(0.5) and q.fit_spread == pytest.approx(1.0)
+    assert q.spread > 1.1
+    assert q.calibrated_rmse(9.0) == pytest.approx(6.0)

@@ -290,10 +290,24 @@ class PredictionQuality:
     ratio: float
     spread: float = math.nan
     n: int = 0
+    #: The power law simulated ≈ c x predicted^exponent fitted in logs (NaN below three sets or
+    #: with one predicted value) and the geometric spread of its residuals: a spread well below
+    #: `spread` says the bound's pessimism changes with the camera set, not only by a factor.
+    exponent: float = math.nan
+    fit_spread: float = math.nan
+    coefficient: float = math.nan  # c of the power law
 
     def calibrate(self, predicted: float | np.ndarray) -> float | np.ndarray:
-        """A predicted error (a value or the error map) in the simulation's scale: x `ratio`."""
+        """A predicted error (a value or the error map) in the simulation's scale: x `ratio` (a
+        uniform scale keeps the map's shape: where the weak spots are)."""
         return predicted * self.ratio
+
+    def calibrated_rmse(self, predicted: float) -> float:
+        """A camera set's expected RMSE_tr from its predicted RMSE: the power law when fitted
+        (typically within x/÷ `fit_spread`), else x `ratio` (within x/÷ `spread`)."""
+        if math.isfinite(self.exponent):
+            return float(self.coefficient * predicted**self.exponent)
+        return float(predicted * self.ratio)
 
     @property
     def band(self) -> tuple[float, float]:
@@ -310,11 +324,20 @@ def quality_of(predicted: Sequence[float], simulated: Sequence[float]) -> Predic
     with np.errstate(invalid="ignore"):
         rho = stats.spearmanr(pred, sim).statistic if len(pred) >= 2 else math.nan
     logs = np.log(sim / pred)
+    exponent = fit_spread = coefficient = math.nan
+    lp, ls = np.log(pred), np.log(sim)
+    if len(logs) >= 3 and np.ptp(lp) > 0:
+        b, a = np.polyfit(lp, ls, 1)
+        exponent, coefficient = float(b), float(np.exp(a))
+        fit_spread = float(np.exp(np.std(ls - (a + b * lp), ddof=2)))
     return PredictionQuality(
         spearman=float(rho) if math.isfinite(rho) else math.nan,
         ratio=float(np.exp(np.mean(logs))),
         spread=float(np.exp(np.std(logs, ddof=1))) if len(logs) >= 2 else math.nan,
         n=len(logs),
+        exponent=exponent,
+        fit_spread=fit_spread,
+        coefficient=coefficient,
     )
 
 
