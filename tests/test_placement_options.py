@@ -201,6 +201,26 @@ def test_the_k_coverage_requirement_is_met_by_repair():
     assert geometry.coverage.k_fraction(2, list(sel.indices)) >= most - 1e-9
 
 
+def test_each_n_has_a_candidate_of_the_cheapest_options():
+    """Every mount can take a dearer 1920-px model of the same aim (3x the focal length, cost 3):
+    the information objective takes it everywhere, the cheapest-options candidate costs N."""
+    room = load_room(ROOMS / "paper-sim.toml")
+    hd = dataclasses.replace(room.mounts[0].model, image_width_px=1920.0, cost=3.0, model_id="hd")
+    mounts = []
+    for m in room.mounts:
+        mounts.append(dataclasses.replace(m, id=f"{m.id}/base", site=m.id))
+        mounts.append(dataclasses.replace(m, id=f"{m.id}/hd", model=hd, site=m.id))
+    room = dataclasses.replace(room, mounts=tuple(mounts), camera_sets={})
+    geometry = candidates.placements(room, 40, [2, 4], n_grid=60)
+    for n in (2, 4):
+        assert all(i.endswith("/hd") for i in geometry.selections[n].mount_ids)
+        cheap = [c for c in geometry.candidates if candidates.CHEAPEST in c.sources]
+        (c,) = [c for c in cheap if c.n_cameras == n]
+        assert c.camera_cost == n and all(i.endswith("/base") for i in c.mounts)
+        dear = min(c.camera_cost for c in geometry.candidates if "optimised" in c.sources)
+        assert dear == 3 * 2  # the plain optimised set of N = 2 costs three times as much
+
+
 # ---------------------------------------------------------------------------------------------
 # A room without options and requirements: the candidates of before
 # ---------------------------------------------------------------------------------------------

@@ -21,6 +21,8 @@ import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from occplan.errors import RoomError
 from occplan.model.coverage import CoverageMap
 from occplan.model.room import Mount, Room, evenly_spaced_mounts
@@ -32,7 +34,9 @@ __all__ = [
     "Placements",
     "PriorOption",
     "Rejected",
+    "CHEAPEST",
     "camera_candidate",
+    "cheapest_selections",
     "camera_candidates",
     "placements",
     "prior_options",
@@ -115,6 +119,48 @@ def _evenly_spaced(room: Room, model: placement.InformationModel, n: int) -> lis
     return [m.id for m in evenly_spaced_mounts(sites_room, n)]
 
 
+#: The source of the optimised set among each mount's cheapest options.
+CHEAPEST = "optimised, cheapest options"
+
+
+def _cheapest(model: placement.InformationModel) -> np.ndarray | None:
+    """Indices of each mount's cheapest options (all its options of the lowest `model.cost`, e.g.
+    every aim of the cheapest model); None when no mount has a dearer option."""
+    cost = np.array([m.model.cost for m in model.mounts], dtype=float)
+    low = np.full(model.n_sites, np.inf)
+    np.minimum.at(low, model.site_of, cost)
+    keep = cost <= low[model.site_of] + 1e-12
+    return None if keep.all() else np.flatnonzero(keep)
+
+
+def cheapest_selections(
+    model: placement.InformationModel,
+    n_values: Sequence[int],
+    guard: placement.Guard | None = None,
+) -> dict[int, tuple[str, ...]]:
+    """For each N, the optimised selection (relaxation, rounding, swaps) among each mount's
+    cheapest options, then repaired with any option to meet the geometric requirements (`guard`):
+    the information objective knows no prices, so the plain optimised set may take the dearest
+    model everywhere; this one is the low-cost candidate of N. {} when the options cost the same."""
+    idx = _cheapest(model)
+    if idx is None:
+        return {}
+    sub = dataclasses.replace(
+        model,
+        mounts=tuple(model.mounts[i] for i in idx),
+        visible=model.visible[:, idx],
+        weighted=model.weighted[:, idx],
+    )
+    relaxation = placement.Relaxation(sub)
+    out = {}
+    for n in n_values:
+        sel = idx[list(placement.select_cameras(sub, n, relaxation=relaxation).indices)]
+        if guard is not None:
+            sel = guard.repair(model, sel)
+        out[n] = tuple(model.mounts[i].id for i in sel)
+    return out
+
+
 @dataclass(frozen=True)
 class Rejected:
     """A camera candidate dropped before simulation, with the geometric requirements it misses
@@ -131,9 +177,11 @@ def camera_candidates(
     selections: Mapping[int, placement.Selection],
     coverage: CoverageMap | None = None,
     rejected: list[Rejected] | None = None,
+    cheap: Mapping[int, tuple[str, ...]] | None = None,
 ) -> list[CameraCandidate]:
     """Named sets of size N, N evenly spaced mounts and the optimised selection `selections[N]`,
-    for each N of `n_values`; deduplicated (every source kept), sorted by N and predicted RMSE.
+    for each N of `n_values` (and `cheap[N]`, the optimised set among the cheapest options);
+    deduplicated (every source kept), sorted by N and predicted RMSE.
 
     Named sets naming a camera that is not a candidate (a physical mount with options) and sets
     using one mount twice are left out. With `coverage`, a candidate missing the room's geometric
@@ -160,6 +208,8 @@ def camera_candidates(
         if even is not None:
             add(even, "evenly spaced")
         add(selections[n].mount_ids, "optimised")
+        if cheap and n in cheap:
+            add(cheap[n], CHEAPEST)
     out = [camera_candidate(room, model, ids, sources) for ids, sources in found.items()]
     if coverage is not None:
         short = {
@@ -209,8 +259,9 @@ def placements(
     n_grid: int = placement.DEFAULT_GRID_POINTS,
 ) -> Placements:
     """The information model at M = `n_occluders`, the optimised N-camera selections for each N
-    (one compiled relaxation for all N; repaired to meet the geometric requirements) and the camera
-    candidates that meet them.
+    (one compiled relaxation for all N; repaired to meet the geometric requirements), with options
+    of several prices also the optimised set among the cheapest options (`cheapest_selections`),
+    and the camera candidates that meet them.
 
     `room` is the room of candidate cameras (`occplan.model.options.option_room(room)`); N may
     not exceed its number of physical mounts (`InformationModel.n_sites`)."""
@@ -224,6 +275,7 @@ def placements(
     selections = {
         n: placement.select_cameras(model, n, relaxation=relaxation, guard=guard) for n in n_values
     }
+    cheap = cheapest_selections(model, n_values, guard)
     rejected: list[Rejected] = []
-    cands = camera_candidates(room, model, n_values, selections, cov, rejected)
+    cands = camera_candidates(room, model, n_values, selections, cov, rejected, cheap)
     return Placements(model, selections, tuple(cands), cov, tuple(rejected))
