@@ -479,7 +479,10 @@ def test_plans_every_sample_room(path):
     p = plan(r, 8.0, None, evaluator=ev, max_cameras=3, n_grid=40)
     d = plan_to_dict(p)
     chosen = d["recommendation"] or d["best_achievable"]
-    assert chosen is not None and set(chosen["mounts"]) <= set(r.mount_ids)
+    # cameras are the room's mounts, or options of them (issue 14), one per mount
+    assert chosen is not None and set(chosen["mounts"]) <= set(p.room.mount_ids)
+    sites = [p.room.mount(i).site_id for i in chosen["mounts"]]
+    assert len(set(sites)) == len(sites) and set(sites) <= set(r.mount_ids)
     assert d["occluders"] == [r.crowd.count]
     assert all(c["mounts"] for c in d["configurations"])
     assert [s["cameras"] for s in d["placement"]] == [2, 3]

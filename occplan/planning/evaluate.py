@@ -130,7 +130,7 @@ class EngineEvaluator:
         self.cached = 0
 
     def __call__(self, room: Room, requests: Sequence[EvalRequest]) -> list[Samples]:
-        configs = []
+        configs: list[Any] = []
         spans = []
         for req in requests:
             c = Sweep(
