@@ -36,7 +36,8 @@ class PriorTables(NamedTuple):
     eigenvalues (`lmin`, `lmaj`) and 1/sqrt(det Σ) (`isd`); isotropic ones k = 1/sqrt(2 σ²).
     `opts` (2,) int64: [tail, capsule]: tail = 1 evaluates the rectangle with the tail-accurate
     erf (`erf_pair_tail`), capsule = 1 adds the half-discs at both ends of the blockable part of
-    the sight line (issue 16); [0, 0] is the paper's eq. 4 with the fast erf, bit for bit."""
+    the sight line (issue 16); [0, 0] is the paper's eq. 4 with the fast erf, bit for bit.
+    `scratch` (10, 2 A), `iscratch` (2 A,): the capsule's work space (one step, one thread)."""
 
     iso_dmx: np.ndarray
     iso_dmy: np.ndarray
@@ -51,6 +52,8 @@ class PriorTables(NamedTuple):
     lmaj: np.ndarray
     isd: np.ndarray
     opts: np.ndarray
+    scratch: np.ndarray
+    iscratch: np.ndarray
 
 
 # --- q_s^m(x) for one (particle, camera) pair and all (active) occluders ----------------------
@@ -202,39 +205,78 @@ def _q_row_exact(ex, ey, lo, hi, i, tab, half_d, out, o, add):
 # over the part of [0, r] within Z = 8.5 standard deviations of the along mean, by a fixed
 # Gauss-Legendre rule (GL_NODES) with the tail-accurate erf and exp.
 
-GL_NODES = 8
-_GLX, _GLW = np.polynomial.legendre.leggauss(GL_NODES)
-_GLX = 0.5 * (_GLX + 1.0)  # on [0, 1]
-_GLW = 0.5 * _GLW
+GL_WIDE = 6  # nodes for a prior whose across spread given a is at least 1.5 r (smooth integrand)
+GL_NARROW = 12  # nodes for narrower ones (the across factor is a steep step in a)
+_GLXW, _GLWW = np.polynomial.legendre.leggauss(GL_WIDE)
+_GLXW = 0.5 * (_GLXW + 1.0)  # on [0, 1]
+_GLWW = 0.5 * _GLWW
+_GLXN, _GLWN = np.polynomial.legendre.leggauss(GL_NARROW)
+_GLXN = 0.5 * (_GLXN + 1.0)
+_GLWN = 0.5 * _GLWN
 ZEND = 8.5  # along-mean window of a half-disc integral (exp argument >= -36.2, in exp_neg's range)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _half_disc(mua, mub, saa, sab, det, r):
-    """P(a >= 0, a² + b² <= r²) for (a, b) Gaussian: means (mua, mub), Var a = saa, Cov = sab,
-    det = det Σ (so Var(b | a) = det / saa without cancellation)."""
-    sa = math.sqrt(saa)
-    s0 = min(max(mua - ZEND * sa, 0.0), r) / r
-    s1 = min(max(mua + ZEND * sa, 0.0), r) / r
-    t0 = s0 / (1.0 + math.sqrt(max(1.0 - s0 * s0, 0.0)))
-    t1 = s1 / (1.0 + math.sqrt(max(1.0 - s1 * s1, 0.0)))
-    h = t1 - t0
-    beta = sab / saa
-    kk = 1.0 / math.sqrt(2.0 * det / saa)
-    ka = 0.5 / saa
-    acc = 0.0
-    for n in range(GL_NODES):
-        t = t0 + h * _GLX[n]
-        t2 = t * t
-        inv = 1.0 / (1.0 + t2)
-        s = 2.0 * r * t * inv
-        w = r * (1.0 - t2) * inv
-        d = s - mua
-        m = mub + beta * d
-        f = _GLW[n] * (1.0 - t2) * inv * inv * exp_neg(-d * d * ka)
-        acc += f * erf_pair_tail(kk * (w - m), kk * (w + m))
-    return acc * h * r * _INV_SQRT_2PI / sa  # ds/dt = 2 r (1 - t²)/(1 + t²)²; ΔΦ = pair / 2
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _half_discs(sc, n, r):
+    """Half-disc masses P(a >= 0, a² + b² <= r²) of n Gaussians (a, b), read from the scratch
+    columns 0..n-1, rows 0-4 (means mua, mub; Var a, Cov(a, b), det Σ), written to row 8. The
+    terms whose across spread given a is below 1.5 r are moved to the end and get GL_NARROW
+    nodes, the others GL_WIDE. The node loop is outside and the term loop inside (vectorised)."""
+    # partition: wide first, narrow last (keeps each column's five inputs together)
+    lo = 0
+    hi = n - 1
+    lim = 2.25 * r * r
+    while lo <= hi:
+        if sc[4, lo] / sc[2, lo] >= lim:
+            lo += 1
+        else:
+            for row in range(5):
+                v = sc[row, lo]
+                sc[row, lo] = sc[row, hi]
+                sc[row, hi] = v
+            ib = sc[9, lo]
+            sc[9, lo] = sc[9, hi]
+            sc[9, hi] = ib
+            hi -= 1
+    _half_disc_nodes(sc, 0, lo, r, _GLXW, _GLWW)
+    _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _half_disc_nodes(sc, j0, j1, r, glx, glw):
+    n = j1
+    for j in range(j0, j1):
+        mua = sc[0, j]
+        saa = sc[2, j]
+        sa = math.sqrt(saa)
+        s0 = min(max(mua - ZEND * sa, 0.0), r) / r
+        s1 = min(max(mua + ZEND * sa, 0.0), r) / r
+        t0 = s0 / (1.0 + math.sqrt(max(1.0 - s0 * s0, 0.0)))
+        t1 = s1 / (1.0 + math.sqrt(max(1.0 - s1 * s1, 0.0)))
+        sc[5, j] = t0
+        sc[6, j] = t1 - t0
+        sc[3, j] = sc[3, j] / saa  # beta: E[b | a] = mub + beta (a - mua)
+        sc[4, j] = 1.0 / math.sqrt(2.0 * sc[4, j] / saa)  # 1 / sqrt(2 Var(b | a))
+        sc[2, j] = 0.5 / saa
+        sc[7, j] = (t1 - t0) * r * _INV_SQRT_2PI / sa  # ds/dt = 2 r (1 - t²)/(1 + t²)²; ΔΦ = pair/2
+        sc[8, j] = 0.0
+    for k in range(glx.shape[0]):
+        x = glx[k]
+        wk = glw[k]
+        for j in range(j0, n):
+            t = sc[5, j] + sc[6, j] * x
+            t2 = t * t
+            inv = 1.0 / (1.0 + t2)
+            s = 2.0 * r * t * inv
+            w = r * (1.0 - t2) * inv
+            d = s - sc[0, j]
+            m = sc[1, j] + sc[3, j] * d
+            kk = sc[4, j]
+            f = wk * (1.0 - t2) * inv * inv * exp_neg(-d * d * sc[2, j])
+            sc[8, j] += f * erf_pair_tail(kk * (w - m), kk * (w + m))
+    for j in range(j0, n):
+        sc[8, j] *= sc[7, j]
 
 
 @njit(cache=True, inline="always")
@@ -261,10 +303,11 @@ def _moments(tab, i, m, ex, ey):
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _q_row_ends(ex, ey, lo, hi, i, tab, r, out, o, buf, ibuf):
     """Adds the two half-discs of the capsule to q (out[o, :]), screened: a half-disc is skipped
-    when its along window or the across band |b| <= r is more than ZEND deviations away."""
+    when its disc B(end, r) is more than ZEND major deviations from the prior's mean."""
     a = out.shape[1]
+    sc = tab.scratch
+    n = 0
     for end in range(2 if r > 0.0 else 0):
-        n = 0
         for m in range(a):
             mua, mub, saa, sab, sbb, det = _moments(tab, i, m, ex, ey)
             if end == 0:
@@ -272,42 +315,51 @@ def _q_row_ends(ex, ey, lo, hi, i, tab, r, out, o, buf, ibuf):
             else:
                 mua = lo - mua  # outwards behind the start of the blockable part
                 sab = -sab
-            lim = ZEND * ZEND
-            da = mua - r
-            db = abs(mub) - r
-            keep = (mua > 0.0 or mua * mua < lim * saa) and (da < 0.0 or da * da < lim * saa)
-            keep = keep and (db < 0.0 or db * db < lim * sbb)
-            buf[0, n] = mua
-            buf[1, n] = mub
-            buf[2, n] = saa
-            buf[3, n] = sab
-            buf[4, n] = det
-            ibuf[n] = m
+            # the half-disc lies in B(end, r): mass <= Φ̄((|μ - end| - r) / σ_maj)
+            reach = r + ZEND * math.sqrt(max(saa, sbb) + abs(sab))  # >= σ_maj
+            keep = mua * mua + mub * mub < reach * reach
+            sc[0, n] = mua
+            sc[1, n] = mub
+            sc[2, n] = saa
+            sc[3, n] = sab
+            sc[4, n] = det
+            sc[9, n] = m
             if keep:
                 n += 1
-        for j in range(n):
-            buf[0, j] = _half_disc(buf[0, j], buf[1, j], buf[2, j], buf[3, j], buf[4, j], r)
-        for j in range(n):
-            out[o, ibuf[j]] += buf[0, j]
+    _half_discs(sc, n, r)
+    for j in range(n):
+        out[o, int(sc[9, j])] += sc[8, j]
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def disc_row(px, py, cams, tab, r, pb):
     """pb[m] = P(occluder m's centre within r = D/2 of the point (px, py)): the disc every
-    camera's capsule contains (the half-discs facing +x and -x)."""
+    camera's capsule contains (its halves facing +x and -x)."""
     a = pb.shape[0]
+    sc = tab.scratch
     dxc = cams[0, CX] - px
     dyc = cams[0, CY] - py
+    n = 0
     for m in range(a):
+        pb[m] = 0.0
+    for m in range(a if r > 0.0 else 0):
         mua, mub, saa, sab, sbb, det = _moments(tab, 0, m, 1.0, 0.0)
         mua += dxc
         mub += dyc
-        far = mua * mua + mub * mub
-        reach = r + ZEND * math.sqrt(max(saa, sbb))
-        if far > reach * reach or r <= 0.0:
-            pb[m] = 0.0
+        reach = r + ZEND * math.sqrt(max(saa, sbb) + abs(sab))  # >= σ_maj: mass < Φ̄(ZEND)
+        if mua * mua + mub * mub > reach * reach:
             continue
-        pb[m] = _half_disc(mua, mub, saa, sab, det, r) + _half_disc(-mua, mub, saa, -sab, det, r)
+        for side in (1.0, -1.0):
+            sc[0, n] = side * mua
+            sc[1, n] = mub
+            sc[2, n] = saa
+            sc[3, n] = side * sab
+            sc[4, n] = det
+            sc[9, n] = m
+            n += 1
+    _half_discs(sc, n, r)
+    for j in range(n):
+        pb[int(sc[9, j])] += sc[8, j]
 
 
 @njit(cache=True, error_model="numpy")
@@ -403,8 +455,23 @@ def prior_tables(cams, means, lam, major, iso, active, tail=False, capsule=False
     opts = np.zeros(2, dtype=np.int64)
     opts[0] = 1 if tail else 0
     opts[1] = 1 if capsule else 0
+    na = 2 * active.shape[0] if capsule else 0
     tables = PriorTables(
-        iso_dmx, iso_dmy, iso_k, gen_dmx, gen_dmy, gen_w0, gen_w1, vx, vy, lmin, lmaj, isd, opts
+        iso_dmx,
+        iso_dmy,
+        iso_k,
+        gen_dmx,
+        gen_dmy,
+        gen_w0,
+        gen_w1,
+        vx,
+        vy,
+        lmin,
+        lmaj,
+        isd,
+        opts,
+        np.empty((10, na)),
+        np.empty(na, dtype=np.int64),
     )
     return tables, order
 
