@@ -258,7 +258,9 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                 _q_row_exact(rx / r, ry / r, lo, hi, i, tables, half_d, qz, j, False)
             else:
                 _q_row_fast(rx / r, ry / r, lo, hi, i, tables, half_d, qz, j, False, buf, ibuf)
-        extra = capsule_overlap(x, y, seen, cams, tables, half_d, base2, qz, nz, pb)
+        extra = 0.0
+        if tables.opts[1] != 0:  # the call alone costs ~20% of the rectangle's kernel: guard it
+            extra = capsule_overlap(x, y, seen, cams, tables, half_d, base2, qz, nz, pb)
         # Group the occluders by the unseen cameras their q touches. Untouched: the same factor
         # for every subset T. Touching one camera j: factor (1 - base) when j is not in T and
         # (1 - base - q_j) when it is, so their product over T is Π_j (g1_j if j in T else g0_j).
