@@ -14,7 +14,8 @@ rooms/paper-sim-open.toml, with priors none, perfect and sigma-v=8:
   estimate bit for bit equal.
 
 Targets (issue 4): >= 10x the reference for sigma-v=8, <= 3 ms per step at N = 4 on one core, time
-per step about linear in N (the paper's Fig. 13), never like 2^N.
+per step about linear in N (the paper's Fig. 13), never like 2^N. Issue 17: <= 1.0 ms per step at
+N = 4, sigma-v=8 (docs/performance.md: the profile and why culling alone cannot get there).
 
     python benchmarks/bench_tracker.py [--steps 150] [--quick] [--priors none,perfect,sigma-v=8]
 
