@@ -1,4 +1,8 @@
-"""Robust priors (issue 16): RMSE_tr, recoveries and step time with `robust_priors` off and on.
+"""Robust priors and the shadow-aware proposal (issue 16): RMSE_tr, recoveries and step time of
+tracker variants against the plain tracker (the paper's model), per prior mode.
+
+Variants (`--variants`, ';'-separated): `robust` (robust_priors=True), `shadow=A` (shadow_share=A),
+`robust+shadow=A`, `forget=G` (robust with robust_forgetting=G).
 
 Every run r uses the world seed run_seed(seed, r) for every configuration (common random numbers),
 so the differences are paired; each is printed with its two-sided 95% Student-t interval
@@ -7,6 +11,7 @@ is shared), the robust run's over the plain run's, side by side in the same proc
 
     python benchmarks/bench_robust.py [--room rooms/paper-sim-open.toml] [--cameras 4]
         [--occluders 40] [--runs 3] [--steps 2000] [--seed 11] [--priors visual-hull,perfect]
+        [--variants robust] [--particles 1000]
 """
 
 from __future__ import annotations
@@ -24,8 +29,22 @@ from occplan.seeding import run_seed
 from occplan.tracking.filter import TrackerSettings
 
 
-def one(room, scene, m, prior, steps, seed, robust):
-    settings = TrackerSettings(robust_priors=robust)
+def variant_settings(name: str, particles: int) -> TrackerSettings:
+    kw: dict = {"n_particles": particles}
+    for part in filter(None, name.split("+")):
+        if part == "robust":
+            kw["robust_priors"] = True
+        elif part.startswith("shadow="):
+            kw["shadow_share"] = float(part.split("=", 1)[1])
+        elif part.startswith("forget="):  # robust with another forgetting γ
+            kw["robust_priors"] = True
+            kw["robust_forgetting"] = float(part.split("=", 1)[1])
+        elif part != "plain":
+            raise SystemExit(f"unknown variant part {part!r}")
+    return TrackerSettings(**kw)
+
+
+def one(room, scene, m, prior, steps, seed, settings):
     c0 = time.process_time()
     d = run_detailed(room, scene.cameras, m, prior, steps, seed, settings, scene=scene)
     cpu = time.process_time() - c0
@@ -47,41 +66,48 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--priors", default="visual-hull,perfect")
+    ap.add_argument("--variants", default="robust")
+    ap.add_argument("--particles", type=int, default=1000)
     a = ap.parse_args()
     room = load_room(a.room)
     cams = int(a.cameras) if a.cameras.isdigit() else a.cameras
     scene = Scene(room, cams)
     priors = a.priors.split(",")
+    variants = ["plain", *a.variants.split(";")]
+    sets = {v: variant_settings(v, a.particles) for v in variants}
     print(
         f"{a.room} cameras {a.cameras}, M = {a.occluders}, {a.runs} runs x {a.steps} steps, "
-        f"seed {a.seed}, L = {TrackerSettings().n_particles}"
+        f"seed {a.seed}, L = {a.particles}"
     )
     none = []
-    res: dict[tuple[str, bool], list] = {(p, r): [] for p in priors for r in (False, True)}
+    res: dict[tuple[str, str], list] = {(p, v): [] for p in priors for v in variants}
     for r in range(a.runs):
         seed = run_seed(a.seed, r)
-        none.append(one(room, scene, a.occluders, "none", a.steps, seed, False))
+        none.append(one(room, scene, a.occluders, "none", a.steps, seed, sets["plain"]))
         for p in priors:
-            for robust in (False, True):
-                res[(p, robust)].append(one(room, scene, a.occluders, p, a.steps, seed, robust))
+            for v in variants:
+                res[(p, v)].append(one(room, scene, a.occluders, p, a.steps, seed, sets[v]))
     base = np.array([x[0] for x in none])
     print(f"none: RMSE_tr {base.mean():.3f} (runs {' '.join(f'{v:.2f}' for v in base)})")
     print(
-        "| prior | RMSE_tr plain | RMSE_tr robust | robust - plain | robust - none | plain - none "
-        "| recoveries plain/robust | mean w | CPU time robust/plain |"
+        "| prior | variant | RMSE_tr | variant - plain | variant - none | recoveries "
+        "| mean w | CPU time / plain's |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for p in priors:
-        plain, rob = res[(p, False)], res[(p, True)]
-        tp, tr = np.array([x[0] for x in plain]), np.array([x[0] for x in rob])
-        rp, rr = sum(x[1] for x in plain), sum(x[1] for x in rob)
-        ratio = sum(x[2] for x in rob) / sum(x[2] for x in plain)
-        wbar = np.mean([x[3] for x in rob])
-        print(
-            f"| {p} | {tp.mean():.3f} | {tr.mean():.3f} | {interval(tr - tp)} "
-            f"| {interval(tr - base)} | {interval(tp - base)} | {rp}/{rr} | {wbar:.3f} "
-            f"| {ratio:.2f}x |"
-        )
+        plain = res[(p, "plain")]
+        tp = np.array([x[0] for x in plain])
+        for v in variants:
+            runs = res[(p, v)]
+            tv = np.array([x[0] for x in runs])
+            rec = sum(x[1] for x in runs)
+            ratio = sum(x[2] for x in runs) / sum(x[2] for x in plain)
+            wbar = np.mean([x[3] for x in runs])
+            diff = interval(tv - tp) if v != "plain" else "-"
+            print(
+                f"| {p} | {v} | {tv.mean():.3f} | {diff} | {interval(tv - base)} | {rec} "
+                f"| {wbar:.3f} | {ratio:.2f}x |"
+            )
 
 
 if __name__ == "__main__":

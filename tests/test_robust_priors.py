@@ -125,6 +125,11 @@ def test_settings_are_checked_and_default_to_the_paper():
         TrackerSettings(robust_forgetting=0.0)
     with pytest.raises(ParameterError, match="robust_floor"):
         TrackerSettings(robust_floor=0.5)
+    assert TrackerSettings().shadow_share == 0.0
+    with pytest.raises(ParameterError, match="shadow_share"):
+        TrackerSettings(shadow_share=1.0)
+    with pytest.raises(ParameterError, match="shadow_reach"):
+        TrackerSettings(shadow_reach=0.0)
 
 
 def test_wrong_priors_cost_little_with_robust_priors(scene):

@@ -44,12 +44,19 @@ from occplan.model.world import WorldTrace
 from occplan.priors.occluder_priors import OccluderPriors
 from occplan.tracking import recovery
 from occplan.tracking.likelihood import (
+    GaussianOccluders,
+    KnownPositions,
     Likelihood,
     NoInformation,
     OcclusionModel,
     occlusion_model_for,
 )
-from occplan.tracking.proposal import RandomWaypointProposal, first_stage
+from occplan.tracking.proposal import (
+    RandomWaypointProposal,
+    first_stage,
+    shadow_propagate,
+    shadow_targets,
+)
 from occplan.tracking.resampling import get_resampler, normalised
 from occplan.tracking.robust import PriorReliability, RobustOccluders
 
@@ -75,6 +82,11 @@ class TrackerSettings:
     robust_priors: bool = False
     robust_forgetting: float = 0.98  # γ of the weight's update (memory ~ 1 / (1 - γ) steps)
     robust_floor: float = 1e-3  # the weight stays in [floor, 1 - floor]
+    # the shadow-aware importance density (issue 16, `proposal.shadow_propagate`): the share a of
+    # the motion noise drawn toward the priors' shadows that explain a miss (0: the paper's 4.1),
+    # for particles whose next position lies within shadow_reach σ_ν of such a shadow
+    shadow_share: float = 0.0
+    shadow_reach: float = 3.0
 
     def __post_init__(self) -> None:
         if self.n_particles < 1:
@@ -94,6 +106,10 @@ class TrackerSettings:
                 "roughen_copies", f"must not be negative, got {self.roughen_copies}"
             )
         PriorReliability(self.robust_forgetting, self.robust_floor)  # checks both
+        if not 0.0 <= self.shadow_share < 1.0:
+            raise ParameterError("shadow_share", f"must lie in [0, 1), got {self.shadow_share}")
+        if self.shadow_reach <= 0.0:
+            raise ParameterError("shadow_reach", f"must be positive, got {self.shadow_reach}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -206,12 +222,49 @@ class Tracker:
             self.x, self.tau, self.s, parents, self.rng
         )
 
+    def propagate_shadow(
+        self, parents: np.ndarray, z: np.ndarray, occlusion: OcclusionModel
+    ) -> np.ndarray | None:
+        """`propagate` by the shadow-aware density when a camera misses and the step's priors
+        place occluders (`proposal.shadow_propagate`); the (L,) log-weight corrections p/q, or
+        None when the plain density was used."""
+        missing = ~np.isfinite(z)
+        occ = occluder_points(occlusion)
+        if self.settings.shadow_share <= 0.0 or not missing.any() or not len(occ):
+            self.propagate(parents)
+            return None
+        pos = self.cameras.positions
+        half_d = 0.5 * self.diameter
+        reach = self.settings.shadow_reach * self.sigma_nu
+
+        def shadow(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return shadow_targets(m, pos, missing, self.like.visible(m), occ, half_d, reach)
+
+        self.x, self.tau, self.s, self.regime, corr = shadow_propagate(
+            self.proposal,
+            self.x,
+            self.tau,
+            self.s,
+            parents,
+            self.rng,
+            shadow,
+            self.settings.shadow_share,
+        )
+        return corr
+
     # -- start and recovery ---------------------------------------------------------------------
 
     def _reseed(self, z: np.ndarray, occlusion: OcclusionModel) -> bool:
         """Re-seed the cloud from this step alone (`recovery.reseed`); False: cloud unchanged."""
         rng = self.rng
         L = self.settings.n_particles
+        share = self.settings.shadow_share
+        occ = occluder_points(occlusion)
+        missing = ~np.isfinite(z)
+        shadows = None
+        if share > 0.0 and missing.any() and len(occ):
+            pos = self.cameras.positions
+            shadows = (share, recovery.shadow_wedges(pos, missing, occ, 0.5 * self.diameter))
         x = recovery.reseed(
             z,
             self.cameras,
@@ -222,6 +275,7 @@ class Tracker:
             n_particles=L,
             candidates=self.settings.init_factor * L,
             angle_std=self.settings.reseed_angle_std,
+            shadows=shadows,
         )
         if x is None:
             return False
@@ -274,9 +328,11 @@ class Tracker:
         first, ll_k, fell_back = first_stage(self.logw, ll_kappa)
         self.sir_fallbacks += fell_back
         parents = self.resample(normalised(first), self.rng)
-        self.propagate(parents)
+        corr = self.propagate_shadow(parents, z, occlusion)
         ll = self.log_likelihood(self.x, z, occlusion)
         logw = ll - ll_k[parents]
+        if corr is not None:
+            logw = logw + corr
         top = np.max(logw)
         if not np.isfinite(top):
             self.recoveries += 1
@@ -301,6 +357,17 @@ class Tracker:
         w = self._w
         d = self.x - mean
         return (w * d.T) @ d / w.sum()
+
+
+def occluder_points(occlusion: OcclusionModel) -> np.ndarray:
+    """(K, 2) where a step's occlusion model places the people (prior means; none: empty)."""
+    if isinstance(occlusion, RobustOccluders):
+        return occluder_points(occlusion.prior)
+    if isinstance(occlusion, KnownPositions):
+        return occlusion.positions
+    if isinstance(occlusion, GaussianOccluders):
+        return occlusion.priors.means
+    return np.zeros((0, 2))
 
 
 def track(

@@ -19,13 +19,23 @@ The compiled loops are in `occplan.model.motion_kernels`, beside the world's mot
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+
 import numpy as np
+from numba import njit
 
 from occplan.errors import ParameterError
 from occplan.model.motion import FreeSpace, MotionParams
 from occplan.model.motion_kernels import predict_positions, propagate_particles
 
-__all__ = ["TARGET_TRIES", "RandomWaypointProposal", "first_stage"]
+__all__ = [
+    "TARGET_TRIES",
+    "RandomWaypointProposal",
+    "first_stage",
+    "shadow_propagate",
+    "shadow_targets",
+]
 
 TARGET_TRIES = 2000  # rejection tries for a line-of-sight target (the world's value)
 
@@ -79,3 +89,151 @@ def first_stage(logw: np.ndarray, ll_kappa: np.ndarray) -> tuple[np.ndarray, np.
     if not np.isfinite(np.max(first)):
         return logw, np.zeros_like(ll_kappa), True
     return first, ll_kappa, False
+
+
+def shadow_targets(
+    means: np.ndarray,
+    cameras: np.ndarray,
+    missing: np.ndarray,
+    visible: np.ndarray,
+    occluders: np.ndarray,
+    half_d: float,
+    reach: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest shadow point that would explain a miss, for each of L predicted means m.
+
+    `cameras` (N, 2) positions, `missing` (N,) bool: cameras with no detection, `visible` (L, N):
+    camera sees m through static occluders and FOV, `occluders` (K, 2) the priors' means. Camera
+    j's shadow behind occluder k is the wedge from c_j of half-angle β = asin(D/2 / |o_k - c_j|)
+    beyond o_k. For every camera j that misses, sees m and has m in none of its shadows, the target
+    is c_j + max(|m - c_j|, |o_k - c_j| + D/2) (cos φ, sin φ) with φ = θ_k + clip(θ_m - θ_k, ±β/2)
+    (half-way into the wedge); the nearest over (j, k). Returns (offsets t - m (L, 2), ok (L,)):
+    ok where a target lies within `reach`."""
+    pts = np.ascontiguousarray(np.asarray(means, dtype=np.float64).reshape(-1, 2))
+    delta = np.zeros((len(pts), 2))
+    ok = np.zeros(len(pts), dtype=np.bool_)
+    occ = np.ascontiguousarray(np.asarray(occluders, dtype=np.float64).reshape(-1, 2))
+    if len(occ):
+        _shadow_targets(
+            pts,
+            np.ascontiguousarray(cameras, dtype=np.float64),
+            np.ascontiguousarray(missing, dtype=np.bool_),
+            np.ascontiguousarray(visible, dtype=np.bool_),
+            occ,
+            float(half_d),
+            float(reach),
+            delta,
+            ok,
+        )
+    return delta, ok
+
+
+@njit(cache=True)
+def _shadow_targets(pts, cams, missing, visible, occ, half_d, reach, delta, ok):
+    n_p, n, k_n = pts.shape[0], cams.shape[0], occ.shape[0]
+    r_o = np.empty((n, k_n))
+    th_o = np.empty((n, k_n))
+    beta = np.empty((n, k_n))
+    for j in range(n):
+        for k in range(k_n):
+            dx, dy = occ[k, 0] - cams[j, 0], occ[k, 1] - cams[j, 1]
+            r = math.sqrt(dx * dx + dy * dy)
+            r_o[j, k] = r
+            th_o[j, k] = math.atan2(dy, dx)
+            beta[j, k] = math.asin(half_d / r) if r > half_d else -1.0
+    two_pi = 2.0 * math.pi
+    for l in range(n_p):  # noqa: E741
+        best = reach * reach
+        bj, bphi, brng = -1, 0.0, 0.0
+        for j in range(n):
+            if not missing[j] or not visible[l, j]:
+                continue
+            mx, my = pts[l, 0] - cams[j, 0], pts[l, 1] - cams[j, 1]
+            r_m = math.sqrt(mx * mx + my * my)
+            th_m = math.atan2(my, mx)
+            shadowed = False
+            cj, cphi, crng = best, 0.0, 0.0
+            found = False
+            for k in range(k_n):
+                b = beta[j, k]
+                if b < 0.0 or r_o[j, k] > r_m + reach:
+                    continue
+                d = (th_m - th_o[j, k] + math.pi) % two_pi - math.pi
+                if abs(d) < b and r_m > r_o[j, k]:
+                    shadowed = True
+                    break
+                c = min(max(d, -0.5 * b), 0.5 * b)
+                rng_t = max(r_m, r_o[j, k] + half_d)
+                d2 = r_m * r_m + rng_t * rng_t - 2.0 * r_m * rng_t * math.cos(d - c)
+                if d2 < cj:
+                    cj, cphi, crng, found = d2, th_o[j, k] + c, rng_t, True
+            if shadowed or not found:
+                continue
+            best, bj, bphi, brng = cj, j, cphi, crng
+        if bj >= 0:
+            delta[l, 0] = cams[bj, 0] + brng * math.cos(bphi) - pts[l, 0]
+            delta[l, 1] = cams[bj, 1] + brng * math.sin(bphi) - pts[l, 1]
+            ok[l] = True
+
+
+ShadowFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def shadow_propagate(
+    proposal: RandomWaypointProposal,
+    x: np.ndarray,
+    tau: np.ndarray,
+    s: np.ndarray,
+    parents: np.ndarray,
+    rng: np.random.Generator,
+    shadow: ShadowFn,
+    share: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The random-waypoint draw with the shadow-aware density for the motion noise (issue 16).
+
+    The regimes are drawn as in `RandomWaypointProposal.propagate`. A moving particle's noise ν
+    is drawn from the mixture q(ν) = (1 - a) N(0, σ_ν² I) + a N(δ, σ_ν² I), a = `share`, where
+    δ = t - m is the offset from its noiseless next position m = x + s (τ - x)/|τ - x| to the
+    nearest shadow point t that explains a miss (`shadow(m)` -> (δ, ok); particles without one
+    keep N(0, σ_ν² I)). The outcome (moved, or blocked by a wall: stays, new target) is the
+    model's function of ν, so the importance weight is p(ν)/q(ν), returned as log-corrections
+    (L,) to add to the second-stage log-weights: -log(1 - a + a exp((2 ν·δ - |δ|²) / (2 σ_ν²))).
+    Returns x, τ, s, regime, log-correction."""
+    xn, tn, sn, reg = proposal.propagate(x, tau, s, parents, rng)
+    corr = np.zeros(len(parents))
+    sig = float(proposal.sigma_nu)
+    if share <= 0.0 or sig <= 0.0:
+        return xn, tn, sn, reg, corr
+    px, pt, ps = x[parents], tau[parents], s[parents]
+    ct = np.nonzero(reg == 1)[0]
+    if len(ct):  # CT: the new target is drawn here, so that m is known before the noise
+        pt = pt.copy()
+        pt[ct] = proposal.space.draw_targets(px[ct], rng, TARGET_TRIES)
+    d = pt - px
+    dist = np.hypot(d[:, 0], d[:, 1])
+    step = np.where(dist > 0.0, ps / np.where(dist > 0.0, dist, 1.0), 0.0)
+    m = px + step[:, None] * d
+    delta, ok = shadow(m)
+    ok &= reg != 2
+    redo = np.nonzero(ok | (reg == 1))[0]
+    if not len(redo):
+        return xn, tn, sn, reg, corr
+    dl = np.where(ok[redo, None], delta[redo], 0.0)
+    pick = rng.random(len(redo)) < share
+    nu = sig * rng.standard_normal((len(redo), 2)) + np.where(pick[:, None], dl, 0.0)
+    new = m[redo] + nu
+    free = proposal.space.segment_is_free(px[redo], new)
+    xs, ts, ss = new.copy(), pt[redo].copy(), ps[redo].copy()
+    moved = np.linalg.norm(new - px[redo], axis=1)
+    ss[free] = (1.0 - proposal.motion.phi) * ss[free] + proposal.motion.phi * moved[free]
+    if (~free).any():
+        blocked = np.nonzero(~free)[0]
+        xs[blocked] = px[redo][blocked]
+        ts[blocked] = proposal.space.draw_targets(xs[blocked], rng, TARGET_TRIES)
+    xn, tn, sn = xn.copy(), tn.copy(), sn.copy()
+    xn[redo], tn[redo], sn[redo] = xs, ts, ss
+    a = np.einsum("ij,ij->i", nu, dl)
+    b = np.einsum("ij,ij->i", dl, dl)
+    expo = (2.0 * a - b) / (2.0 * sig * sig)
+    corr[redo] = np.where(ok[redo], -np.logaddexp(np.log1p(-share), np.log(share) + expo), 0.0)
+    return xn, tn, sn, reg, corr

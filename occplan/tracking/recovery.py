@@ -22,7 +22,7 @@ from occplan.model.camera import Cameras
 from occplan.model.motion import FreeSpace
 from occplan.tracking.resampling import Resampler, normalised
 
-__all__ = ["LogLikelihood", "reseed", "roughen"]
+__all__ = ["LogLikelihood", "Shadows", "reseed", "roughen", "shadow_wedges"]
 
 LogLikelihood = Callable[[np.ndarray], np.ndarray]
 
@@ -67,14 +67,26 @@ def reseed(
     n_particles: int,
     candidates: int,
     angle_std: float,
+    shadows: Shadows | None = None,
 ) -> np.ndarray | None:
     """Global recovery and start: `n_particles` positions drawn from the posterior of this step
     alone under a uniform prior on the free floor, by importance sampling `candidates` points.
 
     Proposal: half uniform on the free floor, half along the bearing lines of the cameras that see
     the object (bearing atan(z/f) + N(0, `angle_std`²), range uniform in [0, room diagonal]);
-    weights f(Z, η | x) / proposal density."""
+    weights f(Z, η | x) / proposal density.
+
+    `shadows` (issue 16): (share, wedges) with wedges = `shadow_wedges(...)` of the cameras that
+    miss the object; `share` of the candidates are then drawn uniformly in angle and range inside
+    those cameras' shadows behind the priors' occluders, and the density is the three-part
+    mixture's."""
     n = candidates
+    wedges = None
+    n_sh = 0
+    if shadows is not None and len(shadows[1][0]):
+        wedges = shadows[1]
+        n_sh = int(round(shadows[0] * n))
+    n -= n_sh
     seen = np.isfinite(z)
     idx = np.nonzero(seen)[0]
     area = space.area
@@ -96,6 +108,8 @@ def reseed(
             [np.cos(bearing), np.sin(bearing)]
         )
         parts.append(ray)
+    if n_sh:
+        parts.append(_draw_wedges(wedges, diag, n_sh, rng))
     cand = np.ascontiguousarray(np.vstack(parts))
     inside = space.contains(cand)
     # proposal density: 0.5 / area (+ 0.5 mean over seen cameras of the ray density)
@@ -111,6 +125,8 @@ def reseed(
             pa = np.exp(-0.5 * (dang / sa) ** 2) / (math.sqrt(2 * np.pi) * sa)
             acc += pa / (diag * r)
         dens += 0.5 * acc / len(idx)
+    if n_sh:
+        dens = (n * dens + n_sh * _wedge_density(wedges, diag, cand)) / (n + n_sh)
     ll = np.full(len(cand), -np.inf)
     if inside.any():
         ll[inside] = log_likelihood(cand[inside])
@@ -121,3 +137,48 @@ def reseed(
     w = np.exp(lw - top)
     pick = resample(w / w.sum(), rng, n_particles)
     return cand[pick].copy()
+
+
+Shadows = tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
+def shadow_wedges(
+    cameras: np.ndarray, missing: np.ndarray, occluders: np.ndarray, half_d: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The shadows of the cameras that miss: one wedge per (camera j missing, occluder k) from
+    c_j, direction θ_jk to o_k, half-angle β = asin(D/2 / r_jk), from r_jk outward: arrays
+    (apex (W, 2), θ (W,), β (W,), r (W,))."""
+    apex, th, beta, r0 = [], [], [], []
+    for j in np.nonzero(missing)[0]:
+        rel = occluders - cameras[j]
+        r = np.hypot(rel[:, 0], rel[:, 1])
+        keep = r > half_d
+        apex.append(np.repeat(cameras[j][None], keep.sum(), axis=0))
+        th.append(np.arctan2(rel[keep, 1], rel[keep, 0]))
+        beta.append(np.arcsin(half_d / r[keep]))
+        r0.append(r[keep])
+    if not apex:
+        return np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0)
+    return np.vstack(apex), np.concatenate(th), np.concatenate(beta), np.concatenate(r0)
+
+
+def _draw_wedges(wedges, reach: float, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n points: a wedge uniformly, then angle uniform in ±β and range uniform in [r, r + reach]."""
+    apex, th, beta, r0 = wedges
+    w = rng.integers(0, len(th), n)
+    ang = th[w] + beta[w] * (2.0 * rng.random(n) - 1.0)
+    rr = r0[w] + reach * rng.random(n)
+    return apex[w] + rr[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+
+
+def _wedge_density(wedges, reach: float, points: np.ndarray) -> np.ndarray:
+    """The density of `_draw_wedges` at `points`: mean over wedges of 1/(2β reach r) inside."""
+    apex, th, beta, r0 = wedges
+    acc = np.zeros(len(points))
+    for a, t, b, r_lo in zip(apex, th, beta, r0, strict=True):
+        rel = points - a
+        r = np.hypot(rel[:, 0], rel[:, 1])
+        d = (np.arctan2(rel[:, 1], rel[:, 0]) - t + np.pi) % (2 * np.pi) - np.pi
+        inside = (np.abs(d) <= b) & (r >= r_lo) & (r <= r_lo + reach)
+        acc[inside] += 1.0 / (2.0 * b * reach * r[inside])
+    return acc / len(th)
