@@ -322,6 +322,15 @@ def test_line_priors_up_to_sigma_1e6_match_the_reference(scene, diameter, mode):
     assert 0.0 <= q <= 1.0
     want = q_paper(x[None], cams, mu[None], cov, diameter, ref_erf)[0, 0, 0]
     sens = _turn_sensitivity(cam, x, mu, s_major, max(s_minor, 1e-6 * diameter), axis)
+    # The analytic bound misses how ill-conditioned a prior along the ray through the camera is:
+    # also measure it, turning the reference's axis by the rounding error δ.
+    r = np.linalg.norm(x - cam)
+    delta = 1e-15 * (1.0 + (np.abs(cam).max() + np.abs(x).max()) / r)
+    for turn in (-delta, delta):
+        moved = _line_prior(s_major, s_minor, axis + turn)[None]
+        sens = max(
+            sens, abs(q_paper(x[None], cams, mu[None], moved, diameter, ref_erf)[0, 0, 0] - want)
+        )
     if sens <= 1e-3:
         assert abs(q - want) <= 1e-12 + 1e-9 * want + 2 * sens, (q, want, sens)
     vis = np.ones((1, 1), bool)

@@ -90,7 +90,7 @@ STATUS_MEANING: dict[Status, str] = {
     Status.REFINED: "simulated at full fidelity",
     Status.NOT_REFINED: "passed screening, not refined: it costs more than the recommendation",
     Status.MEETS_TARGET: "its upper confidence bound meets the target",
-    Status.MISSES_TARGET: "its upper confidence bound is above the target",
+    Status.MISSES_TARGET: "a requirement is missed by its own confidence bound (the note names it)",
     Status.RECOMMENDED: "the cheapest configuration that meets the target",
     Status.BEST_ACHIEVABLE: "nothing meets the target; this one comes closest",
     Status.SENSITIVITY: "the recommendation simulated at another crowd size",
