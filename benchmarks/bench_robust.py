@@ -7,7 +7,8 @@ Variants (`--variants`, ';'-separated): `robust` (robust_priors=True), `shadow=A
 Every run r uses the world seed run_seed(seed, r) for every configuration (common random numbers),
 so the differences are paired; each is printed with its two-sided 95% Student-t interval
 (`occplan.engine.stats.t_interval(signed=True)`). Step time is CPU time of this process (the machine
-is shared), the robust run's over the plain run's, side by side in the same process.
+is shared) of the tracker alone (world and priors excluded), each variant's over the plain
+tracker's, side by side in the same process.
 
     python benchmarks/bench_robust.py [--room rooms/paper-sim-open.toml] [--cameras 4]
         [--occluders 40] [--runs 3] [--steps 2000] [--seed 11] [--priors visual-hull,perfect]
@@ -21,12 +22,14 @@ import time
 
 import numpy as np
 
-from occplan.engine.run import run_detailed
 from occplan.engine.stats import t_interval
 from occplan.model.room import load_room
 from occplan.model.scene import Scene
-from occplan.seeding import run_seed
-from occplan.tracking.filter import TrackerSettings
+from occplan.model.world import simulate_world
+from occplan.prior_spec import PriorSpec
+from occplan.priors.produce import make_priors
+from occplan.seeding import run_seed, stream
+from occplan.tracking.filter import TrackerSettings, track
 
 
 def variant_settings(name: str, particles: int) -> TrackerSettings:
@@ -45,11 +48,14 @@ def variant_settings(name: str, particles: int) -> TrackerSettings:
 
 
 def one(room, scene, m, prior, steps, seed, settings):
+    """RMSE_tr, recoveries, the tracker's CPU seconds alone, mean w: as `run_detailed` does it."""
+    trace = simulate_world(room, scene.cameras, m, steps, seed, scene=scene)
+    pri = make_priors(trace, PriorSpec.of(prior), room, stream(seed, "priors"), scene=scene)
     c0 = time.process_time()
-    d = run_detailed(room, scene.cameras, m, prior, steps, seed, settings, scene=scene)
+    res = track(room, scene.cameras, trace, pri, settings, stream(seed, "tracker"), scene=scene)
     cpu = time.process_time() - c0
-    w = d.track.prior_weights
-    return d.result.rmse_tr, d.result.recoveries, cpu, (np.nan if w is None else float(w.mean()))
+    w = res.prior_weights
+    return res.rmse_tr, res.recoveries, cpu, (np.nan if w is None else float(w.mean()))
 
 
 def interval(values) -> str:
