@@ -25,7 +25,6 @@ from occplan.output.format import (
     format_number,
     plural,
 )
-from occplan.output.words import status_legend
 
 EXIT_INFEASIBLE = 3
 #: The room file of the recommended cameras that `--report` writes beside the report.
@@ -204,6 +203,8 @@ def _refined_table(plan: Any) -> None:
         t.padding = (0, 0)  # a narrow terminal: one space between columns, not three
     console.print(t)
     if shown:
+        from occplan.output.words import status_legend
+
         legend = status_legend(c.status for c in shown)
         console.print(f"[dim]status: {escape(legend)}[/]", highlight=False)
     total = len(plan.configurations)

@@ -8,7 +8,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import typer
 from rich.markup import escape
 from rich.table import Table
@@ -163,6 +162,8 @@ def _zone_table(zones: dict[str, dict[str, float]], units: str) -> Table:
 
 
 def _plot_run(room: Any, detail: Any, path: Path) -> None:
+    import numpy as np
+
     from occplan.output.plot import save_trace_figure, trace_figure, trace_legend
 
     trace, est = detail.trace, detail.track.estimates

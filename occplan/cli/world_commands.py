@@ -7,7 +7,6 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 import typer
 from rich.markup import escape
 from rich.table import Table
@@ -62,6 +61,8 @@ def simulate(
     check_output_file(plot, "--plot", FIGURE_SUFFIXES)
     if animate is not None:
         check_output_file(animate, "--animate", animation_suffixes())
+    import numpy as np
+
     from occplan.errors import InputError
     from occplan.model.scene import Scene
     from occplan.model.world import simulate_world
@@ -198,6 +199,8 @@ def _plan_axes(room, cams):
 
 
 def _plot_trajectories(room, cams, trace, path: Path) -> None:
+    import numpy as np
+
     from occplan.output.plot import save_trace_figure, trace_legend
 
     fig, ax = _plan_axes(room, cams)
@@ -220,6 +223,7 @@ def _plot_trajectories(room, cams, trace, path: Path) -> None:
 
 
 def _animate(room, cams, trace, path: Path, frames: int) -> None:
+    import numpy as np
     from matplotlib.animation import FuncAnimation, PillowWriter
     from matplotlib.collections import EllipseCollection, LineCollection
 
