@@ -46,7 +46,8 @@ FLOORS = {
     "floor: python -c pass": "pass",
     "floor: typer + its help renderer": "import typer, typer.rich_utils",
     "floor: typer's parameter coercion (pydantic)": "import typer, typer._adapters",
-    "floor: the above + numpy + shapely": "import typer, typer._adapters, numpy, shapely",
+    "floor: numpy + shapely (the room loader's)": "import numpy, shapely",
+    "floor: typer's coercion + numpy + shapely": "import typer, typer._adapters, numpy, shapely",
 }
 
 
