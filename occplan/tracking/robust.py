@@ -97,10 +97,11 @@ def _logsumexp(a: np.ndarray) -> float:
 class PriorReliability:
     """The online weight w of a run's priors and the crowd's blocking rate ρ (module docstring).
 
-    `forgetting` γ in (0, 1]: memory of about 1 / (1 - γ) steps; `floor`: w stays in
+    `forgetting` γ in (0, 1]: memory of about 1 / (1 - γ) steps (0.8: measured best of 0.8, 0.9,
+    0.98, docs/tracker.md); `floor`: w stays in
     [floor, 1 - floor]; start w = 1/2, ρ = 1/2 (one pseudo-observation each way)."""
 
-    def __init__(self, forgetting: float = 0.98, floor: float = 1e-3) -> None:
+    def __init__(self, forgetting: float = 0.8, floor: float = 1e-3) -> None:
         if not 0.0 < forgetting <= 1.0:
             raise ParameterError("robust_forgetting", f"must lie in (0, 1], got {forgetting}")
         if not 0.0 < floor < 0.5:
