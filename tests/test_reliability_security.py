@@ -199,7 +199,7 @@ HOSTILE = {
 _ALLOWED_TAGS = {
     "html", "head", "meta", "title", "style", "body", "h1", "h2", "h3", "h4", "p", "pre", "code",
     "table", "thead", "tbody", "tr", "th", "td", "figure", "img", "figcaption", "br", "em",
-    "strong", "ul", "ol", "li", "span", "div",
+    "strong", "ul", "ol", "li", "span", "div", "details", "summary", "caption",
 }  # fmt: skip
 
 
