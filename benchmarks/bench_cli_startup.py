@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -78,9 +79,17 @@ def main() -> None:
     args = ap.parse_args()
     py = sys.executable
     scratch = tempfile.mkdtemp(prefix="occplan-cli-bench-")
+    try:
+        _bench(args, py, scratch)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _bench(args: argparse.Namespace, py: str, scratch: str) -> None:
     trees = {"this tree": str(ROOT)}
     if args.baseline:
-        base = tempfile.mkdtemp(prefix="occplan-baseline-")
+        base = str(Path(scratch) / "baseline")
+        os.mkdir(base)
         archive = subprocess.run(
             ["git", "-C", str(ROOT), "archive", args.baseline, "occplan"],
             capture_output=True,
