@@ -11,11 +11,12 @@ what the plan claims (benchmarks/verify_recommendations.py does it at the paper'
 from __future__ import annotations
 
 import json
-import math
+import subprocess
 from pathlib import Path
 
 import pytest
 
+from occplan.engine.stats import t_interval
 from occplan.model.coverage import check_coverage, coverage_grid, coverage_map, coverage_summary
 from occplan.model.options import deployment_room, option_room, sites
 from occplan.model.requirements import Zone
@@ -78,43 +79,52 @@ def test_facility_room_requirements_are_geometrically_meetable(rooms_dir: Path, 
             )
 
 
+def _occplan(*args: str) -> dict:
+    res = subprocess.run(["occplan", *args], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-500:]
+    return json.loads(res.stdout)
+
+
+#: guarantee kind -> (one run's value in `track --json`, judged by its lower bound)
+SIMULATED = {
+    "rmse_tr": (lambda run, zone: run["rmse_tr"], False),
+    "p95_error": (lambda run, zone: run["p95_error"], False),
+    "track_loss": (lambda run, zone: run["track_loss"], False),
+    "zone_rmse": (lambda run, zone: run["zones"][zone]["rmse"], False),
+    "zone_p95": (lambda run, zone: run["zones"][zone]["p95"], False),
+    "zone_dori": (lambda run, zone: run["zones"][zone]["dori_probability"], True),
+}
+
+
 @pytest.mark.slow
 def test_a_small_plans_recommendation_holds_on_fresh_seeds(tmp_path: Path, rooms_dir: Path) -> None:
     """The l-shaped room (the smallest) at quick fidelity: re-simulate the recommendation from
-    DIR/deployment.toml on seeds the plan never used (4 runs x 1000 steps) and check each
-    simulated requirement the plan claims by its one-sided 95% bound; regions confirms the
-    geometric ones."""
-    from typer.testing import CliRunner
-
-    from occplan.cli import app
-    from occplan.engine.stats import t_interval
-
-    runner = CliRunner()
+    DIR/deployment.toml on seeds the plan never used (4 runs x 1000 steps, one `track` per seed)
+    and check each simulated requirement the plan claims met by its one-sided 95% bound; `regions`
+    on the deployment confirms the geometric ones."""
     report = tmp_path / "report"
-    store = tmp_path / "store.sqlite"
-    res = runner.invoke(
-        app,
-        ["plan", str(rooms_dir / "l-shaped.toml"), "--fidelity", "quick", "--report", str(report),
-         "--store", str(store), "--json"],
+    plan = _occplan(
+        "plan", str(rooms_dir / "l-shaped.toml"), "--fidelity", "quick", "--report", str(report),
+        "--store", str(tmp_path / "store.sqlite"), "--json",
     )  # fmt: skip
-    assert res.exit_code == 0, res.output
-    deployment = report / "deployment.toml"
-    room = load_room(deployment)
-    track = runner.invoke(
-        app,
-        ["track", str(deployment), "--cameras", "all", "--runs", "4", "--steps", "1000",
-         "--seed", "7919", "--json"],
-    )  # fmt: skip
-    assert track.exit_code == 0, track.output
-    runs = json.loads(track.stdout)
-    runs = runs["runs"] if isinstance(runs, dict) else runs
-    rmse = [r["rmse"] for r in runs]
-    upper = t_interval(rmse, 0.95, two_sided=False).upper
-    assert room.requirements.target_rmse is not None
-    assert upper <= room.requirements.target_rmse, (rmse, upper)
-    regions = runner.invoke(app, ["regions", str(deployment), "--json"])
-    assert regions.exit_code == 0, regions.output
-    doc = json.loads(regions.stdout)
-    assert math.isfinite(doc["coverage"]["blind_fraction"])
-    blind = room.requirements.max_blind_fraction
-    assert blind is None or doc["coverage"]["blind_fraction"] <= blind
+    assert plan["feasible"]
+    deployment = str(report / "deployment.toml")
+    crowd = str(max(plan["occluders"]))
+    sims = [
+        _occplan("track", deployment, "--cameras", "all", "--runs", "1", "--steps", "1000",
+                 "--seed", str(7919 + r), "-m", crowd, "--json")
+        for r in range(4)
+    ]  # fmt: skip
+    claimed = [g for g in plan["guarantees"] if g["required"] is not None and g["met"]]
+    assert any(g["kind"] == "rmse_tr" for g in claimed)
+    for g in claimed:
+        if g["kind"] not in SIMULATED:
+            continue
+        value, probability = SIMULATED[g["kind"]]
+        iv = t_interval([value(s, g["zone"]) for s in sims], 0.95, two_sided=False)
+        if probability:
+            assert iv.lower >= g["required"], (g, iv)
+        else:
+            assert iv.upper <= g["required"], (g, iv)
+    checks = _occplan("regions", deployment, "--json")["coverage"]["checks"]
+    assert checks and all(c["met"] for c in checks), checks
