@@ -27,6 +27,7 @@ from occplan.cli.options import (
     check_store_path,
     cli_executor,
 )
+from occplan.cli.track_commands import ErfOpt, OcclusionRegionOpt, RobustPriorsOpt, tracker_options
 from occplan.errors import InputError
 from occplan.output.format import format_interval, format_number
 from occplan.output.labels import camera_set_label
@@ -222,6 +223,9 @@ def sweep(
     steps: int = typer.Option(4000, "--steps", "-t", help="Time steps per run."),
     particles: int = typer.Option(1000, "--particles", "-l", help="Particles L."),
     resampler: str = typer.Option("systematic", "--resampler", help="Resampling scheme."),
+    occlusion_region: str = OcclusionRegionOpt,
+    robust_priors: bool = RobustPriorsOpt,
+    erf: str = ErfOpt,
     seed: int = typer.Option(0, "--seed", help="Base seed; run r uses run_seed(seed, r)."),
     executor: str = typer.Option("local", "--executor", help="local (process pool) or dask."),
     workers: int = typer.Option(
@@ -245,6 +249,7 @@ def sweep(
     """
     check_output_dir(out, "--out")  # every output path before any work
     check_store_path(store)
+    options = tracker_options(occlusion_region, robust_priors, erf)  # keyed in the store
     from occplan.cli.parsing import parse_camera_sets, parse_int_list, parse_priors
     from occplan.engine.store import open_store
     from occplan.engine.sweep import Sweep, SweepInterrupted, run_sweep
@@ -265,6 +270,7 @@ def sweep(
         particles=particles,
         resampler=resampler,
         base_seed=seed,
+        tracker_options=tuple(options.items()),
     )
     ex = cli_executor(executor, workers, scheduler, (tls_ca_file, tls_cert, tls_key))
     with open_store(store) as st:
@@ -280,6 +286,9 @@ def sweep(
         "steps": steps,
         "particles": particles,
         "resampler": resampler,
+        "occlusion_region": occlusion_region,
+        "robust_priors": robust_priors,
+        "erf": erf,
         "runs": runs,
         "seed": seed,
         "executor": executor,

@@ -22,6 +22,37 @@ from occplan.cli.options import (
 )
 from occplan.output.format import format_interval, format_number
 
+# The tracker settings of issue 16 (docs/tracker.md "Using the settings"), shared with `sweep`.
+OcclusionRegionOpt: Any = typer.Option(
+    "rectangle",
+    "--occlusion-region",
+    help="Region of occluder centres that block a view in q (eq. 4): rectangle (the paper's "
+    "A_s(x)) or capsule (A_s(x) plus half-discs of radius D/2, what the world simulates).",
+)
+RobustPriorsOpt: Any = typer.Option(
+    False,
+    "--robust-priors/--no-robust-priors",
+    help="Mix the priors' occlusion model with the no-prior model at a weight learned online.",
+)
+ErfOpt: Any = typer.Option(
+    "fast",
+    "--erf",
+    help="erf in the likelihood: fast (the default), exact (math.erf, slower) or tail "
+    "(accurate to 1e-3 relative down to p = 1e-12).",
+)
+
+
+def tracker_options(occlusion_region: str, robust_priors: bool, erf: str) -> dict[str, Any]:
+    """The TrackerSettings fields these options set, only those off their default, so a run with
+    the defaults keeps its store key; checked here, so a bad value is one line before any work."""
+    from occplan.tracking.filter import TrackerSettings
+
+    given = {"occlusion_region": occlusion_region, "robust_priors": robust_priors, "erf": erf}
+    default = TrackerSettings()
+    options = {k: v for k, v in given.items() if v != getattr(default, k)}
+    TrackerSettings(**options)  # a bad value raises ParameterError naming its option
+    return options
+
 
 @app.command("track")
 def track_command(
@@ -38,6 +69,9 @@ def track_command(
     resampler: str = typer.Option(
         "systematic", "--resampler", help="systematic, stratified, residual or multinomial."
     ),
+    occlusion_region: str = OcclusionRegionOpt,
+    robust_priors: bool = RobustPriorsOpt,
+    erf: str = ErfOpt,
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     plot: Path = typer.Option(
         None, "--plot", help="Plot run 0: plan, true path, estimate, unseen steps (PNG, SVG, PDF)."
@@ -46,6 +80,7 @@ def track_command(
     """Track the object through R simulated runs (paper sections 4-5) and report RMSE_tr, the RMS of
     the 2-D tracking error over all steps, with a 95% interval over runs."""
     check_output_file(plot, "--plot", FIGURE_SUFFIXES)  # before any work
+    options = tracker_options(occlusion_region, robust_priors, erf)
     from occplan.engine.track import track_runs
     from occplan.model.bundled import resolve_room_path
     from occplan.model.room import load_room
@@ -53,7 +88,7 @@ def track_command(
     from occplan.tracking.filter import TrackerSettings
 
     room = load_room(resolve_room_path(room_path))
-    settings = TrackerSettings(n_particles=particles, resampler=resampler)
+    settings = TrackerSettings(n_particles=particles, resampler=resampler, **options)
     with TrackBars(runs, err_console, disable=json_out and not err_console.is_terminal) as bars:
         summary = track_runs(
             room, cameras, occluders, prior, steps, runs, seed, settings, progress=bars
@@ -72,6 +107,9 @@ def track_command(
         "steps": steps,
         "runs": runs,
         "seed": seed,
+        "occlusion_region": settings.occlusion_region,
+        "robust_priors": settings.robust_priors,
+        "erf": settings.erf,
         "derived_seeds": [int(s) for s in summary.seeds],  # run r's world seed, run_seed(seed, r)
         "recoveries": summary.recoveries,
         "seconds": summary.seconds,
