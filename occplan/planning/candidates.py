@@ -32,6 +32,7 @@ from occplan.prior_spec import PriorMode, PriorSpec
 __all__ = [
     "CameraCandidate",
     "Placements",
+    "Placer",
     "PriorOption",
     "Rejected",
     "CHEAPEST",
@@ -133,6 +134,37 @@ def _cheapest(model: placement.InformationModel) -> np.ndarray | None:
     return None if keep.all() else np.flatnonzero(keep)
 
 
+def _cheap_relaxation(
+    model: placement.InformationModel,
+) -> tuple[np.ndarray, placement.InformationModel, placement.Relaxation] | None:
+    """(indices, sub-model, its relaxation) of each mount's cheapest options; None when the
+    options cost the same."""
+    idx = _cheapest(model)
+    if idx is None:
+        return None
+    sub = dataclasses.replace(
+        model,
+        mounts=tuple(model.mounts[i] for i in idx),
+        visible=model.visible[:, idx],
+        weighted=model.weighted[:, idx],
+    )
+    return idx, sub, placement.Relaxation(sub)
+
+
+def _cheap_selection(
+    model: placement.InformationModel,
+    idx: np.ndarray,
+    sub: placement.InformationModel,
+    relaxation: placement.Relaxation,
+    n: int,
+    guard: placement.Guard | None,
+) -> tuple[str, ...]:
+    sel = idx[list(placement.select_cameras(sub, n, relaxation=relaxation).indices)]
+    if guard is not None:
+        sel = guard.repair(model, sel)
+    return tuple(model.mounts[i].id for i in sel)
+
+
 def cheapest_selections(
     model: placement.InformationModel,
     n_values: Sequence[int],
@@ -142,23 +174,11 @@ def cheapest_selections(
     cheapest options, then repaired with any option to meet the geometric requirements (`guard`):
     the information objective knows no prices, so the plain optimised set may take the dearest
     model everywhere; this one is the low-cost candidate of N. {} when the options cost the same."""
-    idx = _cheapest(model)
-    if idx is None:
+    cheap = _cheap_relaxation(model)
+    if cheap is None:
         return {}
-    sub = dataclasses.replace(
-        model,
-        mounts=tuple(model.mounts[i] for i in idx),
-        visible=model.visible[:, idx],
-        weighted=model.weighted[:, idx],
-    )
-    relaxation = placement.Relaxation(sub)
-    out = {}
-    for n in n_values:
-        sel = idx[list(placement.select_cameras(sub, n, relaxation=relaxation).indices)]
-        if guard is not None:
-            sel = guard.repair(model, sel)
-        out[n] = tuple(model.mounts[i].id for i in sel)
-    return out
+    idx, sub, relaxation = cheap
+    return {n: _cheap_selection(model, idx, sub, relaxation, n, guard) for n in n_values}
 
 
 @dataclass(frozen=True)
@@ -252,6 +272,52 @@ class Placements:
         return tuple(sorted(self.selections))
 
 
+class Placer:
+    """Step 1 one N at a time: the information model at M = `n_occluders`, one compiled relaxation
+    for every N (and one among the cheapest options), the static coverage when the room has
+    geometric requirements. `add(n)` places N = n cameras; `placements()` is what was placed so
+    far. The planner places an N only when its race reaches it (a hall of hundreds of mounts needs
+    a handful of N, not one relaxation per mount count)."""
+
+    def __init__(
+        self, room: Room, n_occluders: int, n_grid: int = placement.DEFAULT_GRID_POINTS
+    ) -> None:
+        self.room = room
+        self.model = placement.information_model(room, n_occluders, n_grid=n_grid)
+        self.relaxation = placement.Relaxation(self.model)
+        self.coverage: CoverageMap | None = None
+        self.guard: placement.Guard | None = None
+        if coverage_check.has_geometric_requirements(room.requirements, room.zones):
+            self.coverage = coverage_check.candidate_coverage(self.model)
+            self.guard = coverage_check.CoverageGuard.of(self.model, self.coverage)
+        self._cheap = _cheap_relaxation(self.model)
+        self.selections: dict[int, placement.Selection] = {}
+        self.candidates: list[CameraCandidate] = []
+        self.rejected: list[Rejected] = []
+
+    def add(self, n: int) -> list[CameraCandidate]:
+        """The camera candidates of N = n (placed once; [] when n was placed before)."""
+        if n in self.selections:
+            return []
+        sel = placement.select_cameras(self.model, n, relaxation=self.relaxation, guard=self.guard)
+        self.selections[n] = sel
+        cheap = {}
+        if self._cheap is not None:
+            idx, sub, relaxation = self._cheap
+            cheap[n] = _cheap_selection(self.model, idx, sub, relaxation, n, self.guard)
+        cands = camera_candidates(
+            self.room, self.model, [n], {n: sel}, self.coverage, self.rejected, cheap
+        )
+        self.candidates.extend(cands)
+        return cands
+
+    def placements(self) -> Placements:
+        """Every N placed so far (candidates by N, then predicted RMSE)."""
+        cands = sorted(self.candidates, key=lambda c: (c.n_cameras, c.predicted_rmse, c.mounts))
+        selections = dict(sorted(self.selections.items()))
+        return Placements(self.model, selections, tuple(cands), self.coverage, tuple(self.rejected))
+
+
 def placements(
     room: Room,
     n_occluders: int,
@@ -261,21 +327,11 @@ def placements(
     """The information model at M = `n_occluders`, the optimised N-camera selections for each N
     (one compiled relaxation for all N; repaired to meet the geometric requirements), with options
     of several prices also the optimised set among the cheapest options (`cheapest_selections`),
-    and the camera candidates that meet them.
+    and the camera candidates that meet them (`Placer` for every N of `n_values`).
 
     `room` is the room of candidate cameras (`occplan.model.options.option_room(room)`); N may
     not exceed its number of physical mounts (`InformationModel.n_sites`)."""
-    model = placement.information_model(room, n_occluders, n_grid=n_grid)
-    relaxation = placement.Relaxation(model)
-    cov = None
-    guard = None
-    if coverage_check.has_geometric_requirements(room.requirements, room.zones):
-        cov = coverage_check.candidate_coverage(model)
-        guard = coverage_check.CoverageGuard.of(model, cov)
-    selections = {
-        n: placement.select_cameras(model, n, relaxation=relaxation, guard=guard) for n in n_values
-    }
-    cheap = cheapest_selections(model, n_values, guard)
-    rejected: list[Rejected] = []
-    cands = camera_candidates(room, model, n_values, selections, cov, rejected, cheap)
-    return Placements(model, selections, tuple(cands), cov, tuple(rejected))
+    placer = Placer(room, n_occluders, n_grid)
+    for n in n_values:
+        placer.add(n)
+    return placer.placements()

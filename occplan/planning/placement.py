@@ -35,7 +35,7 @@ import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cache, cached_property
 from typing import Protocol
 
 import cvxpy as cp
@@ -304,7 +304,7 @@ def relaxed_selection(
         relaxation = Relaxation(model)
     elif relaxation.model is not model:
         raise ValueError("relaxed_selection: the relaxation belongs to another information model")
-    names = [solver] if solver else [s for s in ("CLARABEL", "SCS") if s in cp.installed_solvers()]
+    names = [solver] if solver else list(_solvers())
     t0 = time.perf_counter()
     last: Exception | str = "no solver installed"
     for name in names:
@@ -327,6 +327,12 @@ def relaxed_selection(
                     zz = _project(raw, n_cameras)
                 return zz, name, time.perf_counter() - t0
     raise InputError(f"placement: the convex relaxation did not solve ({last})")
+
+
+@cache
+def _solvers() -> tuple[str, ...]:
+    """CLARABEL then SCS, those installed (cvxpy's check imports every solver: once per process)."""
+    return tuple(s for s in ("CLARABEL", "SCS") if s in cp.installed_solvers())
 
 
 def _relaxation_problem(

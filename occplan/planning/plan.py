@@ -24,6 +24,7 @@ with its results store), so a repeated plan reuses every run and tests can injec
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -321,6 +322,16 @@ def _geometry_filter(judge: Judge, configs: Sequence[Configuration]) -> list[Con
     return keep
 
 
+def cost_floor(room: Room, priors: Sequence[PriorOption]) -> Callable[[int], float]:
+    """N -> the least any N-camera configuration can cost: the N cheapest mounts (each at its
+    cheapest option) plus the cheapest prior option for N cameras (nondecreasing in N)."""
+    low: dict[str, float] = {}
+    for mt in room.mounts:
+        low[mt.site_id] = min(low.get(mt.site_id, math.inf), float(mt.model.cost))
+    sums = [0.0, *itertools.accumulate(sorted(low.values()))]
+    return lambda n: sums[min(n, len(sums) - 1)] + min(p.cost(n) for p in priors)
+
+
 def plan(
     room: Room,
     target_rmse: float | None = None,
@@ -368,15 +379,27 @@ def plan(
     evaluator = evaluator or EngineEvaluator()
     m, ns = max(goal.crowd_levels), goal.n_values
     say(f"placement: information model at M = {m}, N = {ns[0]}..{goal.max_cameras}")
-    # 1. camera candidates, 2. prior options: every configuration
-    if placements is None:
+    judge = Judge(room, checks_of(room, goal.requirements), goal.confidence, coverage)
+    priors = candidates.prior_options(room, visual_hull)
+    # 1. camera candidates, 2. prior options: every configuration (placed N by N as the race
+    # reaches each N, unless a geometric requirement filters them over all N at once)
+    placer = None
+    if placements is not None:
+        geometry = _check_placements(placements, room, goal)
+    elif judge.geometric_required:
         geometry = candidates.placements(room, m, ns, n_grid)
     else:
-        geometry = _check_placements(placements, room, goal)
-    priors = candidates.prior_options(room, visual_hull)
-    configs = [Configuration(c, p) for c in geometry.candidates for p in priors]
+        placer = candidates.Placer(room, m, n_grid)
+    configs: list[Configuration] = []
+    supply = None
+    if placer is None:
+        configs = [Configuration(c, p) for c in geometry.candidates for p in priors]
+    else:
+
+        def supply(n: int) -> list[Configuration]:
+            return [Configuration(c, p) for c in placer.add(n) for p in priors]
+
     # 3. racing, 4. the recommendation (or the best achievable) and the trade-offs
-    judge = Judge(room, checks_of(room, goal.requirements), goal.confidence, coverage)
     race = Race(
         room,
         evaluator,
@@ -386,14 +409,29 @@ def plan(
         goal.crowd_levels,
         judge=judge,
     )
-    losses = LossCheck(race, lambda ids: loss_ranking(geometry.model, ids))
+    model = geometry.model if placer is None else placer.model
+    losses = LossCheck(race, lambda ids: loss_ranking(model, ids))
     if goal.requirements.survive_camera_loss:
         race.survives = losses
     raced = _geometry_filter(judge, configs)
-    best, achievable = recommend(race, raced, run_race(race, raced, ns, batch, say), say)
+    floor = cost_floor(room, priors)
+    best = run_race(race, raced, ns, batch, say, supply, floor)
+    if placer is not None:
+        geometry = placer.placements()
+        configs = raced
+    best, achievable = recommend(race, raced, best, say)
     extremes = fid.planner.sensitivity_extremes
     tradeoffs = trade_offs(
-        race, configs, best, best or achievable, priors, ns, goal.max_cameras, extremes, say
+        race,
+        configs,
+        best,
+        best or achievable,
+        priors,
+        ns,
+        goal.max_cameras,
+        extremes,
+        say,
+        model=geometry.model if n_grid == placement.DEFAULT_GRID_POINTS else None,
     )
     chosen = best or achievable
     guarantees: tuple[Guarantee, ...] = ()

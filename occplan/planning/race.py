@@ -239,9 +239,20 @@ def _modes_between(
     return rest
 
 
+Supply = Callable[[int], Sequence[Configuration]]
+Floor = Callable[[int], float]
+
+
 def screen_by_camera_count(
-    race: Race, configs: list[Configuration], n_values: Sequence[int], say: Say
-) -> None:
+    race: Race,
+    configs: list[Configuration],
+    n_values: Sequence[int],
+    say: Say,
+    supply: Supply | None = None,
+    floor: Floor | None = None,
+    cut: float = math.inf,
+    bound: float | None = None,
+) -> tuple[list[int], float]:
     """Screen N = 2, 3, ... in turn, in two passes per N.
 
     1. Every camera set of size N with the two extremes, `none` and `perfect` (the cheapest runs).
@@ -252,33 +263,62 @@ def screen_by_camera_count(
 
     Once some configuration is clearly feasible at screening (upper bound at or below the target),
     configurations costing more cannot be recommended: of those only the camera set with the best
-    predicted RMSE for each N is screened, which keeps the trade-off figures complete."""
+    predicted RMSE for each N is screened, which keeps the trade-off figures complete, up to one N
+    beyond the last N whose cheapest configuration (`floor(N)`, a lower bound on the cost of any
+    N-camera configuration, nondecreasing in N) could still cost no more than that one; the
+    larger N are left for `run_race` (returned with the cut, not screened, their configurations
+    untouched; `cut`: the cost of one already clearly feasible; `bound`: stop beyond the N whose
+    floor exceeds this cost instead of the cut's).
+
+    `supply(N)`: the configurations of size N (default: those of `configs`), appended to
+    `configs` when they are new (the planner places an N only when the race reaches it)."""
     m = max(race.levels)
-    cut = math.inf
-    for n in n_values:
-        group = [c for c in configs if c.n_cameras == n]
-        if not group:
-            continue
-        best_pred = min(group, key=lambda c: (c.cameras.predicted_rmse, c.mounts)).mounts
-        allowed = [c for c in group if c.cost <= cut or c.mounts == best_pred]
-        for c in group:
-            if c not in allowed:
-                c.advance(
-                    Status.NOT_SCREENED,
-                    "costs more than a configuration already meeting the target",
-                )
-        n_extremes = sum(c.mode in _EXTREMES for c in allowed)
-        if n_extremes:
-            say(_screen_message(n, n_extremes, "none/perfect priors", race.effort))
-            rest = _modes_between(race, group, allowed, m)
+    for k, n in enumerate(n_values):
+        if (
+            floor is not None
+            and k > 0
+            and floor(n_values[k - 1]) > (cut if bound is None else bound)
+        ):
+            return list(
+                n_values[k:]
+            ), cut  # N - 1 was already beyond the cut: its figures are complete
+        if supply is None:
+            group = [c for c in configs if c.n_cameras == n]
         else:
-            rest = allowed
-        if rest:
-            say(_screen_message(n, len(rest), "the other prior modes", race.effort))
-            race.screen(rest)
+            group = list(supply(n))
+            known = {id(c) for c in configs}
+            configs.extend(c for c in group if id(c) not in known)
+        _screen_group(race, group, n, m, cut, say)
         for c in group:
             if c.screen and race.screened_ok(c, m):
                 cut = min(cut, c.cost)
+    return [], cut
+
+
+def _screen_group(
+    race: Race, group: list[Configuration], n: int, m: int, cut: float, say: Say
+) -> None:
+    """Screen one N's configurations (`screen_by_camera_count`'s two passes) under the cost `cut`."""
+    group = [c for c in group if c.status is Status.PENDING]
+    if not group:
+        return
+    best_pred = min(group, key=lambda c: (c.cameras.predicted_rmse, c.mounts)).mounts
+    allowed = [c for c in group if c.cost <= cut or c.mounts == best_pred]
+    for c in group:
+        if c not in allowed:
+            c.advance(
+                Status.NOT_SCREENED,
+                "costs more than a configuration already meeting the target",
+            )
+    n_extremes = sum(c.mode in _EXTREMES for c in allowed)
+    if n_extremes:
+        say(_screen_message(n, n_extremes, "none/perfect priors", race.effort))
+        rest = _modes_between(race, group, allowed, m)
+    else:
+        rest = allowed
+    if rest:
+        say(_screen_message(n, len(rest), "the other prior modes", race.effort))
+        race.screen(rest)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -436,19 +476,35 @@ def tighten(
 
 
 def run_race(
-    race: Race, configs: list[Configuration], n_values: Sequence[int], batch: int, say: Say
+    race: Race,
+    configs: list[Configuration],
+    n_values: Sequence[int],
+    batch: int,
+    say: Say,
+    supply: Supply | None = None,
+    floor: Floor | None = None,
 ) -> Configuration | None:
     """Screen, drop, refine by cost and tighten (docs/planner.md, step 3); every refined
-    configuration ends as meeting or missing the target. Returns the cheapest meeting it, or None."""
-    screen_by_camera_count(race, configs, n_values, say)
-    prune_screened(configs, race.target, race.confidence, race.effort.screen_slack, race.no_worse)
-    pool = sorted(
-        (c for c in configs if c.status is Status.SCREENED),
-        key=lambda c: (c.cost, c.worst_mean()),
-    )
-    for c in pool:
-        c.advance(Status.FINALIST)
+    configuration ends as meeting or missing the target. Returns the cheapest meeting it, or None.
+
+    With `floor` (`screen_by_camera_count`), camera counts that cannot be recommended are not
+    screened; should the race find nothing at or below the cheapest of them (the configuration
+    clearly feasible at screening missed when refined), they are screened and raced after all,
+    up to one N beyond what the race's best could afford, so the recommendation is the one
+    screening every N would give."""
+    rest, cut = screen_by_camera_count(race, configs, n_values, say, supply, floor)
+    pool = _finalists(race, configs)
     best = race_by_cost(race, configs, pool, max(1, int(batch)), say)
+    while rest and floor is not None and (best is None or best.cost > floor(rest[0])):
+        say(f"screening from N = {rest[0]}: nothing as cheap met the target when refined")
+        before = {id(c) for c in configs if c.status is not Status.PENDING}
+        bound = math.inf if best is None else best.cost
+        rest, cut = screen_by_camera_count(race, configs, rest, say, supply, floor, cut, bound)
+        pool = pool + _finalists(race, [c for c in configs if id(c) not in before])
+        best = race_by_cost(race, configs, pool, max(1, int(batch)), say)
+    for c in configs:
+        if c.status is Status.PENDING:
+            c.advance(Status.NOT_SCREENED, "more cameras than the recommendation needs")
     for c in pool:
         if c.status is Status.FINALIST:
             c.advance(Status.NOT_REFINED, "costs more than the recommendation")
@@ -456,6 +512,19 @@ def run_race(
         if c.refined and c.status is Status.REFINED:
             c.advance(_judged(c, race))
     return best
+
+
+def _finalists(race: Race, configs: Sequence[Configuration]) -> list[Configuration]:
+    """Drop the clearly infeasible and dominated screened configurations; the rest, by cost."""
+    live = [c for c in configs if c.status is Status.SCREENED]
+    prune_screened(live, race.target, race.confidence, race.effort.screen_slack, race.no_worse)
+    pool = sorted(
+        (c for c in live if c.status is Status.SCREENED),
+        key=lambda c: (c.cost, c.worst_mean()),
+    )
+    for c in pool:
+        c.advance(Status.FINALIST)
+    return pool
 
 
 def _judged(c: Configuration, race: Race) -> Status:
