@@ -9,7 +9,7 @@ perfect). The target (RMSE_tr 1.0 m by default) is one such a hall meets with a 
 
 For each size it prints the wall time, the time of step 1 (the information model, the convex
 relaxation of the first N, the candidates; later N are placed as the race reaches them), the runs simulated, the camera counts screened, the peak
-memory (this process's and its worker processes' resident set, `resource.getrusage`), and the
+memory (this process's resident set, and with its worker processes' summed, sampled by psutil), and the
 recommendation with its cost.
 
     python benchmarks/bench_plan_scale.py                        # all sizes, the engine (slow)
@@ -26,6 +26,7 @@ import math
 import pstats
 import resource
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -131,6 +132,41 @@ def peak_mb() -> tuple[float, float]:
     return own, kids
 
 
+class PeakMemory:
+    """The largest resident set of this process plus all its children (worker processes), sampled
+    every 0.2 s with psutil while a plan runs (MB; NaN without psutil)."""
+
+    def __init__(self) -> None:
+        self.peak = math.nan
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._poll, daemon=True)
+
+    def _poll(self) -> None:
+        try:
+            import psutil
+        except ImportError:
+            return
+        me = psutil.Process()
+        self.peak = 0.0
+        while not self._stop.is_set():
+            total = 0
+            for p in [me, *me.children(recursive=True)]:
+                try:
+                    total += p.memory_info().rss
+                except psutil.Error:
+                    pass
+            self.peak = max(self.peak, total / 2**20)
+            self._stop.wait(0.2)
+
+    def __enter__(self) -> PeakMemory:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
 def evaluator_of(kind: str, workers: int | None, dask: bool):
     if kind == "fake":
         from planner_fakes import FakeEvaluator
@@ -155,16 +191,19 @@ def one(n: int, args, dask: bool = False) -> dict:
     def on_stage(msg: str) -> None:  # step 1 ends when the first screening starts
         if msg.startswith("screening") and "step1" not in stages:
             stages["step1"] = time.perf_counter() - t0
+        if args.verbose:
+            print(f"      {time.perf_counter() - t0:7.1f} s  {msg}", flush=True)
 
-    p = plan(
-        room,
-        args.target,
-        room.crowd.count,
-        fidelity="quick",
-        evaluator=ev,
-        max_cameras=args.max_cameras,
-        on_stage=on_stage,
-    )
+    with PeakMemory() as mem:
+        p = plan(
+            room,
+            args.target,
+            room.crowd.count,
+            fidelity="quick",
+            evaluator=ev,
+            max_cameras=args.max_cameras,
+            on_stage=on_stage,
+        )
     seconds = time.perf_counter() - t0
     if closer is not None:
         for c in closer:
@@ -180,6 +219,7 @@ def one(n: int, args, dask: bool = False) -> dict:
         "screened": screened,
         "own_mb": own,
         "kids_mb": kids,
+        "total_mb": mem.peak,
         "rec": rec,
         "feasible": p.feasible,
     }
@@ -198,7 +238,7 @@ def show(r: dict) -> None:
     print(
         f"{r['mounts']:4d} mounts  {r['seconds']:8.1f} s (step 1 {r['step1']:6.1f} s)  "
         f"{r['runs']:5d} runs  N screened {ns[0] if ns else '-'}..{ns[-1] if ns else '-'}  "
-        f"peak RSS {r['own_mb']:7.0f} MB (workers {r['kids_mb']:6.0f} MB)\n      {desc}",
+        f"peak RSS {r['own_mb']:6.0f} MB, with workers {r['total_mb']:6.0f} MB\n      {desc}",
         flush=True,
     )
 
@@ -211,6 +251,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--max-cameras", type=int, default=None)
     ap.add_argument("--dask", action="store_true", help="also the 80-mount hall on Dask, 2 workers")
+    ap.add_argument("--verbose", action="store_true", help="print the plan's stages")
     ap.add_argument("--profile", action="store_true", help="cProfile each size: top 25 by cumtime")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",") if s]
