@@ -65,3 +65,22 @@ def test_bad_requirement_flags_fail_before_any_work(monkeypatch, tmp_path, capsy
     assert code == 2
     err = capsys.readouterr().err
     assert "--max-blind" in err and "max_blind_fraction" not in err
+
+
+def test_the_report_folder_holds_the_cad_and_gis_exports_of_the_deployment(planned):
+    """placement.dxf and placement.geojson beside the report: one camera point per recommended
+    camera, at its mount's coordinates (the deployment's), on the OCCPLAN-CAMERA layer."""
+    import ezdxf
+
+    out, doc = planned
+    room = load_room(out / "deployment.toml")
+    want = {m.id: m.position for m in room.mounts}
+    points = [e for e in ezdxf.readfile(out / "placement.dxf").modelspace().query("POINT")]
+    assert {e.dxf.layer for e in points} == {"OCCPLAN-CAMERA"}
+    got = sorted((round(e.dxf.location.x, 9), round(e.dxf.location.y, 9)) for e in points)
+    assert got == sorted((round(x, 9), round(y, 9)) for x, y in want.values())
+    gj = json.loads((out / "placement.geojson").read_text())
+    cams = [f for f in gj["features"] if f["properties"]["kind"] == "camera"]
+    assert {f["properties"]["id"] for f in cams} == set(want)
+    for f in cams:
+        assert tuple(f["geometry"]["coordinates"]) == pytest.approx(want[f["properties"]["id"]])

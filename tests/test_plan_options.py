@@ -8,8 +8,9 @@ import math
 
 from planner_fakes import FakeEvaluator
 
-from occplan.cli.plan_commands import write_deployment
+from occplan.model.options import deployment_toml
 from occplan.model.room import load_room, room_from_dict
+from occplan.output.report import deployment_of
 from occplan.output.serialise import plan_to_dict
 from occplan.planning.plan import plan
 
@@ -53,7 +54,8 @@ def test_a_plan_of_mount_options_takes_one_option_per_mount_and_deploys_it(tmp_p
         m = p.room.mount(cid)
         assert dep[cid]["mount"] == m.site_id and dep[cid]["model_id"] == m.model.model_id
         assert math.isclose(dep[cid]["heading_deg"], math.degrees(m.heading), abs_tol=1e-6)
-    path = write_deployment(p, tmp_path / "deployment.toml")
+    path = tmp_path / "deployment.toml"
+    path.write_text(deployment_toml(deployment_of(p)), encoding="utf-8")
     built = load_room(path)
     assert built.mount_ids == tuple(d["mount"] for d in doc["deployment"])
     for m in built.mounts:

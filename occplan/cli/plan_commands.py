@@ -27,24 +27,6 @@ from occplan.output.format import (
 )
 
 EXIT_INFEASIBLE = 3
-#: The room file of the recommended cameras that `--report` writes beside the report.
-DEPLOYMENT_FILE = "deployment.toml"
-
-
-def write_deployment(plan: Any, path: Path) -> Path:
-    """`path`: a room file whose mounts are exactly the chosen cameras, each at its physical mount
-    with its chosen model, heading and height (`occplan.model.options.deployment_room`), so that
-    `occplan track PATH --cameras all` re-simulates it and `occplan regions PATH` gives its
-    coverage."""
-    from dataclasses import replace
-
-    from occplan.model.options import deployment_room, deployment_toml
-
-    room = deployment_room(plan.site_room or plan.room, plan.chosen.mounts)
-    # the requirements the plan was asked (the CLI's overrides included): `regions` checks them
-    room = replace(room, requirements=plan.requirements)
-    path.write_text(deployment_toml(room), encoding="utf-8")
-    return path
 
 
 def _fmt(x: float | None) -> str:
@@ -271,8 +253,8 @@ def plan_command(
     report: Path = typer.Option(
         None,
         "--report",
-        help="Write report.html, report.md, report.json, placement.csv, figures and deployment.toml "
-        "(a room file of the recommended cameras).",
+        help="Write report.html, .md, .json and .pdf, placement.csv, figures, deployment.toml (a "
+        "room file of the recommended cameras), placement.dxf and placement.geojson.",
     ),
     seed: int = typer.Option(0, "--seed", help="Base seed; run r uses run_seed(seed, r)."),
     json_out: bool = typer.Option(False, "--json", help="Print the plan as JSON on stdout."),
@@ -336,8 +318,6 @@ def plan_command(
     if report is not None:
         stage(f"writing the report to {report}")
         write_report(result, report, CLI_WORDING)
-        if result.chosen is not None:
-            write_deployment(result, report / DEPLOYMENT_FILE)
     if json_out:
         sys.stdout.write(plan_json(result, CLI_WORDING) + "\n")
     else:
@@ -345,7 +325,10 @@ def plan_command(
         if report is not None:
             console.print(
                 f"report: {escape(str(report / 'report.html'))} (and report.md, report.json, "
-                f"placement.csv, figures/, {DEPLOYMENT_FILE})",
+                "report.pdf, placement.csv, figures/"
+                + (
+                    ", deployment.toml, placement.dxf, placement.geojson)" if result.chosen else ")"
+                ),
                 highlight=False,
             )
     if not result.feasible:

@@ -1,5 +1,6 @@
 """The planner's report: report.html (self-contained, figures embedded), report.md, report.json,
-report.pdf (`output.pdf_report`), placement.csv and the figures as PNG and SVG (see docs/planner.md, "Reading the report").
+report.pdf (`output.pdf_report`), placement.csv, the figures as PNG and SVG, and the deployment:
+deployment.toml, placement.dxf and placement.geojson (see docs/planner.md, "Reading the report").
 
 The report is built once as a list of blocks (`output.report_blocks`) and rendered to Markdown and
 to HTML, so the two always say the same. It leads with what an engineer hands on
@@ -11,8 +12,11 @@ material in an appendix, collapsed in HTML (`output.report_appendix`).
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
+from occplan.model.options import deployment_room, deployment_toml
+from occplan.model.room import Room
 from occplan.output.report_appendix import appendix
 from occplan.output.report_blocks import (
     Block,
@@ -33,6 +37,8 @@ from occplan.output.words import API_WORDING, Wording
 from occplan.planning.plan import Plan
 
 __all__ = [
+    "DEPLOYMENT_FILE",
+    "deployment_of",
     "Block",
     "Code",
     "Details",
@@ -65,12 +71,28 @@ def report_dict(plan: Plan, wording: Wording = API_WORDING) -> dict:
     return doc
 
 
+#: The room file of the recommended cameras that `write_report` writes beside the report.
+DEPLOYMENT_FILE = "deployment.toml"
+
+
+def deployment_of(plan: Plan) -> Room:
+    """A room whose mounts are exactly the chosen cameras, each at its physical mount with its
+    chosen model, heading and height (`occplan.model.options.deployment_room`), carrying the
+    requirements the plan was asked: re-tracking all its cameras re-simulates
+    it and `occplan regions deployment.toml` checks its coverage."""
+    assert plan.chosen is not None
+    room = deployment_room(plan.site_room or plan.room, plan.chosen.mounts)
+    return replace(room, requirements=plan.requirements)
+
+
 def write_report(
     plan: Plan, out_dir: str | Path, wording: Wording = API_WORDING
 ) -> dict[str, Path]:
-    """Write report.html, report.md, report.json, report.pdf (A4), placement.csv and
-    figures/*.png|svg into out_dir
+    """Write report.html, report.md, report.json, report.pdf (A4), placement.csv,
+    figures/*.png|svg and, when the plan chose cameras, deployment.toml (`deployment_of`) with
+    placement.dxf and placement.geojson (`occplan.output.exports`) into out_dir
     (`wording`: how the report names settings; the CLI passes its own)."""
+    from occplan.output.exports import write_exports
     from occplan.output.figures import save_figures
     from occplan.output.pdf_report import write_pdf
     from occplan.output.serialise import _json_clean
@@ -93,6 +115,11 @@ def write_report(
     files["report.json"].write_text(text, encoding="utf-8")
     files["placement.csv"] = write_placement_csv(plan, out / "placement.csv")
     files["report.pdf"] = write_pdf(plan, out, wording=wording)
+    if plan.chosen is not None:
+        deployment = deployment_of(plan)
+        files[DEPLOYMENT_FILE] = out / DEPLOYMENT_FILE
+        files[DEPLOYMENT_FILE].write_text(deployment_toml(deployment), encoding="utf-8")
+        files.update(write_exports(deployment, deployment.mount_ids, out))
     for name, v in figs.items():
         files[f"figures/{name}.png"] = v["png"]
         files[f"figures/{name}.svg"] = v["svg"]
