@@ -30,7 +30,7 @@ def catalogue_room():
         replace(m, model=DOME) if m.id in ("c1", "c2", "c3", "c4") else m for m in room.mounts
     )
     costs = replace(room.costs, currency="EUR")
-    return replace(room, mounts=mounts, costs=costs, north_deg=90.0)
+    return replace(room, mounts=mounts, costs=costs, north_deg=90.0, camera_models=(DOME,))
 
 
 @pytest.fixture(scope="module")
@@ -158,3 +158,18 @@ def test_crowd_sensitivity_caption_names_what_the_figure_draws(planned):
     modes = {str(c.prior.spec) for c in p.sensitivity if c.refined}
     if "perfect" not in modes:
         assert "perfect" not in cap and "two extremes" not in md
+
+
+def test_the_default_model_named_as_a_catalogue_entry_is_one_line_to_buy():
+    """A room whose [camera_model] is named as its catalogue's first entry (the facility rooms):
+    cameras of either form are the same product, one bill-of-materials line, the catalogue's."""
+    room = catalogue_room()
+    default = replace(room.camera_model, name=DOME.name, cost=DOME.cost)
+    mounts = tuple(m if m.model is DOME else replace(m, model=default) for m in room.mounts)
+    p = plan(replace(room, mounts=mounts, camera_model=default), 4.5, 40,
+             evaluator=FakeEvaluator(), **FAST)  # fmt: skip
+    kinds = {p.room.mount(m).model.model_id for m in p.chosen.mounts}
+    assert kinds == {"axis-m3086", ""}  # both forms chosen: the case this test is about
+    cams = [x for x in bill_of_materials(p).lines if x.kind == "camera"]
+    assert len(cams) == 1 and cams[0].model_id == "axis-m3086"
+    assert cams[0].count == p.chosen.n_cameras

@@ -67,6 +67,8 @@ def _doc() -> dict[str, Any]:
 def _strip_new_keys(doc: dict[str, Any]) -> dict[str, Any]:
     d = {k: v for k, v in doc.items() if k not in NEW_TOP}
     d["mounts"] = [{k: v for k, v in m.items() if k not in NEW_MOUNT} for m in doc["mounts"]]
+    if "camera_model" in d:  # its `name` (what to buy) is new too
+        d["camera_model"] = {k: v for k, v in d["camera_model"].items() if k != "name"}
     return d
 
 
@@ -179,7 +181,7 @@ BAD_OPTIONS = [
     (_set("camera_models[1].fov_deg", 200), "camera_models[1].fov_deg", "(0, 180)"),
     (_set("camera_models[1].zoom", 2), "camera_models[1].zoom", "unknown key"),
     (_set("camera_models[0].name", 3), "camera_models[0].name", "expected a string"),
-    (_set("camera_model.name", "x"), "camera_model.name", "unknown key"),
+    (_set("camera_model.name", 3), "camera_model.name", "string"),
     (_set("mounts[0].models[1]", "tel"), "mounts[0].models[1]", "did you mean 'tele'"),
     (_set("mounts[0].models", []), "mounts[0].models", "must not be empty"),
     (_set("mounts[0].models[1]", "wide"), "mounts[0].models[1]", "listed twice"),

@@ -129,8 +129,10 @@ def room_from_dict(data: Any, source: str = "<dict>") -> Room:
         raise r.fail("static_occluders", "the static occluders cover the whole floor")
 
     model_raw = r.table(doc.get("camera_model", {}), "camera_model")
-    r.keys(model_raw, _MODEL_KEYS, "camera_model")
+    r.keys(model_raw, _MODEL_KEYS | {"name"}, "camera_model")
     model = _read_model(r, model_raw, "camera_model", CameraModel())
+    if "name" in model_raw:  # what to buy, for the bill of materials (issue 15)
+        model = replace(model, name=r.string(model_raw["name"], "camera_model.name"))
     catalogue = read_catalogue(r, doc.get("camera_models", []), model)
 
     mounts_raw = r.required(doc, "mounts", "")

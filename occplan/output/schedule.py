@@ -102,15 +102,17 @@ def bill_of_materials(plan: Plan, wording: Wording = API_WORDING) -> BillOfMater
     currency = plan.room.costs.currency
     if c is None:
         return BillOfMaterials((), 0.0, currency)
-    groups: dict[tuple[str, str, float], list[Mount]] = {}
+    groups: dict[tuple[str, float], list[Mount]] = {}
     for mid in c.mounts:
         m = plan.room.mount(mid)
-        key = (m.model.model_id, model_description(m.model), m.model.cost)
+        # by what is bought: the room's default model named as a catalogue entry is one line
+        key = (m.model.name or model_description(m.model), m.model.cost)
         groups.setdefault(key, []).append(m)
-    lines = [
-        BomLine("camera", desc, mid, len(ms), cost, cost * len(ms))
-        for (mid, desc, cost), ms in groups.items()
-    ]
+    lines = []
+    for (_, cost), ms in groups.items():
+        ref = next((x for x in ms if x.model.model_id), ms[0]).model
+        desc = model_description(ref)
+        lines.append(BomLine("camera", desc, ref.model_id, len(ms), cost, cost * len(ms)))
     n = c.n_cameras
     p = c.prior
     lines.append(
