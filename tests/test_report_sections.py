@@ -173,3 +173,19 @@ def test_the_default_model_named_as_a_catalogue_entry_is_one_line_to_buy():
     cams = [x for x in bill_of_materials(p).lines if x.kind == "camera"]
     assert len(cams) == 1 and cams[0].model_id == "axis-m3086"
     assert cams[0].count == p.chosen.n_cameras
+
+
+def test_a_neighbour_that_misses_a_requirement_other_than_rmse_reads_as_missing(planned):
+    """'One camera less' may meet RMSE_tr and miss a zone's DORI: the trade-off table says what it
+    misses, as the race judged it (it read 'meets' from RMSE_tr alone on the l-shaped room)."""
+    import copy
+
+    from occplan.output.report_tradeoffs import _verdict
+    from occplan.planning.status import Status
+
+    nb = copy.copy(planned.neighbours.one_less or planned.neighbours.one_more)
+    assert nb is not None
+    nb.status, nb.note = Status.MISSES_TARGET, "refined; misses zone 'entrance' DORI identify"
+    assert _verdict(nb, planned, "0.5") == "misses zone 'entrance' DORI identify"
+    nb.status = Status.MEETS_TARGET
+    assert _verdict(nb, planned, "0.5") == "meets all"

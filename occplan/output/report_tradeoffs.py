@@ -8,7 +8,9 @@ from occplan.output.format import cost_header, format_cost, format_interval, for
 from occplan.output.report_blocks import Block, Figure, Heading, Para, Table
 from occplan.output.report_sections import ci_cells
 from occplan.output.words import Wording
+from occplan.planning.configuration import Configuration
 from occplan.planning.plan import Plan
+from occplan.planning.status import Status
 from occplan.prior_spec import PriorMode
 
 __all__ = ["TRADEOFFS", "sensitivity_drawn"]
@@ -27,7 +29,6 @@ def _neighbours(plan: Plan, wording: Wording) -> list[Block]:
             rows.append((what, "not possible", "", "", "", ""))
             continue
         mean, ci, ub, _ = ci_cells(nb, plan)
-        meets = ub != "n/a" and nb.upper(plan.confidence) <= plan.target_rmse
         rows.append(
             (
                 what,
@@ -35,12 +36,25 @@ def _neighbours(plan: Plan, wording: Wording) -> list[Block]:
                 format_cost(nb.cost - chosen.cost, signed=True),
                 mean,
                 ub,
-                "meets" if meets else "misses",
+                _verdict(nb, plan, ub),
             )
         )
     cost = cost_header(plan.room.costs.currency) + " change"
-    header = ("change", "configuration", cost, "RMSE_tr", f"{conf} upper", "target")
+    header = ("change", "configuration", cost, "RMSE_tr", f"{conf} upper", "requirements")
     return [Heading("One camera more or less", 3), Table(header, tuple(rows))]
+
+
+def _verdict(nb: Configuration, plan: Plan, ub: str) -> str:
+    """Whether a neighbour meets every requirement, as the race judged it (RMSE_tr, the other
+    requirements by their own bounds, camera loss), naming what it misses; RMSE_tr alone when the
+    race did not judge it."""
+    if nb.status is Status.MISSES_TARGET:
+        missed = [p.strip() for p in nb.note.split(";") if p.strip().startswith("misses ")]
+        return "; ".join(missed) if missed else "misses"
+    if nb.status in (Status.MEETS_TARGET, Status.RECOMMENDED):
+        return "meets all"
+    meets = ub != "n/a" and nb.upper(plan.confidence) <= plan.target_rmse
+    return "meets RMSE_tr" if meets else "misses RMSE_tr"
 
 
 def sensitivity_drawn(plan: Plan) -> list[str]:
