@@ -490,15 +490,15 @@ def run_race(
     With `floor` (`screen_by_camera_count`), camera counts that cannot be recommended are not
     screened; should the race find nothing at or below the cheapest of them (the configuration
     clearly feasible at screening missed when refined), they are screened and raced after all,
-    up to one N beyond what the race's best could afford, so the recommendation is the one
-    screening every N would give."""
+    up to one N beyond what the race's best could afford (two N at a time while it has none), so
+    the recommendation is the one screening every N would give."""
     rest, cut = screen_by_camera_count(race, configs, n_values, say, supply, floor)
     pool = _finalists(race, configs)
     best = race_by_cost(race, configs, pool, max(1, int(batch)), say)
     while rest and floor is not None and (best is None or best.cost > floor(rest[0])):
         say(f"screening from N = {rest[0]}: nothing as cheap met the target when refined")
         before = {id(c) for c in configs if c.status is not Status.PENDING}
-        bound = math.inf if best is None else best.cost
+        bound = floor(rest[0]) if best is None else best.cost  # None: the next two N, again
         rest, cut = screen_by_camera_count(race, configs, rest, say, supply, floor, cut, bound)
         pool = pool + _finalists(race, [c for c in configs if id(c) not in before])
         best = race_by_cost(race, configs, pool, max(1, int(batch)), say)
