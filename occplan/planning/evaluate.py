@@ -10,12 +10,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from statistics import NormalDist
 from typing import Any, Protocol
 
 import numpy as np
 
 from occplan.engine.run import RunResult
-from occplan.engine.stats import t_interval
+from occplan.engine.stats import _t_quantile, t_interval
 from occplan.engine.sweep import Sweep, run_sweep
 from occplan.model.room import Room
 from occplan.prior_spec import PriorSpec
@@ -69,12 +70,68 @@ class Samples:
 
     def metric_interval(self, kind: str, confidence: float, zone: str = "") -> tuple[float, ...]:
         """(mean, lower, upper): the one-sided bounds at `confidence` of a metric's mean over runs
-        (`engine.stats.t_interval`, the interval of a non-negative quantity); NaN with no run."""
+        (`engine.stats.t_interval`, the interval of a non-negative quantity); NaN with no run.
+
+        A zone metric is judged on the pooled steps of all runs (`zone_interval`), not on the mean
+        of per-run values: a run that enters a small zone for four steps weighs four steps."""
+        if kind in ZONE_METRICS:
+            return self.zone_interval(kind, confidence, zone)
         x = self.metric(kind, zone)
         if not x:
             return (math.nan, math.nan, math.nan)
         i = t_interval(x, confidence, two_sided=False)
         return (i.mean, *i.bounds)
+
+    def zone_steps(self, zone: str) -> tuple[int, ...]:
+        """Per run, the steps the person spent in `zone` (0 when the run has no zone record)."""
+        return tuple(int(_steps(z.get(zone, {}))) for z in self.zones)
+
+    def zone_interval(self, kind: str, confidence: float, zone: str) -> tuple[float, float, float]:
+        """(pooled value, lower, upper) of a zone metric over the steps of all runs in the zone.
+
+        The runs are independent clusters of steps (the steps within one run are not), so the
+        value is a ratio estimator, sum_r n_r y_r / sum_r n_r over the k runs that entered the zone
+        (n_r steps, y_r the run's DORI share, squared RMSE or P95), with the cluster-sampling
+        standard error sqrt(sum_r n_r^2 (y_r - value)^2 / (k (k - 1) nbar^2)) and a Student-t
+        quantile on k - 1 degrees of freedom at `confidence` (one-sided). RMSE is the root of the
+        pooled mean square. A DORI share is clipped to [0, 1] and its interval is at least the
+        Wilson score interval of the pooled steps (a share seen in every step of every run still
+        has a bound below 1). Fewer than two runs in the zone: no bound ((0, 1) or (0, inf));
+        none: NaN. Records without step counts (older stores): the mean of the per-run values.
+        """
+        key = ZONE_METRICS[kind]
+        recs = [z.get(zone, {}) for z in self.zones]
+        recs = [r for r in recs if math.isfinite(_nan_if_missing(r.get(key)))]
+        if any(r.get("steps") is None for r in recs):  # no step counts: the per-run values
+            x = [float(r[key]) for r in recs]
+            if not x:
+                return (math.nan, math.nan, math.nan)
+            i = t_interval(x, confidence, two_sided=False)
+            return (i.mean, *i.bounds)
+        pairs = []
+        for rec in recs:
+            steps, v = _steps(rec), float(rec[key])
+            if steps > 0:
+                pairs.append((steps, v * v if kind == "zone_rmse" else v))
+        if not pairs:
+            return (math.nan, math.nan, math.nan)
+        n = np.array([p[0] for p in pairs], dtype=float)
+        y = np.array([p[1] for p in pairs], dtype=float)
+        value = float(np.sum(n * y) / np.sum(n))
+        k = len(pairs)
+        share = kind == "zone_dori"
+        if k < 2:
+            lo, hi = 0.0, (1.0 if share else math.inf)
+        else:
+            se = math.sqrt(float(np.sum(n**2 * (y - value) ** 2)) / (k * (k - 1) * n.mean() ** 2))
+            half = _t_quantile(confidence, k - 1) * se
+            lo, hi = max(0.0, value - half), value + half
+            if share:
+                w_lo, w_hi = _wilson(value, float(n.sum()), confidence)
+                lo, hi = min(lo, w_lo), min(1.0, max(hi, w_hi))
+        if kind == "zone_rmse":
+            return (math.sqrt(value), math.sqrt(lo), math.sqrt(hi))
+        return (value, lo, hi)
 
     @property
     def runs(self) -> int:
@@ -174,6 +231,21 @@ def _samples(records: Sequence[Any]) -> Samples:
         anees=tuple(_nan_if_missing(getattr(r, "anees", None)) for r in runs),
         zones=tuple(dict(getattr(r, "zones", None) or {}) for r in runs),
     )
+
+
+def _steps(rec: Mapping[str, float]) -> float:
+    """A zone record's step count (0 when missing)."""
+    n = rec.get("steps")
+    return 0.0 if n is None or not math.isfinite(float(n)) else float(n)
+
+
+def _wilson(p: float, n: float, confidence: float) -> tuple[float, float]:
+    """One-sided Wilson score bounds at `confidence` of a share p seen in n trials."""
+    z = NormalDist().inv_cdf(confidence)
+    d = 1.0 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, c - h), min(1.0, c + h)
 
 
 def _nan_if_missing(x: float | None) -> float:

@@ -16,15 +16,16 @@ from typing import Protocol
 import numpy as np
 
 from occplan.engine.fidelity import PlannerEffort
-from occplan.engine.stats import t_interval
 from occplan.model.room import Room
 from occplan.planning.configuration import Configuration
 from occplan.planning.evaluate import EvalRequest, Evaluator, Samples
+from occplan.planning.pruning import paired_better, prune_refined, prune_screened
 from occplan.planning.requirements_check import Judge
 from occplan.planning.status import Status
 from occplan.prior_spec import PriorMode, PriorSpec
 
 __all__ = [
+    "UNDECIDED_CAP",
     "LossJudge",
     "Race",
     "best_achievable",
@@ -39,6 +40,8 @@ __all__ = [
 ]
 
 _EXTREMES = (PriorMode.NONE, PriorMode.PERFECT)
+#: `race_by_cost` stops after this many batches of configurations undecided at their max runs.
+UNDECIDED_CAP = 1
 Say = Callable[[str], None]
 
 
@@ -69,6 +72,8 @@ class Race:
     levels: tuple[int, ...]
     judge: Judge | None = None
     survives: LossJudge | None = field(default=None, repr=False)
+    #: The requirements left undecided when `race_by_cost` stopped at its cap (`UNDECIDED_CAP`).
+    stalled: tuple[str, ...] = field(default=(), init=False)
 
     def meets(self, c: Configuration) -> bool:
         """c meets every requirement: RMSE_tr by its upper bound at every crowd size (refined runs),
@@ -148,22 +153,20 @@ class Race:
         j = self.judge
         return j is None or not j.extra or j.decided(c.refined, self.effort.max_runs)
 
+    def undecided(self, c: Configuration) -> list[str]:
+        """The requirements beyond RMSE_tr still straddled by c's bounds after max runs at every
+        crowd size (empty while runs are to spare, or with nothing more required)."""
+        j = self.judge
+        if j is None or not j.extra or not c.refined:
+            return []
+        if any(s.runs < self.effort.max_runs for s in c.refined.values()):
+            return []
+        return j.undecided(c.refined)
+
     def more_runs(self, configs: Sequence[Configuration]) -> int:
         """Two runs more than the most any of `configs` has, capped at the maximum."""
         most = max(s.runs for c in configs for s in c.refined.values())
         return min(self.effort.max_runs, most + 2)
-
-
-def paired_better(a: Samples, b: Samples, confidence: float) -> bool:
-    """True when `a` has clearly lower RMSE_tr than `b` on the same seeds: the one-sided upper
-    confidence bound of mean(a_r - b_r) over common runs is below 0. A difference can be negative,
-    so this is the symmetric Student-t bound on the per-run differences (`signed=True`), not the
-    log-scale interval of an error."""
-    n = min(a.runs, b.runs)
-    if n < 2:
-        return False
-    d = np.asarray(a.rmse_tr[:n]) - np.asarray(b.rmse_tr[:n])
-    return t_interval(d, confidence, two_sided=False, signed=True).upper < 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -322,63 +325,6 @@ def _screen_group(
 
 
 # ---------------------------------------------------------------------------------------------
-# Dropping
-# ---------------------------------------------------------------------------------------------
-
-
-def prune_screened(
-    configs: Sequence[Configuration],
-    target: float,
-    confidence: float,
-    slack: float = 0.0,
-    no_worse: Callable[[Samples, Samples], bool] | None = None,
-) -> None:
-    """Mark configurations clearly infeasible (lower bound above target x (1 + slack)) or dominated
-    (one costing no more is clearly better on the same seeds and, with `no_worse`
-    (`Race.no_worse`), no worse by any other requirement)."""
-    live = [c for c in configs if c.screen]
-    for c in live:
-        s = next(iter(c.screen.values()))
-        if s.bounds(confidence)[0] > target * (1.0 + slack):
-            c.advance(Status.INFEASIBLE, "screening: lower confidence bound above the target")
-    by_cost = sorted(live, key=lambda c: (c.cost, c.worst_mean()))
-    for b in by_cost:
-        if b.status is not Status.SCREENED:
-            continue
-        sb = next(iter(b.screen.values()))
-        for a in by_cost:
-            if a is b or a.cost > b.cost:
-                continue
-            sa = next(iter(a.screen.values()))
-            if paired_better(sa, sb, confidence) and (no_worse is None or no_worse(sa, sb)):
-                b.advance(Status.DOMINATED, f"screening: {a.label} costs no more and is better")
-                break
-
-
-def prune_refined(
-    configs: Sequence[Configuration],
-    confidence: float,
-    no_worse: Callable[[Samples, Samples], bool] | None = None,
-) -> None:
-    """Mark a refined configuration dominated when another refined one costing no more is clearly
-    better on the same seeds at every crowd size (paired upper bound of the difference below 0): if
-    it met the target, so would the other, at no more cost, so it needs no more runs."""
-    refined = [c for c in configs if c.refined and c.status is not Status.DOMINATED]
-    for b in refined:
-        for a in refined:
-            if a is b or a.cost > b.cost or a.status is Status.DOMINATED:
-                continue
-            if all(
-                m in a.refined
-                and paired_better(a.refined[m], s, confidence)
-                and (no_worse is None or no_worse(a.refined[m], s))
-                for m, s in b.refined.items()
-            ):
-                b.advance(Status.DOMINATED, f"refined: {a.label} costs no more and is better")
-                break
-
-
-# ---------------------------------------------------------------------------------------------
 # Refining by cost
 # ---------------------------------------------------------------------------------------------
 
@@ -431,9 +377,23 @@ def race_by_cost(
     the cheapest configurations still open (not refined yet, or refined with an interval that
     straddles the target and runs to spare) that could beat the best one found so far. When nothing
     cheaper is open, the best one is tightened (`tighten`); if it then misses the target the race
-    goes on. Returns the cheapest configuration meeting the target, or None."""
+    goes on. Returns the cheapest configuration meeting the target, or None.
+
+    With requirements beyond RMSE_tr, the race stops with None once `UNDECIDED_CAP` x `batch`
+    configurations have used their max runs with some requirement still undecided (its bounds
+    straddle it) and none meets everything: more of the same fidelity would not decide them
+    (`Race.stalled` names those requirements; the plan says so)."""
     best: Configuration | None = None
     while True:
+        stuck = [c for c in pool if race.undecided(c)] if best is None else []
+        if len(stuck) >= UNDECIDED_CAP * batch:
+            race.stalled = tuple(dict.fromkeys(r for c in stuck for r in race.undecided(c)))
+            say(
+                f"{len(stuck)} configurations undecided after {race.effort.max_runs} runs on "
+                f"{', '.join(race.stalled)}: stopping (more runs per configuration need a "
+                "higher fidelity)"
+            )
+            return None
         prune_refined(pool, race.confidence, race.no_worse)
         open_ = [
             c
@@ -495,7 +455,12 @@ def run_race(
     rest, cut = screen_by_camera_count(race, configs, n_values, say, supply, floor)
     pool = _finalists(race, configs)
     best = race_by_cost(race, configs, pool, max(1, int(batch)), say)
-    while rest and floor is not None and (best is None or best.cost > floor(rest[0])):
+    while (
+        rest
+        and floor is not None
+        and not race.stalled
+        and (best is None or best.cost > floor(rest[0]))
+    ):
         say(f"screening from N = {rest[0]}: nothing as cheap met the target when refined")
         before = {id(c) for c in configs if c.status is not Status.PENDING}
         bound = floor(rest[0]) if best is None else best.cost  # None: the next two N, again
@@ -517,7 +482,11 @@ def run_race(
 def _finalists(race: Race, configs: Sequence[Configuration]) -> list[Configuration]:
     """Drop the clearly infeasible and dominated screened configurations; the rest, by cost."""
     live = [c for c in configs if c.status is Status.SCREENED]
-    prune_screened(live, race.target, race.confidence, race.effort.screen_slack, race.no_worse)
+    f, j = race.effort, race.judge
+    misses = None
+    if j is not None and j.extra:
+        misses = lambda s: j.clearly_missed({0: s}, f.screen_slack)  # noqa: E731
+    prune_screened(live, race.target, race.confidence, f.screen_slack, race.no_worse, misses)
     pool = sorted(
         (c for c in live if c.status is Status.SCREENED),
         key=lambda c: (c.cost, c.worst_mean()),
@@ -542,8 +511,14 @@ def _judged(c: Configuration, race: Race) -> Status:
             c.add_note("camera loss not checked (costs more than the recommendation)")
         elif not known:
             missed = ["a requirement with one camera out"]
+    open_ = race.undecided(c)
+    missed = [m for m in missed if m not in open_]
+    if open_:
+        runs = race.effort.max_runs
+        c.add_note(f"undecided after {runs} runs (not shown to meet): " + ", ".join(open_))
     if missed:
         c.add_note("misses " + ", ".join(missed))
+    if missed or open_:
         return Status.MISSES_TARGET
     return Status.MEETS_TARGET
 
@@ -570,7 +545,12 @@ def recommend(
     if best is not None:
         best.advance(Status.RECOMMENDED)
         return best, None
-    say("no configuration meets the target: refining the best achievable")
+    if race.stalled:
+        say(
+            f"no configuration shown to meet {', '.join(race.stalled)}: refining the best achievable"
+        )
+    else:
+        say("no configuration meets the target: refining the best achievable")
     return None, best_achievable(race, configs)
 
 

@@ -236,3 +236,38 @@ class Judge:
                 if lo <= c.required < hi and s.runs < max_runs:
                     return False
         return True
+
+    def clearly_missed(self, results: Mapping[int, Samples], slack: float = 0.0) -> list[str]:
+        """The required simulated values (but RMSE_tr) that `results` clearly miss, by the bound on
+        the far side: an error whose lower bound exceeds its requirement x (1 + `slack`) (short
+        screening runs overstate errors, as for RMSE_tr), a share whose upper bound is below its
+        requirement (a DORI share is a property of the world and the cameras, not of the filter's
+        length, so no slack). Used to drop configurations at screening."""
+        out = []
+        for c in self.required:
+            if not c.simulated or c.kind == "rmse_tr":
+                continue
+            assert c.required is not None
+            for s in results.values():
+                _, lo, hi = s.metric_interval(c.kind, self.confidence, c.zone)
+                if (c.sense is Sense.AT_MOST and lo > c.required * (1.0 + slack)) or (
+                    c.sense is Sense.AT_LEAST and hi < c.required
+                ):
+                    out.append(c.requirement)
+                    break
+        return out
+
+    def undecided(self, results: Mapping[int, Samples]) -> list[str]:
+        """The required simulated values (but RMSE_tr) whose bounds straddle their requirement at
+        some crowd size, in words (whatever the runs: `decided` adds the runs to spare)."""
+        out = []
+        for c in self.required:
+            if not c.simulated or c.kind == "rmse_tr":
+                continue
+            assert c.required is not None
+            for s in results.values():
+                _, lo, hi = s.metric_interval(c.kind, self.confidence, c.zone)
+                if not (math.isfinite(lo) and math.isfinite(hi)) or lo <= c.required < hi:
+                    out.append(c.requirement)
+                    break
+        return out
