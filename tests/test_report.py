@@ -180,11 +180,11 @@ def test_cli_infeasible_exits_3_and_still_writes_the_report(fake_engine, capsys,
     )
     assert code == 3
     text = capsys.readouterr().out
-    assert "No configuration meets the target" in text and "Best achievable" in text
+    assert "No configuration is shown to meet the target" in text and "Best achievable" in text
     for name in FILES:
         assert (out / name).exists()
     md = (out / "report.md").read_text(encoding="utf-8")
-    assert "No configuration meets the target" in md and "What would be needed" in md
+    assert "No configuration is shown to meet the target" in md and "What would be needed" in md
     assert "more than 4 cameras (--max-cameras; the room has 8 mounts)" in md  # the advice, worded
     assert "would need: more than 4 cameras" in text
     doc = json.loads((out / "report.json").read_text(encoding="utf-8"))

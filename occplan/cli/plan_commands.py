@@ -61,9 +61,13 @@ def _summary(plan: Any) -> None:
             highlight=False,
         )
     else:
+        what = (
+            "every requirement (RMSE_tr <= " if plan.has_requirements else "the target (RMSE_tr <= "
+        )
         console.print(
-            f"[bold red]No configuration meets the target[/] RMSE_tr <= {plan.target_rmse:g} "
-            f"{escape(u)} in {escape(room.name)}.",
+            f"[bold red]No configuration is shown to meet {what}{plan.target_rmse:g} "
+            f"{escape(u)}{' and the rest' if plan.has_requirements else ''})[/] in "
+            f"{escape(room.name)}.",
             highlight=False,
         )
         best = plan.best_achievable

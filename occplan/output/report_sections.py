@@ -145,7 +145,13 @@ def _recommendation(plan: Plan, wording: Wording) -> list[Block]:
             Code(wording.rerun(plan, rec)),
         ]
         return out
-    out.append(Para(f"No configuration meets the target of {plan.target_rmse:g} {u}.", "warn"))
+    what = (
+        f"every requirement (RMSE_tr at most {plan.target_rmse:g} {u} and the rest; see what it"
+        " guarantees below)"
+        if plan.has_requirements
+        else f"the target of {plan.target_rmse:g} {u}"
+    )
+    out.append(Para(f"No configuration is shown to meet {what}.", "warn"))
     best = plan.best_achievable
     if best is not None:
         mean, ci, ub, runs = ci_cells(best, plan)
