@@ -280,7 +280,11 @@ def test_track_command_json(capsys, tmp_path):
         "ms_per_step", "p95_error", "track_loss", "track_loss_distance", "anees", "anees_bounds",
         "zones", "occlusion_region", "robust_priors", "erf",
     }  # fmt: skip
-    assert (out["occlusion_region"], out["robust_priors"], out["erf"]) == ("rectangle", False, "fast")
+    assert (out["occlusion_region"], out["robust_priors"], out["erf"]) == (
+        "rectangle",
+        False,
+        "fast",
+    )
     assert len(out["rmse_tr_runs"]) == 2
     assert out["rmse_tr"] == pytest.approx(np.mean(out["rmse_tr_runs"]))
     lo, hi = out["rmse_tr_ci95"]
