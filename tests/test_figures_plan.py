@@ -83,3 +83,20 @@ def test_at_a_scale_the_bar_measures_true():
 def test_density_bands_follow_the_dori_edges():
     d = np.array([0, 24.9, 25, 62.4, 62.5, 124, 125, 249, 250, 1e4])
     assert density_bands(d).tolist() == [0, 0, 1, 1, 2, 2, 3, 3, 4, 4]
+
+
+def test_labels_clear_the_colour_bar():
+    """The retail recommendation's corner camera w3 sits beside the colour bar: its label must not
+    cross the bar or its caption (it did in the standard-fidelity retail report)."""
+    from occplan.model.options import option_room
+
+    room = option_room(load_room("rooms/retail-store.toml"))
+    ids = ["w1/bullet-4k/12", "w2/dome-1080p/90", "w3/dome-1080p", "w5/-141", "w8/dome-1080p",
+           "w9", "w10/bullet-4k/-77", "w11", "a1/h3", "a3/h3"]  # fmt: skip
+    cams = Cameras.from_mounts([room.mount(m) for m in ids])
+    fig, lay = plan_drawing(room, cams)
+    fig.draw_without_rendering()
+    (cbar,) = fig.axes[0].child_axes
+    box = cbar.get_tightbbox().extents / fig.dpi
+    for label in lay.labels:
+        assert not _overlap(label, tuple(box)), (label, box)

@@ -418,6 +418,8 @@ def place_labels(fig: Figure, ax: Axes, cams: Cameras, obstacles: list) -> list[
     centres = ax.transData.transform(cams.positions)
     taken = [(cx - marker_r, cy - marker_r, cx + marker_r, cy + marker_r) for cx, cy in centres]
     taken += [tuple(o.get_window_extent().extents) for o in obstacles]
+    # the colour bar (an inset of the plan) with its ticks and label
+    taken += [tuple(c.get_tightbbox().extents) for c in ax.child_axes]
     turns = [0, 1, -1, 2, -2, 3, -3, 4]
     out = []
     for i, cid in enumerate(cams.ids):
