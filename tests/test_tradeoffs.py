@@ -85,3 +85,27 @@ def test_prediction_quality_gives_the_calibration_scale_and_its_spread():
     assert q.exponent == pytest.approx(0.5) and q.fit_spread == pytest.approx(1.0)
     assert q.spread > 1.1
     assert q.calibrated_rmse(9.0) == pytest.approx(6.0)
+
+
+def test_advice_names_the_missed_requirement_when_rmse_is_met():
+    """The best achievable meets RMSE_tr and misses a zone's DORI (the l-shaped room without its
+    options): the advice names that, not 'a target of at least ...' or a smaller crowd."""
+    from types import SimpleNamespace
+
+    from occplan.output.words import API_WORDING
+    from occplan.planning.configuration import Configuration
+    from occplan.planning.tradeoffs import Need, what_is_needed
+
+    best = Configuration.__new__(Configuration)
+    best.note = "refined; misses zone 'entrance' DORI identify (250 px/m)"
+    best.meets = lambda target, confidence: True  # RMSE_tr met by its bound
+    race = SimpleNamespace(target=1.0, confidence=0.95, levels=(15,))
+    room = SimpleNamespace(mounts=[object()] * 12)
+    (first, *_) = what_is_needed(room, best, [], race, 6, [])
+    assert first.need is Need.OTHER_REQUIREMENT
+    text = API_WORDING.advice_text(first, "m")
+    assert "zone 'entrance' DORI identify" in text and "at least" not in text
+    best.note = "undecided after 4 runs (not shown to meet): zone 'tills' DORI identify"
+    (first, *_) = what_is_needed(room, best, [], race, 6, [])
+    assert first.undecided and "higher fidelity" in API_WORDING.advice_text(first, "m")
+    assert "zone 'tills' DORI identify" in API_WORDING.advice_text(first, "m")

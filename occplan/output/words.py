@@ -70,6 +70,14 @@ class Wording:
                 f"more than {a.max_cameras} cameras ({self.setting('max_cameras')}; "
                 f"the room has {a.mounts} mounts)"
             )
+        if a.need is Need.OTHER_REQUIREMENT:
+            what = a.requirement or "a requirement beyond RMSE_tr"
+            if a.undecided:
+                return (
+                    f"more runs per configuration to decide {what} (a higher fidelity): "
+                    "RMSE_tr is met"
+                )
+            return f"a deployment that meets {what} (RMSE_tr is met)"
         if a.need is Need.MORE_MOUNTS:
             return f"more camera mounts than the room's {a.mounts}, or better-placed ones"
         return "more accurate occluder priors than the room's costs list"

@@ -370,6 +370,9 @@ class Need(StrEnum):
     MORE_CAMERAS = "more cameras"  # `max_cameras` was below the room's `mounts`
     MORE_MOUNTS = "more mounts"  # every mount was considered: the room's `mounts` are too few
     BETTER_PRIORS = "better priors"  # the costs table lists no perfect priors
+    # RMSE_tr is met: `requirement` names what the best configuration misses (issue 14);
+    # `undecided`: it was not shown to meet it within the fidelity's runs
+    OTHER_REQUIREMENT = "other requirement"
 
 
 @dataclass(frozen=True)
@@ -381,6 +384,8 @@ class Advice:
     crowd: int | None = None
     max_cameras: int | None = None
     mounts: int | None = None
+    requirement: str | None = None
+    undecided: bool = False
 
 
 def what_is_needed(
@@ -392,9 +397,24 @@ def what_is_needed(
     priors: Sequence[PriorOption],
 ) -> list[Advice]:
     """What would make the target reachable: a looser target, a smaller crowd (from the sensitivity
-    runs below the design crowd), more cameras or mounts, better priors."""
-    out = [Advice(Need.LOOSER_TARGET, target=best.upper(race.confidence))]
-    base = next((c for c in sensitivity if c.key == best.key), None)
+    runs below the design crowd), more cameras or mounts, better priors. When the best configuration
+    meets RMSE_tr, what it misses instead (the race's note), not a looser target."""
+    notes = [p.strip() for p in best.note.split(";")]
+    if best.meets(race.target, race.confidence):
+        missed = [p.removeprefix("misses ") for p in notes if p.startswith("misses ")]
+        undecided = [p.partition("): ")[2] for p in notes if p.startswith("undecided")]
+        missed = missed or [u for u in undecided if u]
+        out = [
+            Advice(
+                Need.OTHER_REQUIREMENT,
+                requirement=", ".join(missed) or None,
+                undecided=bool(undecided),
+            )
+        ]
+        base = None
+    else:
+        out = [Advice(Need.LOOSER_TARGET, target=best.upper(race.confidence))]
+        base = next((c for c in sensitivity if c.key == best.key), None)
     if base is not None:
         smallest = min(race.levels)
         ok = [
