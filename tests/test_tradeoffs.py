@@ -109,3 +109,24 @@ def test_advice_names_the_missed_requirement_when_rmse_is_met():
     (first, *_) = what_is_needed(room, best, [], race, 6, [])
     assert first.undecided and "higher fidelity" in API_WORDING.advice_text(first, "m")
     assert "zone 'tills' DORI identify" in API_WORDING.advice_text(first, "m")
+
+
+def test_advice_asks_the_judge_when_the_best_achievable_has_no_note():
+    """The best achievable is picked without being judged (its note says only that it costs more):
+    the advice asks the race's judge what it misses."""
+    from types import SimpleNamespace
+
+    from occplan.output.words import API_WORDING
+    from occplan.planning.tradeoffs import Need, what_is_needed
+
+    best = SimpleNamespace(
+        note="costs more than the recommendation",
+        mounts=("c1",),
+        refined={},
+        meets=lambda target, confidence: True,
+    )
+    judge = SimpleNamespace(extra=True, failures=lambda mounts, refined: ["zone 'tills' DORI"])
+    race = SimpleNamespace(target=1.0, confidence=0.95, levels=(15,), judge=judge)
+    (first, *_) = what_is_needed(SimpleNamespace(mounts=[object()] * 3), best, [], race, 3, [])
+    assert first.need is Need.OTHER_REQUIREMENT
+    assert "zone 'tills' DORI" in API_WORDING.advice_text(first, "m")

@@ -404,6 +404,9 @@ def what_is_needed(
         missed = [p.removeprefix("misses ") for p in notes if p.startswith("misses ")]
         undecided = [p.partition("): ")[2] for p in notes if p.startswith("undecided")]
         missed = missed or [u for u in undecided if u]
+        judge = getattr(race, "judge", None)
+        if not missed and judge is not None and judge.extra:  # a best achievable the race
+            missed = list(judge.failures(best.mounts, best.refined))  # did not judge itself
         out = [
             Advice(
                 Need.OTHER_REQUIREMENT,
