@@ -41,11 +41,11 @@ from occplan.output.plot import (
     BLIND_COLOR,
     CAMERA_COLOR,
     MOUNT_COLOR,
-    OCCLUDER_COLOR,
     _nice,
     _patch,
     _percent,
     blind_zones,
+    draw_walls,
 )
 
 __all__ = [
@@ -186,19 +186,7 @@ def plan_drawing(
     if visibility is not None:
         max_count, handles = _draw_coverage(fig, ax, visibility, ax_w, ax_h)
         legend += handles
-    for occ in room.static_occluders:
-        ax.add_patch(
-            _patch(
-                shapely.intersection(occ.polygon, room.outline),
-                facecolor=OCCLUDER_COLOR,
-                edgecolor="#202124",
-                linewidth=0.6,
-                zorder=3,
-            )
-        )
-    if room.static_occluders:
-        legend.append(Patch(facecolor=OCCLUDER_COLOR, edgecolor="#202124", label="static occluder"))
-    ax.add_patch(_patch(room.outline, facecolor="none", edgecolor="black", linewidth=1.6, zorder=4))
+    legend += draw_walls(ax, room)
     legend.append(Line2D([], [], color="black", lw=1.6, label="room outline (walls)"))
     obstacles = _draw_zones(ax, room, legend)
     selected = set(cameras.ids) if cameras is not None else set()

@@ -72,19 +72,7 @@ def draw_plan(
     ax.add_patch(_patch(room.outline, facecolor="white", edgecolor="none", zorder=0))
     if show_regions and visibility is not None:
         legend += _draw_regions(ax, visibility, max_count_class)
-    for occ in room.static_occluders:
-        ax.add_patch(
-            _patch(
-                shapely.intersection(occ.polygon, room.outline),
-                facecolor=OCCLUDER_COLOR,
-                edgecolor="#202124",
-                linewidth=0.6,
-                zorder=3,
-            )
-        )
-    if room.static_occluders:
-        legend.append(Patch(facecolor=OCCLUDER_COLOR, edgecolor="#202124", label="static occluder"))
-    ax.add_patch(_patch(room.outline, facecolor="none", edgecolor="black", linewidth=1.6, zorder=4))
+    legend += draw_walls(ax, room)
     if cameras is not None and len(cameras) and cameras.has_height:
         legend += _draw_heights(ax, room, cameras, visibility)
 
@@ -136,6 +124,25 @@ def draw_plan(
         )
     ax.set_title(room.name if title is None else title, fontsize=10)
     return ax
+
+
+def draw_walls(ax: Axes, room: Room) -> list:
+    """The static occluders (clipped to the floor) and the room outline over everything below
+    them; returns the occluders' legend entry (none without occluders)."""
+    for occ in room.static_occluders:
+        ax.add_patch(
+            _patch(
+                shapely.intersection(occ.polygon, room.outline),
+                facecolor=OCCLUDER_COLOR,
+                edgecolor="#202124",
+                linewidth=0.6,
+                zorder=3,
+            )
+        )
+    ax.add_patch(_patch(room.outline, facecolor="none", edgecolor="black", linewidth=1.6, zorder=4))
+    if not room.static_occluders:
+        return []
+    return [Patch(facecolor=OCCLUDER_COLOR, edgecolor="#202124", label="static occluder")]
 
 
 def plan_figure(
