@@ -33,6 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
+from occplan.tracking.capsule_kernels import capsule_overlap
 from occplan.tracking.occlusion_kernels import (
     COS,
     CX,
@@ -48,7 +49,6 @@ from occplan.tracking.occlusion_kernels import (
     PriorTables,
     _q_row_exact,
     _q_row_fast,
-    capsule_overlap,
     occlusion_probability_all,
     prior_tables,
 )

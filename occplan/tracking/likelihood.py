@@ -50,7 +50,7 @@ import numpy as np
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, in_field_of_view
 from occplan.prior_spec import PriorMode, PriorSpec
-from occplan.tracking import kernels, occlusion_kernels
+from occplan.tracking import capsule_kernels, kernels
 
 __all__ = [
     "GaussianOccluders",
@@ -293,7 +293,7 @@ def all_clear_probability(
     if occlusion_region == "capsule" and len(sel) and q.shape[2]:
         pri = GaussianPriors.build(prior_means, prior_covs, diameter)
         tables, order = pri.tables(camera_table(cameras, span), tail=True, capsule=True)
-        pb = occlusion_kernels.disc_probability_all(
+        pb = capsule_kernels.disc_probability_all(
             _points(points), camera_table(cameras, span), tables, order, len(pri), 0.5 * diameter
         )
         union = pb + np.clip(q[:, sel, :] - pb[:, None, :], 0.0, None).sum(axis=1)
