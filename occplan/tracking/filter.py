@@ -51,6 +51,7 @@ from occplan.tracking.likelihood import (
     OcclusionModel,
     occlusion_model_for,
 )
+from occplan.tracking.perfect_kernels import soften
 from occplan.tracking.proposal import (
     RandomWaypointProposal,
     first_stage,
@@ -87,6 +88,9 @@ class TrackerSettings:
     # for particles whose next position lies within shadow_reach σ_ν of such a shadow
     shadow_share: float = 0.0
     shadow_reach: float = 3.0
+    # perfect priors with soft edges σ_e (issue 16, `occplan.tracking.perfect_kernels`); 0: the
+    # paper's 0/1 consistency
+    perfect_softness: float = 0.0
 
     def __post_init__(self) -> None:
         if self.n_particles < 1:
@@ -110,6 +114,10 @@ class TrackerSettings:
             raise ParameterError("shadow_share", f"must lie in [0, 1), got {self.shadow_share}")
         if self.shadow_reach <= 0.0:
             raise ParameterError("shadow_reach", f"must be positive, got {self.shadow_reach}")
+        if not self.perfect_softness >= 0.0:
+            raise ParameterError(
+                "perfect_softness", f"must not be negative, got {self.perfect_softness}"
+            )
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -414,6 +422,8 @@ def track(
     done = 0
     for t in range(T):
         occlusion = tracker.like.occlusion(model, *priors.at(t))
+        if settings.perfect_softness > 0.0 and isinstance(occlusion, KnownPositions):
+            occlusion = soften(occlusion, settings.perfect_softness)
         est[t] = tracker.step(trace.measurements[t], occlusion)
         cov[t] = tracker.covariance(est[t])
         if tracker.reliability is not None:
