@@ -4,18 +4,53 @@
 u(t) ~ f(u(t) | u(t-1)) by the regime model of `occplan.model.motion.MotionParams`, walking the free
 floor with the world's own rules (`step_free`, `draw_target` of `occplan.model.motion`), so particles
 and walkers obey the same geometry. `occplan.tracking.proposal` calls them for the whole cloud.
+
+`GeneratorBox` holds a `numpy.random.Generator` unboxed once for compiled code: numba unboxes a
+Generator argument on every call (three ctypes casts, about 15-20 µs), while a box passes as one
+pointer. Draws through the box advance the Generator itself, in the same order as draws made
+from Python between the calls (`propagate_boxed` is `propagate_particles` taking a box).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit
+from numba.core import types
+from numba.experimental import structref
 
 from occplan.model.motion import draw_target, step_free
 
-__all__ = ["predict_positions", "propagate_particles"]
+__all__ = ["GeneratorBox", "predict_positions", "propagate_boxed", "propagate_particles"]
+
+
+@structref.register
+class _GeneratorBoxType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+_BOX_TYPE = _GeneratorBoxType(fields=[("rng", numba.typeof(np.random.default_rng(0)))])
+
+
+class GeneratorBox(structref.StructRefProxy):
+    """`rng` unboxed once for the compiled kernels (keeps a reference to it): pass the box where
+    a kernel would take the Generator; its draws advance `rng`'s own stream."""
+
+    def __new__(cls, rng: np.random.Generator) -> GeneratorBox:
+        return _new_box(rng)
+
+
+structref.define_boxing(_GeneratorBoxType, GeneratorBox)
+
+
+@njit(cache=True)
+def _new_box(rng):
+    box = structref.new(_BOX_TYPE)
+    box.rng = rng
+    return box
 
 
 @njit(cache=True, error_model="numpy")
@@ -32,6 +67,14 @@ def predict_positions(x, tau, s, p_at, p_away):
         out[l, 0] = x[l, 0] + g * dx
         out[l, 1] = x[l, 1] + g * dy
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def propagate_boxed(x, tau, s, parents, p_at, p_away, sigma_nu, phi, space, box, max_tries):
+    """`propagate_particles` drawing from a `GeneratorBox` (the same draws, no Generator unboxing)."""
+    return propagate_particles(
+        x, tau, s, parents, p_at, p_away, sigma_nu, phi, space, box.rng, max_tries
+    )
 
 
 @njit(cache=True, error_model="numpy")

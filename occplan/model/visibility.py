@@ -161,10 +161,24 @@ class VisibilityMap:
     def sees(self, points: np.ndarray) -> np.ndarray:
         """(L, N) bool: camera i has a clear line of sight to point l (static occluders, walls, FOV,
         range). Moving occluders are not considered here."""
-        pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2))
+        pts = points
+        if not (
+            isinstance(pts, np.ndarray)
+            and pts.dtype == np.float64
+            and pts.ndim == 2
+            and pts.shape[1] == 2
+            and pts.flags.c_contiguous
+        ):
+            pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2))
+        kernel, args = self._query
+        return kernel(pts, *args)
+
+    @cached_property
+    def _query(self) -> tuple:
+        """The point query's kernel and its arguments, chosen once (the call is per step)."""
         if self.cameras.has_height:
-            return sees_kernel(pts, *self.polar)
-        return flat_sees_kernel(pts, *self.polar[:7])  # the 2-D model: the paper's polar test
+            return sees_kernel, tuple(self.polar)
+        return flat_sees_kernel, tuple(self.polar[:7])  # the 2-D model: the paper's polar test
 
     @cached_property
     def regions(self) -> tuple[Region, ...]:

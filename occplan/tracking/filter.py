@@ -32,10 +32,12 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from numba import njit
 
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras
 from occplan.model.motion import MotionParams
+from occplan.model.motion_kernels import GeneratorBox
 from occplan.model.room import Room
 from occplan.model.scene import Scene
 from occplan.model.sightline import people_block_span
@@ -58,7 +60,7 @@ from occplan.tracking.proposal import (
     shadow_propagate,
     shadow_targets,
 )
-from occplan.tracking.resampling import get_resampler, normalised
+from occplan.tracking.resampling import get_resampler, normalised, shift_by_max
 from occplan.tracking.robust import PriorReliability, RobustOccluders
 
 __all__ = ["Tracker", "TrackerSettings", "TrackResult", "track"]
@@ -169,6 +171,7 @@ class Tracker:
         self.cameras = cameras
         self.settings = settings
         self.rng = rng
+        self._boxed = (rng, GeneratorBox(rng))  # rng unboxed once for the propagation kernel
         self.visibility = scene.visibility
         self.diameter = room.crowd.diameter if diameter is None else float(diameter)
         # mounting heights (issue 13): people block only the part of each sight line below their
@@ -226,8 +229,10 @@ class Tracker:
 
     def propagate(self, parents: np.ndarray) -> None:
         """Draw u_ℓ(t) ~ f(u(t) | u_{parent}(t-1)) for every particle (compiled loop)."""
+        if self._boxed[0] is not self.rng:
+            self._boxed = (self.rng, GeneratorBox(self.rng))
         self.x, self.tau, self.s, self.regime = self.proposal.propagate(
-            self.x, self.tau, self.s, parents, self.rng
+            self.x, self.tau, self.s, parents, self._boxed[1]
         )
 
     def propagate_shadow(
@@ -236,9 +241,12 @@ class Tracker:
         """`propagate` by the shadow-aware density when a camera misses and the step's priors
         place occluders (`proposal.shadow_propagate`); the (L,) log-weight corrections p/q, or
         None when the plain density was used."""
+        if self.settings.shadow_share <= 0.0:
+            self.propagate(parents)
+            return None
         missing = ~np.isfinite(z)
         occ = occluder_points(occlusion)
-        if self.settings.shadow_share <= 0.0 or not missing.any() or not len(occ):
+        if not missing.any() or not len(occ):
             self.propagate(parents)
             return None
         pos = self.cameras.positions
@@ -338,10 +346,13 @@ class Tracker:
         parents = self.resample(normalised(first), self.rng)
         corr = self.propagate_shadow(parents, z, occlusion)
         ll = self.log_likelihood(self.x, z, occlusion)
-        logw = ll - ll_k[parents]
-        if corr is not None:
-            logw = logw + corr
-        top = np.max(logw)
+        logw = np.empty(len(ll))
+        if corr is None:  # logw = ll - ll_k[parents] - its max, compiled (exact: the same numbers)
+            top = _second_stage(ll, ll_k, parents, logw)
+        else:
+            logw = ll - ll_k[parents] + corr
+            top = np.max(logw)
+            logw -= top
         if not np.isfinite(top):
             self.recoveries += 1
             if not self._roughen(z, occlusion):
@@ -349,14 +360,23 @@ class Tracker:
                 if not self._reseed(z, occlusion):
                     self.logw = np.full(len(self.x), -math.log(len(self.x)))  # keep the prediction
             return self.estimate()
-        logw = logw - top
-        self.logw = logw - math.log(np.sum(np.exp(logw)))
+        w = self._weights(len(logw))
+        np.exp(logw, out=w)
+        logw -= math.log(np.sum(w))
+        self.logw = logw
         return self.estimate()
+
+    def _weights(self, n: int) -> np.ndarray:
+        """The (n,) scratch array of the weights (kept between steps; `covariance` reads it)."""
+        if self._w.shape != (n,):
+            self._w = np.empty(n)
+        return self._w
 
     def estimate(self) -> np.ndarray:
         """Posterior mean of the position."""
-        w = np.exp(self.logw - np.max(self.logw))
-        self._w = w
+        w = self._weights(len(self.logw))
+        shift_by_max(self.logw, w)
+        np.exp(w, out=w)
         return (w @ self.x) / w.sum()
 
     def covariance(self, mean: np.ndarray) -> np.ndarray:
@@ -365,6 +385,23 @@ class Tracker:
         w = self._w
         d = self.x - mean
         return (w * d.T) @ d / w.sum()
+
+
+@njit(cache=True)
+def _second_stage(ll, ll_k, parents, out):
+    """out = ll - ll_k[parents] - its max (left unshifted when the max is not finite); the max."""
+    top = -np.inf
+    for k in range(ll.shape[0]):
+        v = ll[k] - ll_k[parents[k]]
+        out[k] = v
+        if v > top:
+            top = v
+        elif v != v and top == top:
+            top = v
+    if np.isfinite(top):
+        for k in range(ll.shape[0]):
+            out[k] -= top
+    return top
 
 
 def occluder_points(occlusion: OcclusionModel) -> np.ndarray:

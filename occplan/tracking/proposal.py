@@ -27,7 +27,12 @@ from numba import njit
 
 from occplan.errors import ParameterError
 from occplan.model.motion import FreeSpace, MotionParams
-from occplan.model.motion_kernels import predict_positions, propagate_particles
+from occplan.model.motion_kernels import (
+    GeneratorBox,
+    predict_positions,
+    propagate_boxed,
+    propagate_particles,
+)
 
 __all__ = [
     "TARGET_TRIES",
@@ -52,6 +57,9 @@ class RandomWaypointProposal:
         self.p_away = np.array([motion.beta2, motion.lambda2, 1.0 - motion.beta2 - motion.lambda2])
         if np.any(self.p_at < -1e-12) or np.any(self.p_away < -1e-12):
             raise ParameterError("motion", "β + λ must not exceed 1")
+        self._sigma_nu = float(sigma_nu)
+        self._phi = float(motion.phi)
+        self._space = space.kernel_space
 
     def predicted(self, x: np.ndarray, tau: np.ndarray, s: np.ndarray) -> np.ndarray:
         """κ_ℓ = E[x(t) | u_ℓ(t-1)] (position part; the likelihood depends on x only)."""
@@ -63,19 +71,23 @@ class RandomWaypointProposal:
         tau: np.ndarray,
         s: np.ndarray,
         parents: np.ndarray,
-        rng: np.random.Generator,
+        rng: np.random.Generator | GeneratorBox,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Draw u_ℓ(t) ~ f(u(t) | u_{parent ℓ}(t-1)) for every particle: new x, τ, s and regime."""
-        return propagate_particles(
+        """Draw u_ℓ(t) ~ f(u(t) | u_{parent ℓ}(t-1)) for every particle: new x, τ, s and regime.
+        `rng`: the Generator, or a `GeneratorBox` of it (the same draws, less call overhead)."""
+        kernel = propagate_boxed if isinstance(rng, GeneratorBox) else propagate_particles
+        if parents.dtype != np.int64 or not parents.flags.c_contiguous:
+            parents = np.ascontiguousarray(parents, dtype=np.int64)
+        return kernel(
             x,
             tau,
             s,
-            np.ascontiguousarray(parents, dtype=np.int64),
+            parents,
             self.p_at,
             self.p_away,
-            float(self.sigma_nu),
-            float(self.motion.phi),
-            self.space.kernel_space,
+            self._sigma_nu,
+            self._phi,
+            self._space,
             rng,
             TARGET_TRIES,
         )

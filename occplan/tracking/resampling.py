@@ -5,6 +5,10 @@ L ancestor indices out (or `n` of them when given, e.g. L particles drawn from n
 The cumulative sum of the weights is forced to end at exactly 1, so round-off can never produce an
 index past the last particle, and a particle of weight 0 is never chosen. `normalised` turns
 log-weights into the weights they take.
+
+The cumulative sum and the systematic scheme's search are compiled loops (numba): the same
+sequential sum as numpy's cumsum and, since the systematic points are sorted, one merge pass
+instead of a binary search per point; the indices are those of searchsorted(side="right").
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from numba import njit
 
 from occplan.errors import ParameterError
 
@@ -22,6 +27,7 @@ __all__ = [
     "multinomial",
     "normalised",
     "residual",
+    "shift_by_max",
     "stratified",
     "systematic",
 ]
@@ -31,21 +37,71 @@ Resampler = Callable[..., np.ndarray]
 
 def normalised(logw: np.ndarray) -> np.ndarray:
     """Weights (L,) summing to 1 from log-weights with a finite maximum (shifted by it first)."""
-    w = np.exp(logw - np.max(logw))
-    return w / w.sum()
+    w = np.empty(len(logw))
+    shift_by_max(np.ascontiguousarray(logw, dtype=np.float64), w)
+    np.exp(w, out=w)  # numpy's exp and pairwise sum: the same numbers as before, fewer copies
+    w /= w.sum()
+    return w
+
+
+@njit(cache=True)
+def shift_by_max(logw, out):
+    """out = logw - max(logw) (compiled; subtraction and max are exact, so these are numpy's
+    numbers); returns the max (NaN when logw holds a NaN, -inf when it is all -inf)."""
+    top = -np.inf
+    for k in range(logw.shape[0]):
+        v = logw[k]
+        if v > top:
+            top = v
+        elif v != v:
+            top = v
+            break
+    for k in range(logw.shape[0]):
+        out[k] = logw[k] - top
+    return top
+
+
+@njit(cache=True)
+def _cumsum_normalised(w, c):
+    """c = cumsum(w) / its total, c[-1] = 1 exactly; False when w is negative somewhere or its
+    total is not positive and finite (c then undefined)."""
+    total = 0.0
+    low = 0.0
+    for k in range(w.shape[0]):
+        total += w[k]
+        c[k] = total
+        low = min(low, w[k])
+    if not (np.isfinite(total) and total > 0.0) or low < 0.0:
+        return False
+    for k in range(c.shape[0]):
+        c[k] /= total
+    c[-1] = 1.0  # exactly: u < 1 always finds an index
+    return True
 
 
 def _cumulative(weights: np.ndarray) -> np.ndarray:
     w = np.asarray(weights, dtype=float)
     if w.ndim != 1 or len(w) == 0:
         raise ParameterError("weights", "must be a non-empty 1-D array")
-    c = np.cumsum(w)
-    total = c[-1]
-    if not np.isfinite(total) or total <= 0 or w.min() < 0:
+    if not w.flags.c_contiguous:
+        w = np.ascontiguousarray(w)
+    c = np.empty(len(w))
+    if not _cumsum_normalised(w, c):
         raise ParameterError("weights", "must be finite, non-negative and not all zero")
-    c /= total
-    c[-1] = 1.0  # exactly: u < 1 always finds an index
     return c
+
+
+@njit(cache=True)
+def _systematic_pick(c, u0, out):
+    """out[k] = searchsorted(c, (u0 + k) / n, side="right") for the sorted points (u0 + k) / n."""
+    n = out.shape[0]
+    i = 0
+    last = c.shape[0] - 1
+    for k in range(n):
+        u = (u0 + k) / n
+        while i < last and c[i] <= u:
+            i += 1
+        out[k] = i
 
 
 def _pick(c: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -57,8 +113,9 @@ def systematic(weights: np.ndarray, rng: np.random.Generator, n: int | None = No
     """One uniform offset, n evenly spaced points: each particle gets floor(nw) or ceil(nw) copies."""
     c = _cumulative(weights)
     n = len(c) if n is None else int(n)
-    u = (rng.random() + np.arange(n)) / n
-    return _pick(c, u)
+    out = np.empty(n, dtype=np.intp)
+    _systematic_pick(c, rng.random(), out)
+    return out
 
 
 def stratified(weights: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
