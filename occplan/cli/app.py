@@ -3,11 +3,119 @@
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, get_args, get_origin
 
 import typer
 from rich.console import Console
+from typer.core import TyperCommand, TyperGroup
 
-app = typer.Typer(
+try:  # typer >= 0.29 coerces every parameter through a pydantic TypeAdapter, built lazily
+    from typer._coercion import RuntimeParam, TypeDescriptor, build_runtime_param
+    from typer._param_types import coerce_cli_path
+except ImportError:  # another typer: its own coercion, untouched
+    RuntimeParam = None
+
+
+if RuntimeParam is not None:
+
+    @dataclass(frozen=True)
+    class PlainText(RuntimeParam):
+        """A `str`, `Path`, flag or list of them from the command line, without pydantic.
+
+        typer 0.29's adapter for these only wraps its own checks (`coerce_cli_path`) and
+        `Path(value)` in a pydantic TypeAdapter, whose import and schema building are a third of
+        `occplan validate`'s start-up. This gives the same values and the same errors; a value it
+        is not sure of (not a string, or a path whose `os.stat` could differ from `Path(value)`'s:
+        empty, ending in a slash, or with a NUL) goes to typer's own coercion.
+        """
+
+        descriptor: TypeDescriptor
+        leaf: type
+        is_list: bool
+
+        def _coerce_value(self, value: Any, param: Any, ctx: Any) -> Any:
+            items = value if self.is_list and isinstance(value, (list, tuple)) else [value]
+            if not all(self._plain(v) for v in items):
+                typer_own = build_runtime_param(self.descriptor)
+                return typer_own._coerce_value(value, param=param, ctx=ctx)
+            out = [self._leaf(v, param, ctx) for v in items]
+            return out if self.is_list else out[0]
+
+        def _plain(self, v: Any) -> bool:
+            if self.leaf is bool:  # a flag's value is a bool already or None (no coercion)
+                return False
+            if self.leaf is str:
+                return isinstance(v, str)
+            if isinstance(v, Path):
+                return type(v) is type(Path())
+            return (
+                isinstance(v, str)
+                and v != ""
+                and not v.endswith(("/", "/.", os.sep))
+                and "\x00" not in v  # typer reports os.stat's ValueError as a bad parameter
+            )
+
+        def _leaf(self, v: Any, param: Any, ctx: Any) -> Any:
+            if self.leaf is str:
+                return v
+            info = self.parameter_info
+            if isinstance(v, Path):
+                return coerce_cli_path(v, info, path_type=Path, param=param, ctx=ctx)
+            return Path(coerce_cli_path(v, info, path_type=None, param=param, ctx=ctx))
+
+    def plain_text(descriptor: TypeDescriptor) -> PlainText | None:
+        """`PlainText` for a parameter annotated `str`, `Path`, `bool` or a list of one that
+        has no custom parser, no file type and no other path type; None for any other."""
+        annotation, info = descriptor.annotation, descriptor.parameter_info
+        is_list = get_origin(annotation) is list
+        leaf = get_args(annotation)[0] if is_list else annotation
+        if leaf not in (str, Path, bool) or info.parser is not None or descriptor.is_file:
+            return None
+        if leaf is Path and info.path_type is not None:
+            return None
+        return PlainText(info, annotation, descriptor=descriptor, leaf=leaf, is_list=is_list)
+
+
+def plain_parameters(params: list[Any]) -> None:
+    """Give typer parameters `PlainText` coercion where it applies (before they are parsed)."""
+    if RuntimeParam is None:
+        return
+    for param in params:
+        descriptor = getattr(param, "type_descriptor", None)
+        if descriptor is not None and getattr(param, "_runtime_param", 1) is None:
+            param._runtime_param = plain_text(descriptor)
+
+
+class PlainCommand(TyperCommand):
+    """typer's command, whose text, path and flag parameters are coerced by `PlainText`."""
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        plain_parameters(self.get_params(ctx))
+        return super().parse_args(ctx, args)
+
+
+class OccplanGroup(TyperGroup):
+    """typer's group, whose own text, path and flag parameters are coerced by `PlainText`."""
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        plain_parameters(self.get_params(ctx))
+        return super().parse_args(ctx, args)
+
+
+class OccplanTyper(typer.Typer):
+    """`typer.Typer` whose groups and commands are `OccplanGroup` and `PlainCommand`: help, usage
+    errors and every value are typer's own; only their coercion skips pydantic where it can."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(cls=kwargs.pop("cls", OccplanGroup), **kwargs)
+
+    def command(self, *args: Any, **kwargs: Any) -> Any:
+        return super().command(*args, cls=kwargs.pop("cls", PlainCommand), **kwargs)
+
+
+app = OccplanTyper(
     name="occplan",
     help="Plan camera deployments that track a person through crowds and walls (Ercan et al., IPSN 2007).",
     no_args_is_help=True,

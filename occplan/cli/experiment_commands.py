@@ -18,7 +18,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from occplan.cli.app import app, console, err_console
+from occplan.cli.app import OccplanTyper, app, console, err_console
 from occplan.cli.options import (
     STORE_HELP,
     RoomArg,
@@ -322,7 +322,7 @@ def sweep(
 # occplan store info | export | prune
 # ---------------------------------------------------------------------------------------------
 
-store_app = typer.Typer(help="Show, export or prune the results store.", no_args_is_help=True)
+store_app = OccplanTyper(help="Show, export or prune the results store.", no_args_is_help=True)
 app.add_typer(store_app, name="store")
 
 _DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*([smhdw]?)\s*$")
