@@ -80,9 +80,32 @@ def test_mixture_is_the_weighted_sum_of_its_components(scene):
         visibility=vis,
     )
     p_none = np.exp(log_pattern_blocked(pts, vis, seen, cams, 0.4))
-    model = RobustOccluders(KnownPositions(people, 0.6), 0.7, 0.4)
+    model = RobustOccluders(KnownPositions(people, 0.6), 0.7, 0.4, matched=False)
     got = np.exp(model.log_pattern(pts, vis, seen, cams))
     np.testing.assert_allclose(got, 0.7 * p_perfect + 0.3 * p_none, rtol=1e-12, atol=1e-300)
+
+
+def test_no_prior_side_moves_the_cloud_as_the_no_prior_filter_does():
+    """With the weight at 0 the mixture is the no-prior filter's likelihood up to one constant
+    per step (so bad priors decay to exactly the 'none' filter, not to another model that favours
+    the static occluders' shadows), and that constant is the visibility-aware p_none,ρ's mean over
+    the points (its Bayes factor against the priors stays a fair one). In the room with the
+    static occluder, where cameras see different parts of the floor."""
+    scene = Scene(load_room("rooms/paper-sim.toml"), 4)
+    cams = camera_table(scene.cameras)
+    pts = _points(scene, 300, seed=4)
+    vis = scene.visibility.sees(pts)
+    people = _points(scene, 20, seed=5)
+    for seen in (np.array([False] * 4), np.array([True, False, False, True])):
+        none = NoInformation().log_pattern(pts, vis, seen, cams)
+        ok = np.isfinite(none)
+        assert ok.sum() > 10 and np.any(vis[ok][:, ~seen])
+        model = RobustOccluders(KnownPositions(people, 0.6), 0.0, 0.4)
+        got = model.log_pattern(pts, vis, seen, cams)
+        assert np.array_equal(np.isfinite(got), ok)
+        np.testing.assert_allclose(got[ok] - none[ok], got[ok][0] - none[ok][0], atol=1e-12)
+        blocked = np.exp(log_pattern_blocked(pts, vis, seen, cams, 0.4))
+        np.testing.assert_allclose(np.mean(np.exp(got[ok])), np.mean(blocked[ok]), rtol=1e-12)
 
 
 def _learn(scene, people, truth, seen, steps=60):

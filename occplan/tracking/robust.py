@@ -10,12 +10,17 @@ estimated online), so
     p_none,ρ(η | x) = NoInformation(η | x) · (1 - ρ)^|O| · Π_{j sees x, j ∉ O} (1 - p_j (1 - ρ)),
 
 O the cameras that detect the object. As a function of x it is `NoInformation` times the factor of
-the cameras that see x and miss it; ρ → 1 gives `NoInformation` up to a constant. Both components
-are distributions over η, so their ratio is a Bayes factor: after each step, with the cloud
-{ω_ℓ, κ_ℓ} that the first stage weighs,
+the cameras that see x and miss it; ρ → 1 gives `NoInformation` up to a constant. It is a
+distribution over η, so a ratio against it is a Bayes factor. But it is not the no-prior filter:
+its misses pull the cloud into the static occluders' shadows (paper-sim N = 4, M = 60: the
+mixture at w = 0 tracked at 6.19 against none's 5.39). So the mixture's no-prior side is
+`log_pattern_matched` ("matched", the default): `NoInformation`'s function of x times one
+constant per evaluation, the mean of p_none,ρ over the evaluated points, so w → 0 is the no-prior
+filter itself and the weight still weighs the priors against a visibility-aware no-prior
+prediction of η. After each step, with the cloud {ω_ℓ, κ_ℓ} that the first stage weighs,
 
     logit w_t = γ logit w_{t-1} + log Σ_ℓ ω_ℓ f(Z | η, κ_ℓ) p_prior(η | κ_ℓ)
-                                - log Σ_ℓ ω_ℓ f(Z | η, κ_ℓ) p_none,ρ(η | κ_ℓ),
+                                - log Σ_ℓ ω_ℓ f(Z | η, κ_ℓ) p_none(η | κ_ℓ),
 
 the Bayesian model weight with forgetting γ (w_t ∝ w_{t-1}^γ m_t), clamped to [floor, 1 - floor]
 so that neither model is ever ruled out for good. ρ is the share of (camera that sees the object,
@@ -33,7 +38,12 @@ from occplan.errors import ParameterError
 from occplan.tracking import kernels
 from occplan.tracking.likelihood import NoInformation, OcclusionModel
 
-__all__ = ["PriorReliability", "RobustOccluders", "log_pattern_blocked"]
+__all__ = [
+    "PriorReliability",
+    "RobustOccluders",
+    "log_pattern_blocked",
+    "log_pattern_matched",
+]
 
 RHO_RANGE = (0.02, 0.98)  # the crowd's blocking rate ρ is kept inside this range
 
@@ -51,13 +61,35 @@ def log_pattern_blocked(
     return out
 
 
+def log_pattern_matched(
+    points: np.ndarray, visible: np.ndarray, seen: np.ndarray, cams: np.ndarray, blocked: np.ndarray
+) -> np.ndarray:
+    """(L,) log p_none(η | x) = log NoInformation(η | x) + c: the same function of x as
+    `NoInformation` (the no-prior filter's), scaled so that its mean over `points` equals that of
+    `blocked` (p_none,ρ at the points): as likely a pattern as the visibility-aware no-prior model
+    predicts, without moving the cloud within the consistent region."""
+    out = NoInformation().log_pattern(points, visible, seen, cams)
+    ok = np.isfinite(out) & np.isfinite(blocked)
+    if ok.any():
+        d = blocked[ok] - out[ok]
+        top = float(np.max(d))
+        out = out + top + math.log(float(np.mean(np.exp(d - top))))
+    return out
+
+
 class RobustOccluders(OcclusionModel):
     """p(η | x) = w p_prior(η | x) + (1 - w) p_none,ρ(η | x) for one step (module docstring).
 
     `log_pattern` keeps its last evaluation's components (`last`: points' visibility and the two
     components' log p) for `PriorReliability.update`."""
 
-    def __init__(self, prior: OcclusionModel, weight: float, rho: float) -> None:
+    def __init__(
+        self,
+        prior: OcclusionModel,
+        weight: float,
+        rho: float,
+        matched: bool = True,
+    ) -> None:
         if not 0.0 <= weight <= 1.0:
             raise ParameterError("weight", f"must lie in [0, 1], got {weight}")
         if not 0.0 < rho < 1.0:
@@ -65,6 +97,7 @@ class RobustOccluders(OcclusionModel):
         self.prior = prior
         self.weight = float(weight)
         self.rho = float(rho)
+        self.matched = bool(matched)
         self.last: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @classmethod
@@ -78,6 +111,8 @@ class RobustOccluders(OcclusionModel):
     def log_pattern(self, points, visible, seen, cams) -> np.ndarray:
         lp_prior = self.prior.log_pattern(points, visible, seen, cams)
         lp_none = log_pattern_blocked(points, visible, seen, cams, self.rho)
+        if self.matched:
+            lp_none = log_pattern_matched(points, visible, seen, cams, lp_none)
         w = self.weight
         with np.errstate(divide="ignore"):
             out = np.logaddexp(
@@ -101,7 +136,14 @@ class PriorReliability:
     0.98, docs/tracker.md); `floor`: w stays in
     [floor, 1 - floor]; start w = 1/2, ρ = 1/2 (one pseudo-observation each way)."""
 
-    def __init__(self, forgetting: float = 0.8, floor: float = 1e-3) -> None:
+    def __init__(
+        self,
+        forgetting: float = 0.8,
+        floor: float = 1e-3,
+        none_side: str = "matched",
+    ) -> None:
+        if none_side not in ("matched", "blocked"):
+            raise ParameterError("none_side", f"must be 'matched' or 'blocked', got {none_side!r}")
         if not 0.0 < forgetting <= 1.0:
             raise ParameterError("robust_forgetting", f"must lie in (0, 1], got {forgetting}")
         if not 0.0 < floor < 0.5:
@@ -112,14 +154,15 @@ class PriorReliability:
         self.misses = 1.0  # forgotten counts of unexplained misses and of chances to see
         self.chances = 2.0
         self.rho = 0.5
+        self.none_side = none_side
 
     @property
     def weight(self) -> float:
         return 1.0 / (1.0 + math.exp(-self.logit))
 
     def model(self, prior: OcclusionModel) -> RobustOccluders:
-        """This step's mixture of `prior` with p_none,ρ at the current weight and rate."""
-        return RobustOccluders(prior, self.weight, self.rho)
+        """This step's mixture of `prior` with p_none at the current weight and rates."""
+        return RobustOccluders(prior, self.weight, self.rho, self.none_side == "matched")
 
     def update(
         self, logw: np.ndarray, log_lik: np.ndarray, occlusion: RobustOccluders, cams: np.ndarray
