@@ -47,10 +47,18 @@ from occplan.tracking.occlusion_kernels import (
     THI,
     TLO,
     PriorTables,
+    _q_block,
     _q_row_exact,
     _q_row_fast,
     occlusion_probability_all,
     prior_tables,
+)
+from occplan.tracking.pattern_kernels import (
+    NU_BLOCK,
+    NZ_EXACT,
+    _pattern_block,
+    _pattern_total,
+    pattern_work,
 )
 
 __all__ = [
@@ -80,9 +88,9 @@ __all__ = [
 ]
 
 ZCUT = 8.5  # Gaussian tail of a skipped occluder: Φ̄(8.5) ≈ 1e-17
-# Eq. 6's subset sum is exact while at most NZ_EXACT cameras that could see x report a miss (2^8
-# subsets); beyond, assumed-density filtering (`_pattern_adf`). Every paper room has N <= 8.
-NZ_EXACT = 8
+# Particles per block of the q rows turned inside out (`_q_block`): SIMD over particles, the
+# block's q tables in cache (N = 32, K = 57: 32 x 57 x 64 x 8 bytes = 0.9 MB).
+BLOCK = 64
 LOG_2PI = math.log(2.0 * math.pi)
 
 
@@ -183,10 +191,8 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     that see the object, Z' those that do not but whose visibility region contains x, p_i the
     detection probabilities and p^mv_S(x) = Π_m max(0, 1 - Σ_{s∈S} q_s^m(x)) (eq. 5). With every
     p_i = 1 this is the recursion of eq. 6. p = 0 (log -inf) when a camera of O cannot see x.
-    Occluders are grouped by the unseen cameras their q touches (below); only those touching two or
-    more need the subset sums acc_T = acc_{T minus its lowest camera} + q_lowest, and only while
-    |Z'| <= NZ_EXACT; beyond, assumed-density filtering over the cameras of Z' (`_pattern_adf`):
-    O(|Z'| K) per particle, memory O(2^NZ_EXACT K)."""
+    The q of the rectangle come per camera for a block of BLOCK particles (`_q_block`, SIMD over
+    particles); the capsule and `exact` per (particle, camera) row. Then `_pattern_total`."""
     a = tables.iso_k.shape[0] + tables.isd.shape[0]
     n_p = points.shape[0]
     n = cams.shape[0]
@@ -213,164 +219,137 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     lam = np.empty(a)
     pb = np.empty(a)  # the capsule's disc B(x, D/2) (occlusion_kernels.capsule_overlap)
     log_pdet_o = log_detect_seen(seen, cams)
-    for l in range(n_p):  # noqa: E741
-        x = points[l, 0]
-        y = points[l, 1]
-        ok = True
-        nz = 0
-        for i in range(n):
-            if seen[i]:
-                if not visible[l, i]:
-                    ok = False
-                    break
-            elif visible[l, i]:
-                zlist[nz] = i
-                nz += 1
-        if not ok:
-            out[l] = -np.inf
-            continue
-        for m in range(a):
-            base2[0, m] = 0.0
-        for i in range(n):
-            if not seen[i]:
+    blocked = (not exact) and tables.opts[1] == 0
+    nblk = BLOCK if blocked else 1
+    slot = np.full(n, -1, dtype=np.int64)  # unseen camera i -> its block of qu
+    nu = 0
+    for i in range(n):
+        if not seen[i]:
+            slot[i] = nu
+            nu += 1
+    rex = np.zeros((n, nblk))
+    rey = np.zeros((n, nblk))
+    rlo = np.zeros((n, nblk))
+    rhi = np.zeros((n, nblk))
+    rok = np.zeros((n, nblk), dtype=np.bool_)
+    qb = np.zeros((a, nblk))  # Σ over the seen cameras of q, per particle of the block
+    qu = np.zeros((max(nu, 1), a, nblk))  # q of each unseen camera
+    by_block = blocked and nu <= NU_BLOCK  # eq. 6 for the whole block (`_pattern_block`)
+    work = pattern_work(nu if by_block else 0, a, nblk)
+    zm = np.zeros((max(nu, 1), nblk), dtype=np.bool_)
+    pu = np.zeros(max(nu, 1))
+    tblk = np.zeros(nblk)
+    for i in range(n):
+        if not seen[i]:
+            pu[slot[i]] = cams[i, PDET]
+    for l0 in range(0, n_p, nblk):
+        nb = min(nblk, n_p - l0)
+        if blocked:
+            for i in range(n):
+                for u in range(nb):
+                    rx = points[l0 + u, 0] - cams[i, CX]
+                    ry = points[l0 + u, 1] - cams[i, CY]
+                    r = math.hypot(rx, ry)  # no underflow for x within 1e-154 of the camera
+                    lo, hi = cams[i, TLO] * r, cams[i, THI] * r
+                    good = not (r == 0.0 or lo >= hi)  # else: at the camera, or above people
+                    rok[i, u] = good
+                    rex[i, u] = rx / r if good else 0.0
+                    rey[i, u] = ry / r if good else 0.0
+                    rlo[i, u] = lo
+                    rhi[i, u] = hi
+            for m in range(a):
+                for u in range(nb):
+                    qb[m, u] = 0.0
+            for i in range(n):
+                if seen[i]:
+                    _q_block(
+                        rex[i], rey[i], rlo[i], rhi[i], rok[i], nb, i, tables, half_d, qb, True
+                    )
+                else:
+                    q = qu[slot[i]]
+                    _q_block(
+                        rex[i], rey[i], rlo[i], rhi[i], rok[i], nb, i, tables, half_d, q, False
+                    )
+            if by_block:
+                for i in range(n):
+                    if not seen[i]:
+                        for u in range(nb):
+                            zm[slot[i], u] = visible[l0 + u, i]
+                _pattern_block(nb, nu, zm, pu, qb, qu, work, tblk)
+        for u in range(nb):
+            l = l0 + u  # noqa: E741
+            ok = True
+            nz = 0
+            for i in range(n):
+                if seen[i]:
+                    if not visible[l, i]:
+                        ok = False
+                        break
+                elif visible[l, i]:
+                    zlist[nz] = i
+                    nz += 1
+            if not ok:
+                out[l] = -np.inf
                 continue
-            rx = x - cams[i, CX]
-            ry = y - cams[i, CY]
-            r = math.hypot(rx, ry)  # no underflow for x within 1e-154 of the camera
-            lo, hi = cams[i, TLO] * r, cams[i, THI] * r
-            if r == 0.0 or lo >= hi:
-                continue  # x at the camera, or the sight line above the people: q = 0
-            if exact:
-                _q_row_exact(rx / r, ry / r, lo, hi, i, tables, half_d, base2, 0, True)
-            else:
-                _q_row_fast(rx / r, ry / r, lo, hi, i, tables, half_d, base2, 0, True, buf, ibuf)
-        for j in range(nz):
-            i = zlist[j]
-            rx = x - cams[i, CX]
-            ry = y - cams[i, CY]
-            r = math.hypot(rx, ry)
-            lo, hi = cams[i, TLO] * r, cams[i, THI] * r
-            if r == 0.0 or lo >= hi:
+            if by_block:
+                total = tblk[u]
+                out[l] = math.log(total) + log_pdet_o if total > 0.0 else -np.inf
+                continue
+            if blocked:
                 for m in range(a):
-                    qz[j, m] = 0.0
-                continue
-            if exact:
-                _q_row_exact(rx / r, ry / r, lo, hi, i, tables, half_d, qz, j, False)
+                    base2[0, m] = qb[m, u]
+                for j in range(nz):
+                    s = slot[zlist[j]]
+                    for m in range(a):
+                        qz[j, m] = qu[s, m, u]
             else:
-                _q_row_fast(rx / r, ry / r, lo, hi, i, tables, half_d, qz, j, False, buf, ibuf)
-        extra = 0.0
-        if tables.opts[1] != 0:  # the call alone costs ~20% of the rectangle's kernel: guard it
-            extra = capsule_overlap(x, y, seen, cams, tables, half_d, base2, qz, nz, pb)
-        # Group the occluders by the unseen cameras their q touches. Untouched: the same factor
-        # for every subset T. Touching one camera j: factor (1 - base) when j is not in T and
-        # (1 - base - q_j) when it is, so their product over T is Π_j (g1_j if j in T else g0_j).
-        # Only occluders touching two or more unseen cameras need the explicit subset sums. With
-        # none of those, Σ_T (-1)^|T| Π_{j∈T} p_j Π_j g = Π_j (g0_j - p_j g1_j).
-        nm = 0
-        common = 1.0
-        for j in range(nz):
-            g0[j] = 1.0
-            g1[j] = 1.0
-        for m in range(a):
-            cnt = 0
-            last = 0
-            for j in range(nz):
-                if qz[j, m] != 0.0:
-                    cnt += 1
-                    last = j
-            f0 = max(1.0 - base2[0, m], 0.0)
-            if cnt == 0:
-                common *= f0
-            elif cnt == 1:
-                g0[last] *= f0
-                g1[last] *= max(1.0 - base2[0, m] - qz[last, m], 0.0)
-            else:
-                sidx[nm] = m
-                nm += 1
-        total = 0.0
-        if common > 0.0 and nm == 0:
-            total = 1.0
-            for j in range(nz):
-                total *= g0[j] - cams[zlist[j], PDET] * g1[j]
-        elif common > 0.0 and nz > NZ_EXACT:
-            total = _pattern_adf(nz, nm, zlist, sidx, base2, qz, g0, g1, cams, lam)
-        elif common > 0.0:
-            coef[0] = 1.0
-            gin[0] = 1.0  # Π_{j∈T} g1_j
-            gout[0] = 1.0  # Π_{j∈T} g0_j
-            total = 1.0
-            for jj in range(nm):
-                v = base2[0, sidx[jj]]
-                acc[0, jj] = v
-                total *= max(1.0 - v, 0.0)
-            full = (1 << nz) - 1
-            for t in range(1, 1 << nz):
-                prev = t & (t - 1)
-                low = 0
-                while not (t >> low) & 1:
-                    low += 1
-                coef[t] = -coef[prev] * cams[zlist[low], PDET]
-                gin[t] = gin[prev] * g1[low]
-                gout[t] = gout[prev] * g0[low]
-            total *= gout[full]
-            for t in range(1, 1 << nz):
-                prev = t & (t - 1)
-                low = 0
-                while not (t >> low) & 1:
-                    low += 1
-                prod = gin[t] * gout[full ^ t]
-                for jj in range(nm):
-                    v = acc[prev, jj] + qz[low, sidx[jj]]
-                    acc[t, jj] = v
-                    prod *= max(1.0 - v, 0.0)
-                total += coef[t] * prod
-        total = total * common + extra
-        out[l] = math.log(total) + log_pdet_o if total > 0.0 else -np.inf
+                _q_rows(points[l, 0], points[l, 1], seen, zlist, nz, cams, tables, half_d, exact,
+                        base2, qz, buf, ibuf)  # fmt: skip
+            extra = 0.0
+            if tables.opts[1] != 0:  # the call alone costs ~20% of the rectangle's kernel: guard it
+                extra = capsule_overlap(
+                    points[l, 0], points[l, 1], seen, cams, tables, half_d, base2, qz, nz, pb
+                )
+            total = _pattern_total(nz, zlist, base2, qz, g0, g1, sidx, acc, coef, gin, gout,
+                                   lam, cams)  # fmt: skip
+            total = total + extra
+            out[l] = math.log(total) + log_pdet_o if total > 0.0 else -np.inf
 
 
 @njit(cache=True, error_model="numpy")
-def _pattern_adf(nz, nm, zlist, sidx, base2, qz, g0, g1, cams, lam):
-    """Σ_T (-1)^|T| Π_{j∈T} p_j Π_m f_m(T) (eq. 6 without the common factor) when more than
-    NZ_EXACT cameras miss: the unseen cameras one at a time, each occluder touching several of
-    them kept as an independent categorical (which camera's rectangle its centre is in) and
-    updated after each camera by its exact posterior marginal (assumed-density filtering). Exact
-    when at most one occluder touches two or more unseen cameras; O(nz nm) (docs/performance.md)."""
-    total = 1.0
-    for jj in range(nm):
-        f0 = max(1.0 - base2[0, sidx[jj]], 0.0)
-        total *= f0
-        lam[jj] = 1.0 / f0 if f0 > 0.0 else 0.0  # π_m(k) = lam_m q_k^m: the prior is q / f0
-    if total == 0.0:
-        return 0.0
+def _q_rows(x, y, seen, zlist, nz, cams, tables, half_d, exact, base2, qz, buf, ibuf):
+    """One particle's q by rows: Σ over the seen cameras into base2[0], each unseen camera of
+    zlist into qz[j] (the capsule's and `exact`'s path)."""
+    a = base2.shape[1]
+    for m in range(a):
+        base2[0, m] = 0.0
+    for i in range(cams.shape[0]):
+        if not seen[i]:
+            continue
+        rx = x - cams[i, CX]
+        ry = y - cams[i, CY]
+        r = math.hypot(rx, ry)  # no underflow for x within 1e-154 of the camera
+        lo, hi = cams[i, TLO] * r, cams[i, THI] * r
+        if r == 0.0 or lo >= hi:
+            continue  # x at the camera, or the sight line above the people: q = 0
+        if exact:
+            _q_row_exact(rx / r, ry / r, lo, hi, i, tables, half_d, base2, 0, True)
+        else:
+            _q_row_fast(rx / r, ry / r, lo, hi, i, tables, half_d, base2, 0, True, buf, ibuf)
     for j in range(nz):
-        if g0[j] <= 0.0:
-            return 0.0
-        s = g1[j] / g0[j]  # P(no occluder touching only camera j blocks it)
-        prod = 1.0
-        zeros = 0
-        for jj in range(nm):
-            pi = min(lam[jj] * qz[j, sidx[jj]], 1.0)
-            if pi >= 1.0:
-                zeros += 1
-            else:
-                prod *= 1.0 - pi
-        pj = cams[zlist[j], PDET]
-        clear = s * prod if zeros == 0 else 0.0
-        factor = 1.0 - pj * clear
-        total *= g0[j] * factor
-        if factor <= 0.0:
-            return 0.0
-        for jj in range(nm):
-            q = qz[j, sidx[jj]]
-            if q == 0.0:
-                continue
-            pi = min(lam[jj] * q, 1.0)
-            if pi >= 1.0:
-                r = s * prod if zeros == 1 else 0.0
-            else:
-                r = s * prod / (1.0 - pi) if zeros == 0 else 0.0
-            lam[jj] *= (1.0 - pj * r) / factor
-    return total
+        i = zlist[j]
+        rx = x - cams[i, CX]
+        ry = y - cams[i, CY]
+        r = math.hypot(rx, ry)
+        lo, hi = cams[i, TLO] * r, cams[i, THI] * r
+        if r == 0.0 or lo >= hi:
+            for m in range(a):
+                qz[j, m] = 0.0
+            continue
+        if exact:
+            _q_row_exact(rx / r, ry / r, lo, hi, i, tables, half_d, qz, j, False)
+        else:
+            _q_row_fast(rx / r, ry / r, lo, hi, i, tables, half_d, qz, j, False, buf, ibuf)
 
 
 # --- log p(η | x): the two extremes of section 5 (no recursion) -------------------------------

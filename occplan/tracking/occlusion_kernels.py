@@ -172,6 +172,125 @@ def _q_row_rect(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf, clip, ta
         out[o, n_iso + ibuf[j]] += buf[3, j]
 
 
+# --- q_s^m(x) for one camera, all active occluders and a block of particles --------------------
+# The loops turned inside out: occluders outside, the block's particles inside, branch-free and
+# contiguous (SIMD over particles). Each term is computed as in `_q_row_rect` (same expressions)
+# and zeroed where that row's screen drops it or the ray is empty (`ok` false), so every q is bit
+# for bit the row's: the screened terms are exactly 0 with either erf.
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _q_block(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add):
+    """q[m, l] (add: q[m, l] += ...) of camera i for the block's rays l < nb (unit vector ex, ey,
+    blockable span [lo, hi], ok: nonempty) and every active occluder m; the rectangle by the
+    fast erf, or the tail-accurate one when tab.opts[0] (not the capsule: rows only)."""
+    if tab.opts[0] != 0:
+        _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, TAIL_CLIP, True)
+    else:
+        _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, ERF_CLIP, False)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _keep_gen(exl, eyl, lo, hi, ok, dx, dy, w0, w1, vxg, vyg, lj, ln, sd, half_d, c2):
+    """`_q_row_rect`'s screen of a general prior (True: the term may not be 0)."""
+    b = exl * dy - eyl * dx
+    e1 = exl * vxg + eyl * vyg
+    e0 = eyl * vxg - exl * vyg
+    sbb = lj * e0 * e0 + ln * e1 * e1
+    ew = (e0 * w0 + e1 * w1) * sd
+    cw = hi * sbb * sd - ew
+    ew = ew - lo * sbb * sd
+    d = abs(b) - half_d
+    lim = c2 * sbb
+    keep = ok & ((d < 0.0) | (d * d < lim)) & ((ew > 0.0) | (ew * ew < lim))
+    return keep & ((cw > 0.0) | (cw * cw < lim))
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, clip, tail):
+    iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
+    gen_dmx, gen_dmy, gen_w0, gen_w1 = tab.gen_dmx, tab.gen_dmy, tab.gen_w0, tab.gen_w1
+    vx, vy, lmin, lmaj, isd = tab.vx, tab.vy, tab.lmin, tab.lmaj, tab.isd
+    n_iso = iso_k.shape[0]
+    c2 = 2.0 * clip * clip
+    for m in range(n_iso):
+        dx = iso_dmx[i, m]
+        dy = iso_dmy[i, m]
+        k = iso_k[m]
+        cnt = 0
+        for l in range(nb):  # noqa: E741
+            b = ex[l] * dy - ey[l] * dx
+            a = ex[l] * dx + ey[l] * dy
+            al = a - lo[l]
+            ah = hi[l] - a
+            keep = ok[l] & (k * (abs(b) - half_d) < clip) & (k * al > -clip) & (k * ah > -clip)
+            cnt += keep
+        if cnt == 0:  # the whole block screened out: q = 0 (nothing to add)
+            if not add:
+                for l in range(nb):  # noqa: E741
+                    q[m, l] = 0.0
+            continue
+        for l in range(nb):  # noqa: E741
+            b = ex[l] * dy - ey[l] * dx
+            a = ex[l] * dx + ey[l] * dy
+            al = a - lo[l]
+            ah = hi[l] - a
+            keep = ok[l] & (k * (abs(b) - half_d) < clip) & (k * al > -clip) & (k * ah > -clip)
+            if tail:
+                fa = erf_pair_tail(k * (half_d - b), k * (half_d + b))
+                v = 0.25 * fa * erf_pair_tail(k * ah, k * al)
+            else:
+                na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
+                nc, dc = erf_sum_parts(k * ah, k * al)
+                v = 0.25 * (na * nc) / (da * dc)
+            prev = q[m, l] if add else 0.0
+            q[m, l] = prev + (v if keep else 0.0)
+    for g in range(isd.shape[0]):
+        m = n_iso + g
+        dx = gen_dmx[i, g]
+        dy = gen_dmy[i, g]
+        w0 = gen_w0[i, g]
+        w1 = gen_w1[i, g]
+        vxg = vx[g]
+        vyg = vy[g]
+        lj = lmaj[g]
+        ln = lmin[g]
+        sd = isd[g]
+        cnt = 0
+        for l in range(nb):  # noqa: E741
+            cnt += _keep_gen(ex[l], ey[l], lo[l], hi[l], ok[l], dx, dy, w0, w1, vxg, vyg, lj, ln,
+                             sd, half_d, c2)  # fmt: skip
+        if cnt == 0:
+            if not add:
+                for l in range(nb):  # noqa: E741
+                    q[m, l] = 0.0
+            continue
+        for l in range(nb):  # noqa: E741
+            exl = ex[l]
+            eyl = ey[l]
+            b = exl * dy - eyl * dx
+            e1 = exl * vxg + eyl * vyg
+            e0 = eyl * vxg - exl * vyg
+            sbb = lj * e0 * e0 + ln * e1 * e1
+            ew = (e0 * w0 + e1 * w1) * sd
+            cw = hi[l] * sbb * sd - ew
+            ew = ew - lo[l] * sbb * sd
+            d = abs(b) - half_d
+            lim = c2 * sbb
+            keep = ok[l] & ((d < 0.0) | (d * d < lim)) & ((ew > 0.0) | (ew * ew < lim))
+            keep = keep & ((cw > 0.0) | (cw * cw < lim))
+            k = 1.0 / math.sqrt(2.0 * sbb)
+            if tail:
+                fa = erf_pair_tail(k * (half_d - b), k * (half_d + b))
+                v = 0.25 * fa * erf_pair_tail(k * cw, k * ew)
+            else:
+                na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
+                nc, dc = erf_sum_parts(k * cw, k * ew)
+                v = 0.25 * (na * nc) / (da * dc)
+            prev = q[m, l] if add else 0.0
+            q[m, l] = prev + (v if keep else 0.0)
+
+
 @njit(cache=True, error_model="numpy")
 def _q_row_exact(ex, ey, lo, hi, i, tab, half_d, out, o, add):
     """Every term with math.erf, general formula (isotropic priors included)."""

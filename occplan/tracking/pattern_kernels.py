@@ -1,0 +1,272 @@
+"""Eq. 6's sum over the subsets of the cameras that miss (numba, cache=True): Σ_T (-1)^|T|
+Π_{j∈T} p_j p^mv_{O∪T}(x) from the q of eq. 4, for one particle (`_pattern_total`, with
+assumed-density filtering beyond NZ_EXACT missing cameras, `_pattern_adf`) or, SIMD over the
+particles of a block, for a block whose unseen cameras are few (`_pattern_block`: the same
+operations in the same order per particle, so the same bits). `kernels.log_pattern_gaussian`
+composes them with the q rows of `occplan.tracking.occlusion_kernels`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from occplan.tracking.columns import PDET
+
+# Eq. 6's subset sum is exact while at most NZ_EXACT cameras that could see x report a miss (2^8
+# subsets); beyond, assumed-density filtering (`_pattern_adf`). Every paper room has N <= 8.
+NZ_EXACT = 8
+# `_pattern_block` handles blocks with at most NU_BLOCK unseen cameras (2^NU_BLOCK subsets for
+# every particle of the block, masked); with more, the per-particle `_pattern_total`.
+NU_BLOCK = 4
+
+
+class PatternWork(NamedTuple):
+    """Work space of `_pattern_block` for nu unseen cameras, K occluders, B particles."""
+
+    common: np.ndarray
+    nm: np.ndarray
+    prodf: np.ndarray
+    tot: np.ndarray
+    prod: np.ndarray
+    g0: np.ndarray
+    g1: np.ndarray
+    coef: np.ndarray
+    gin: np.ndarray
+    gout: np.ndarray
+    acc: np.ndarray
+    cnt: np.ndarray
+    two: np.ndarray
+
+
+@njit(cache=True)
+def pattern_work(nu, a, nblk):
+    """A `PatternWork` for nu unseen cameras, a occluders and blocks of nblk particles."""
+    ns = 1 << nu
+    return PatternWork(
+        np.empty(nblk),
+        np.empty(nblk, dtype=np.int64),
+        np.empty(nblk),
+        np.empty(nblk),
+        np.empty(nblk),
+        np.empty((max(nu, 1), nblk)),
+        np.empty((max(nu, 1), nblk)),
+        np.empty((ns, nblk)),
+        np.empty((ns, nblk)),
+        np.empty((ns, nblk)),
+        np.empty((ns, a, nblk)),
+        np.empty(nblk, dtype=np.int64),
+        np.empty((a, nblk), dtype=np.bool_),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _pattern_total(nz, zlist, base2, qz, g0, g1, sidx, acc, coef, gin, gout, lam, cams):
+    """Σ_T (-1)^|T| Π_{j∈T} p_j p^mv_{O∪T}(x) of one particle from its q (base2: Σ over O,
+    qz: the unseen cameras zlist[:nz] that could see x).
+
+    Occluders are grouped by the unseen cameras their q touches. Untouched: the same factor
+    for every subset T. Touching one camera j: factor (1 - base) when j is not in T and
+    (1 - base - q_j) when it is, so their product over T is Π_j (g1_j if j in T else g0_j).
+    Only occluders touching two or more unseen cameras need the explicit subset sums
+    acc_T = acc_{T minus its lowest camera} + q_lowest, and only while |Z'| <= NZ_EXACT; beyond,
+    assumed-density filtering (`_pattern_adf`): O(|Z'| K), memory O(2^NZ_EXACT K). With none of
+    those, Σ_T (-1)^|T| Π_{j∈T} p_j Π_j g = Π_j (g0_j - p_j g1_j)."""
+    a = base2.shape[1]
+    nm = 0
+    common = 1.0
+    for j in range(nz):
+        g0[j] = 1.0
+        g1[j] = 1.0
+    for m in range(a):
+        cnt = 0
+        last = 0
+        for j in range(nz):
+            if qz[j, m] != 0.0:
+                cnt += 1
+                last = j
+        f0 = max(1.0 - base2[0, m], 0.0)
+        if cnt == 0:
+            common *= f0
+        elif cnt == 1:
+            g0[last] *= f0
+            g1[last] *= max(1.0 - base2[0, m] - qz[last, m], 0.0)
+        else:
+            sidx[nm] = m
+            nm += 1
+    total = 0.0
+    if common > 0.0 and nm == 0:
+        total = 1.0
+        for j in range(nz):
+            total *= g0[j] - cams[zlist[j], PDET] * g1[j]
+    elif common > 0.0 and nz > NZ_EXACT:
+        total = _pattern_adf(nz, nm, zlist, sidx, base2, qz, g0, g1, cams, lam)
+    elif common > 0.0:
+        coef[0] = 1.0
+        gin[0] = 1.0  # Π_{j∈T} g1_j
+        gout[0] = 1.0  # Π_{j∈T} g0_j
+        total = 1.0
+        for jj in range(nm):
+            v = base2[0, sidx[jj]]
+            acc[0, jj] = v
+            total *= max(1.0 - v, 0.0)
+        full = (1 << nz) - 1
+        for t in range(1, 1 << nz):
+            prev = t & (t - 1)
+            low = 0
+            while not (t >> low) & 1:
+                low += 1
+            coef[t] = -coef[prev] * cams[zlist[low], PDET]
+            gin[t] = gin[prev] * g1[low]
+            gout[t] = gout[prev] * g0[low]
+        total *= gout[full]
+        for t in range(1, 1 << nz):
+            prev = t & (t - 1)
+            low = 0
+            while not (t >> low) & 1:
+                low += 1
+            prod = gin[t] * gout[full ^ t]
+            for jj in range(nm):
+                v = acc[prev, jj] + qz[low, sidx[jj]]
+                acc[t, jj] = v
+                prod *= max(1.0 - v, 0.0)
+            total += coef[t] * prod
+    return total * common
+
+
+@njit(cache=True, error_model="numpy")
+def _pattern_adf(nz, nm, zlist, sidx, base2, qz, g0, g1, cams, lam):
+    """Σ_T (-1)^|T| Π_{j∈T} p_j Π_m f_m(T) (eq. 6 without the common factor) when more than
+    NZ_EXACT cameras miss: the unseen cameras one at a time, each occluder touching several of
+    them kept as an independent categorical (which camera's rectangle its centre is in) and
+    updated after each camera by its exact posterior marginal (assumed-density filtering). Exact
+    when at most one occluder touches two or more unseen cameras; O(nz nm) (docs/performance.md)."""
+    total = 1.0
+    for jj in range(nm):
+        f0 = max(1.0 - base2[0, sidx[jj]], 0.0)
+        total *= f0
+        lam[jj] = 1.0 / f0 if f0 > 0.0 else 0.0  # π_m(k) = lam_m q_k^m: the prior is q / f0
+    if total == 0.0:
+        return 0.0
+    for j in range(nz):
+        if g0[j] <= 0.0:
+            return 0.0
+        s = g1[j] / g0[j]  # P(no occluder touching only camera j blocks it)
+        prod = 1.0
+        zeros = 0
+        for jj in range(nm):
+            pi = min(lam[jj] * qz[j, sidx[jj]], 1.0)
+            if pi >= 1.0:
+                zeros += 1
+            else:
+                prod *= 1.0 - pi
+        pj = cams[zlist[j], PDET]
+        clear = s * prod if zeros == 0 else 0.0
+        factor = 1.0 - pj * clear
+        total *= g0[j] * factor
+        if factor <= 0.0:
+            return 0.0
+        for jj in range(nm):
+            q = qz[j, sidx[jj]]
+            if q == 0.0:
+                continue
+            pi = min(lam[jj] * q, 1.0)
+            if pi >= 1.0:
+                r = s * prod if zeros == 1 else 0.0
+            else:
+                r = s * prod / (1.0 - pi) if zeros == 0 else 0.0
+            lam[jj] *= (1.0 - pj * r) / factor
+    return total
+
+
+@njit(cache=True, error_model="numpy")
+def _pattern_block(nb, nu, zm, pu, qb, qu, w, total):
+    """`_pattern_total` for the nb particles u of a block at once (SIMD over u), its nu <=
+    NU_BLOCK unseen cameras in `pu` (their p_detect), zm[j, u]: camera j could see particle u's x
+    (in Z'), qb (K, B): Σ over the seen cameras of q, qu (nu, K, B): the unseen cameras' q.
+
+    The same products and sums in the same order as `_pattern_total` for each particle: a camera
+    outside Z' and an occluder outside a group multiply by 1.0, a subset T containing a camera
+    outside Z' has coefficient ±0, and both closed forms (no occluder touching two cameras of Z',
+    or the subset sum) are computed and one is selected: the same bits. `w` is work space,
+    `total` (B,) the result."""
+    a = qb.shape[0]
+    ns = 1 << nu
+    full = ns - 1
+    common, nm, prodf, tot, prod = w.common, w.nm, w.prodf, w.tot, w.prod
+    g0, g1, coef, gin, gout, acc, cnt, two = w.g0, w.g1, w.coef, w.gin, w.gout, w.acc, w.cnt, w.two
+    for u in range(nb):
+        common[u] = 1.0
+        nm[u] = 0
+    for j in range(nu):
+        for u in range(nb):
+            g0[j, u] = 1.0
+            g1[j, u] = 1.0
+    # group the occluders by the cameras of Z' their q touches (0, 1, or two and more)
+    for m in range(a):
+        for u in range(nb):
+            cnt[u] = 0
+        for j in range(nu):
+            for u in range(nb):
+                cnt[u] += zm[j, u] & (qu[j, m, u] != 0.0)
+        for u in range(nb):
+            f0 = max(1.0 - qb[m, u], 0.0)
+            common[u] *= f0 if cnt[u] == 0 else 1.0
+            two[m, u] = cnt[u] >= 2
+            nm[u] += cnt[u] >= 2
+        for j in range(nu):
+            for u in range(nb):
+                sel = (cnt[u] == 1) & zm[j, u] & (qu[j, m, u] != 0.0)
+                f0 = max(1.0 - qb[m, u], 0.0)
+                g0[j, u] *= f0 if sel else 1.0
+                g1[j, u] *= max(1.0 - qb[m, u] - qu[j, m, u], 0.0) if sel else 1.0
+    # no occluder touches two cameras of Z': Π_j (g0_j - p_j g1_j)
+    for u in range(nb):
+        prodf[u] = 1.0
+    for j in range(nu):
+        p = pu[j]
+        for u in range(nb):
+            prodf[u] *= (g0[j, u] - p * g1[j, u]) if zm[j, u] else 1.0
+    # the subset sum over T ⊆ Z' (subsets of all nu cameras, those leaving Z' weighted ±0)
+    for u in range(nb):
+        coef[0, u] = 1.0
+        gin[0, u] = 1.0
+        gout[0, u] = 1.0
+        tot[u] = 1.0
+    for m in range(a):
+        for u in range(nb):
+            v = qb[m, u]
+            acc[0, m, u] = v
+            tot[u] *= max(1.0 - v, 0.0) if two[m, u] else 1.0
+    for t in range(1, ns):
+        prev = t & (t - 1)
+        low = 0
+        while not (t >> low) & 1:
+            low += 1
+        p = pu[low]
+        for u in range(nb):
+            coef[t, u] = -coef[prev, u] * (p if zm[low, u] else 0.0)
+            gin[t, u] = gin[prev, u] * g1[low, u]
+            gout[t, u] = gout[prev, u] * g0[low, u]
+    for u in range(nb):
+        tot[u] *= gout[full, u]
+    for t in range(1, ns):
+        prev = t & (t - 1)
+        low = 0
+        while not (t >> low) & 1:
+            low += 1
+        for u in range(nb):
+            prod[u] = gin[t, u] * gout[full ^ t, u]
+        for m in range(a):
+            for u in range(nb):
+                v = acc[prev, m, u] + qu[low, m, u]
+                acc[t, m, u] = v
+                prod[u] *= max(1.0 - v, 0.0) if two[m, u] else 1.0
+        for u in range(nb):
+            tot[u] += coef[t, u] * prod[u]
+    for u in range(nb):
+        c = common[u]
+        r = (prodf[u] if nm[u] == 0 else tot[u]) if c > 0.0 else 0.0
+        total[u] = r * c
