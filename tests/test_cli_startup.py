@@ -31,8 +31,18 @@ HEAVY = (
     "ezdxf",
     "pydantic",
 )
-#: Help reads no room either: nothing numerical at all.
-HELP_ALSO = ("numpy", "shapely", "scipy")
+#: Help reads no room either: nothing numerical at all; nor what typer's help renderer imports but
+#: does not use for rich-markup help without pretty tracebacks (markdown, syntax highlighting).
+HELP_ALSO = (
+    "numpy",
+    "shapely",
+    "scipy",
+    "rich.markdown",
+    "markdown_it",
+    "rich.syntax",
+    "pygments",
+    "rich.traceback",
+)
 COMMANDS = (
     "validate",
     "rooms",
@@ -162,3 +172,21 @@ def test_plain_coercion_gives_typers_values_and_errors(
                     assert got == want, (annotation, vars(info), v)
                     kinds.add(got[0])
     assert kinds == {"value", "BadParameter"}, kinds  # both were compared
+
+
+def test_help_renderer_stand_ins_leave_rich_whole(tmp_path: Path) -> None:
+    """After `occplan --help` (typer's renderer loaded with stand-ins), rich's markdown and
+    traceback modules still import as rich's own, and typer's renderer still makes real ones."""
+    code = """
+from occplan.cli import main
+main(["--help"])
+import rich.markdown, rich.traceback, typer.rich_utils as ru
+assert type(ru.Markdown("**x**")) is rich.markdown.Markdown
+try:
+    1 / 0
+except ZeroDivisionError as exc:
+    assert type(ru.Traceback.from_exception(type(exc), exc, None)) is rich.traceback.Traceback
+print("rich whole")
+"""
+    names, out = _imported("-c", code, tmp_path=tmp_path)
+    assert "rich whole" in out and "markdown_it" in names

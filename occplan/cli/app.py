@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 from typing import Any, get_args, get_origin
 
 import typer
@@ -88,20 +90,75 @@ def plain_parameters(params: list[Any]) -> None:
             param._runtime_param = plain_text(descriptor)
 
 
+class _Markdown:
+    """Stands in for `rich.markdown.Markdown` in typer's help renderer, which imports it (with
+    markdown-it) but uses it only in markdown help (occplan's is rich markup): made on first use."""
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> Any:
+        from rich.markdown import Markdown
+
+        return Markdown(*args, **kwargs)
+
+
+class _Traceback:
+    """Stands in for `rich.traceback.Traceback` in typer's help renderer, which imports it (with
+    pygments and attrs) for pretty tracebacks (occplan turns them off): made on first use."""
+
+    @classmethod
+    def from_exception(cls, *args: Any, **kwargs: Any) -> Any:
+        from rich.traceback import Traceback
+
+        return Traceback.from_exception(*args, **kwargs)
+
+
+def load_help_renderer() -> None:
+    """Import `typer.rich_utils` with `_Markdown` and `_Traceback` in place of the rich modules it
+    does not use for occplan's help: a third of `occplan --help`'s start-up. The stand-ins are in
+    `sys.modules` only while it imports, so any later import of those modules gets rich's own."""
+    if "typer.rich_utils" in sys.modules:
+        return
+    stand_ins = {
+        name: ModuleType(name)
+        for name in ("rich.markdown", "rich.traceback")
+        if name not in sys.modules
+    }
+    if "rich.markdown" in stand_ins:
+        stand_ins["rich.markdown"].Markdown = _Markdown
+    if "rich.traceback" in stand_ins:
+        stand_ins["rich.traceback"].Traceback = _Traceback
+    sys.modules.update(stand_ins)
+    try:
+        import typer.rich_utils  # noqa: F401
+    finally:
+        for name, module in stand_ins.items():
+            if sys.modules.get(name) is module:
+                del sys.modules[name]
+
+
 class PlainCommand(TyperCommand):
-    """typer's command, whose text, path and flag parameters are coerced by `PlainText`."""
+    """typer's command, whose text, path and flag parameters are coerced by `PlainText` and whose
+    help renderer loads without what it does not use (`load_help_renderer`)."""
 
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
         plain_parameters(self.get_params(ctx))
         return super().parse_args(ctx, args)
+
+    def format_help(self, ctx: Any, formatter: Any) -> Any:
+        load_help_renderer()
+        return super().format_help(ctx, formatter)
 
 
 class OccplanGroup(TyperGroup):
-    """typer's group, whose own text, path and flag parameters are coerced by `PlainText`."""
+    """typer's group, whose own text, path and flag parameters are coerced by `PlainText` and whose
+    help renderer loads without what it does not use (`load_help_renderer`)."""
 
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
         plain_parameters(self.get_params(ctx))
         return super().parse_args(ctx, args)
+
+    def format_help(self, ctx: Any, formatter: Any) -> Any:
+        load_help_renderer()
+        return super().format_help(ctx, formatter)
 
 
 class OccplanTyper(typer.Typer):

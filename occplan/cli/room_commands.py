@@ -36,7 +36,8 @@ def validate(
     Exit code 0 when every file is valid, 2 when any is not.
     """
     from occplan.errors import InputError, RoomError
-    from occplan.model.room import load_room, room_summary
+    from occplan.model.room_loader import load_room  # not occplan.model.room: nothing else
+    from occplan.model.room_schema import room_summary
 
     failed = 0
     for path in rooms:
