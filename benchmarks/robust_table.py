@@ -8,7 +8,10 @@ whether each upper bound is at most +5% of none. Perfect-prior runs in the store
     occplan sweep rooms/paper-sim-open.toml -c "n2;n4;n8" -p none,visual-hull $S
     occplan sweep rooms/paper-sim-open.toml -c "n2;n4;n8" -p visual-hull --robust-priors $S
     (the same for rooms/paper-sim.toml)
-    python benchmarks/robust_table.py /tmp/j1/store.sqlite [--steps 2000]
+    python benchmarks/robust_table.py /tmp/j1/store.sqlite [--steps 2000] [--old OLD_STORE]
+
+`--old OLD_STORE`: another store's robust runs (an earlier robust model) beside, as "old robust"
+(its mean and its paired difference to this store's none).
 
 Runs are paired by world seed; where a seed was run under several model versions the newest run is
 used, and the versions are printed.
@@ -67,12 +70,16 @@ def main() -> None:
     ap.add_argument("store")
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--particles", type=int, default=1000)
+    ap.add_argument("--old", help="a store whose robust runs are shown beside as 'old robust'")
     args = ap.parse_args()
     table = _load(args.store, args.steps)
+    old = _load(args.old, args.steps) if args.old else {}
     versions = sorted({v[3] for runs in table.values() for v in runs.values()})
     print(f"store {args.store}: steps {args.steps}, model versions {', '.join(versions)}")
     rows = sorted({k[:3] for k in table if k[3] == "none" and k[4] == args.particles})
     header = "| N | M | runs | none | VH | VH robust | VH - none | <= +5%? | VH robust - none | <= +5%? |"
+    if args.old:
+        header += " old robust - none | <= +5%? |"
     last = None
     for room, n, m in rows:
         if room != last:
@@ -81,11 +88,16 @@ def main() -> None:
         none = table[(room, n, m, "none", args.particles, "")]
         plain = table.get((room, n, m, "visual-hull", args.particles, ""), {})
         robust = table.get((room, n, m, "visual-hull", args.particles, "robust_priors=True"), {})
+        variants = [plain, robust]
+        if args.old:
+            variants.append(
+                old.get((room, n, m, "visual-hull", args.particles, "robust_priors=True"), {})
+            )
         cells = [str(n), str(m)]
         base = _mean(none)
         counts = []
         diffs = []
-        for vh in (plain, robust):
+        for vh in variants:
             seeds = sorted(set(none) & set(vh))
             counts.append(len(seeds))
             if not seeds:
@@ -95,7 +107,7 @@ def main() -> None:
             ok = iv.upper <= 0.05 * _mean({s: none[s] for s in seeds})
             diffs += [_fmt(iv), "yes" if ok else "no"]
         cells += [
-            "/".join(map(str, counts)),
+            "/".join(map(str, counts[:2])),
             f"{base:.3f}",
             f"{_mean(plain):.3f}" if plain else "-",
             f"{_mean(robust):.3f}" if robust else "-",
