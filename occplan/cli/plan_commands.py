@@ -303,6 +303,7 @@ def plan_command(
         )
         try:
             with ex:
+                getattr(ex, "start", lambda: None)()  # workers load while the cameras are placed
                 result = make_plan(
                     room,
                     target_rmse,

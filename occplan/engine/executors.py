@@ -62,6 +62,14 @@ class LocalExecutor:
     def __exit__(self, *_: Any) -> None:
         self.close()
 
+    def start(self) -> None:
+        """Start the worker processes now (no-op with one worker): they load the simulation code
+        while the caller does other work (a plan places its cameras meanwhile)."""
+        if self.workers > 1 and self._pool is None:
+            pool = self._get_pool(None)
+            for _ in range(self.workers):
+                pool.submit(os.getpid)
+
     def _get_pool(self, run_fn: RunFunction | None) -> ProcessPoolExecutor:
         if self._pool is None:
             method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"

@@ -25,7 +25,7 @@ from occplan.engine.store import ResultStore
 from occplan.engine.summary import ConfigSummary, RunRecord, summarize
 from occplan.errors import ParameterError
 from occplan.model.room import Room
-from occplan.prior_spec import PriorSpec
+from occplan.prior_spec import PriorMode, PriorSpec
 from occplan.seeding import run_seed
 
 __all__ = [
@@ -39,6 +39,7 @@ __all__ = [
     "SweepInterrupted",
     "SweepResult",
     "model_version",
+    "run_cost",
     "run_sweep",
     "summarize",
 ]
@@ -150,6 +151,19 @@ class Progress(Protocol):
     def stop(self) -> None: ...
 
 
+#: A step's cost per particle by prior mode, relative to `none` (the README plan's runs on 2 cores:
+#: perfect 1.5x, sensors 3x, visual hull 7x); only the order of runs depends on it.
+_MODE_COST = {PriorMode.NONE: 1.0, PriorMode.PERFECT: 1.5, PriorMode.SIGMA_V: 3.0}
+_HULL_COST = 7.0
+
+
+def run_cost(config: RunConfig) -> float:
+    """A run's expected cost in arbitrary units (steps x particles x its prior mode's weight),
+    used only to start the longest runs first."""
+    weight = _MODE_COST.get(config.prior.mode, _HULL_COST)
+    return float(config.steps) * float(config.particles) * weight
+
+
 def run_sweep(
     room: Room,
     configs: Sweep | Sequence[RunConfig],
@@ -167,8 +181,8 @@ def run_sweep(
     `workers` processes, created and closed here). `run_fn` has the signature of
     `occplan.engine.run.run_once` (the default) and returns a typed result of `result_type` (a
     dataclass with `to_dict`, and `from_dict` that reads the store's rows back; None means
-    `occplan.engine.run.RunResult`). Each result is written to the store (by this process) as soon
-    as it arrives; `progress` (a `Progress`, or None) hears of each. Ctrl-C
+    `occplan.engine.run.RunResult`). The runs start longest first (`run_cost`), so the workers
+    finish together. Each result is written to the store (by this process) as soon as it arrives; `progress` (a `Progress`, or None) hears of each. Ctrl-C
     cancels the pending runs, keeps the finished ones and raises `SweepInterrupted`.
     """
     t0 = time.perf_counter()
@@ -187,7 +201,9 @@ def run_sweep(
     done: dict[str, RunRecord] = {
         k: RunRecord(by_key[k], decode(v), True) for k, v in stored.items()
     }
-    todo = [c for k, c in by_key.items() if k not in stored]
+    # the longest runs first, so no worker is left with one long run at the end (results do not
+    # depend on the order; `records` keep the configs' order)
+    todo = sorted((c for k, c in by_key.items() if k not in stored), key=lambda c: -run_cost(c))
 
     bar = progress or None
     own_executor = executor is None and bool(todo)
