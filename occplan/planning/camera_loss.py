@@ -9,8 +9,10 @@ as the deployment (common random numbers: run r sees the same world) at every cr
   requirement; the others are confirmed by the model's ranking (they hurt less than a loss that was
   simulated and met) and by their static coverage, which is exact.
 - The N-1 table of the recommendation: every loss is simulated when the deployment has at most
-  `ALL_LOSSES_SIMULATED_UP_TO` cameras (N x runs x crowd sizes more runs: at most six times the
-  recommendation's own); beyond that the worst `LOSSES_SIMULATED`, the rest by the ranking.
+  `ALL_LOSSES_SIMULATED_UP_TO` cameras; beyond that the worst `LOSSES_SIMULATED`, the rest by the
+  ranking. A loss in the table gets `min_runs` runs, and two more at a time only while its verdict
+  (meets or misses, by the plan's confidence bounds) is undecided, up to the recommendation's runs:
+  the table's precision is what its verdict needs (at most six times the recommendation's runs).
 """
 
 from __future__ import annotations
@@ -86,9 +88,66 @@ class LossCheck:
             return False
         return j is None or j.simulated_ok(results)
 
-    def _rows(self, c: Configuration, n_simulated: int) -> tuple[CameraLoss, ...]:
+    def _decided(self, results: dict[int, Samples], runs: dict[int, int]) -> bool:
+        """A loss's verdict cannot change with more runs at this confidence: at every crowd size
+        RMSE_tr's one-sided bounds lie on one side of the target (or the deployment's runs are
+        reached), and so do the other required simulated values'."""
+        race, j = self.race, self.race.judge
+        for m, s in results.items():
+            lo, hi = s.bounds(race.confidence)
+            if lo <= race.target < hi and s.runs < runs[m]:
+                return False
+        if j is None or not j.extra:
+            return True
+        return all(j.decided({m: s}, runs[m]) for m, s in results.items())
+
+    def _simulate_until_decided(
+        self, c: Configuration, cameras: Sequence[str]
+    ) -> dict[str, dict[int, Samples]]:
+        """{camera: {crowd size: runs without it}} for the N-1 table: `min_runs` runs first, then
+        two more at a time for the losses still undecided (`_decided`), at most the deployment's
+        runs at each crowd size (common random numbers: run r is the deployment's run r). A loss
+        already simulated on all of the deployment's runs (the `survive_camera_loss` check) is
+        reused as it is."""
+        full = {m: s.runs for m, s in c.refined.items()}
+        res: dict[str, dict[int, Samples]] = {}
+        runs: dict[str, int] = {}
+        for cam in cameras:
+            rest = tuple(i for i in c.mounts if i != cam)
+            keys = [(rest, c.prior.spec, m, k) for m, k in sorted(full.items())]
+            if all(k in self._runs for k in keys):
+                res[cam] = {k[2]: self._runs[k] for k in keys}
+            else:
+                runs[cam] = self.race.effort.min_runs
+        while runs:
+            todo = []
+            for cam, k in runs.items():
+                rest = tuple(i for i in c.mounts if i != cam)
+                for m, cap in sorted(full.items()):
+                    todo.append(
+                        (cam, m, EvalRequest(rest, c.prior.spec, m, *self._effort(min(k, cap))))
+                    )
+            out = self.race.evaluator(self.race.room, [r for _, _, r in todo])
+            for (cam, m, req), s in zip(todo, out, strict=True):
+                res.setdefault(cam, {})[m] = s
+                self._runs[(req.cameras, c.prior.spec, m, req.runs)] = s
+            runs = {
+                cam: k + 2
+                for cam, k in runs.items()
+                if not self._decided(res[cam], full) and k < max(full.values())
+            }
+        return {cam: res[cam] for cam in cameras}
+
+    def _effort(self, runs: int) -> tuple[int, int, int]:
+        f = self.race.effort
+        return (f.particles, f.steps, runs)
+
+    def _rows(
+        self, c: Configuration, n_simulated: int, until_decided: bool = False
+    ) -> tuple[CameraLoss, ...]:
         ranking = list(self.rank(c.mounts))
-        sim = self._simulate(c, [cam for cam, _ in ranking[:n_simulated]])
+        cams = [cam for cam, _ in ranking[:n_simulated]]
+        sim = self._simulate_until_decided(c, cams) if until_decided else self._simulate(c, cams)
         rows = []
         for cam, predicted in ranking:
             rest = tuple(i for i in c.mounts if i != cam)
@@ -116,7 +175,7 @@ class LossCheck:
         if c.n_cameras < 2 or not c.refined:
             return ()
         n = c.n_cameras if c.n_cameras <= ALL_LOSSES_SIMULATED_UP_TO else LOSSES_SIMULATED
-        return self._rows(c, n)
+        return self._rows(c, n, until_decided=True)
 
 
 def _row(
