@@ -6,11 +6,14 @@ side by side in one call. Rows run in turn, round by round, so that they share t
 per row: median wall and CPU (user + sys, from the children's rusage) seconds, and the median ratio of
 its wall time to `python -c pass` in the same round. Bytecode is cached as in an installed package
 (a scratch PYTHONPYCACHEPREFIX); where the environment sets PYTHONDONTWRITEBYTECODE (this one does),
-two more rows run this tree as the environment does, compiling occplan's sources at each start. Beside them, floors that occplan cannot go below:
-what typer imports to print help (typer.rich_utils loads rich.markdown) and what it imports to run a
-command (typer 0.29 coerces every parameter through a pydantic TypeAdapter), plus the room loader's
-numpy and shapely. The last column names the heavy packages each command imported
-(`python -X importtime`).
+two more rows run this tree as the environment does, compiling occplan's sources at each start.
+Beside them, floors: what typer imports to print help (typer.rich_utils loads rich.markdown with
+markdown-it, and rich.traceback with pygments and attrs; occplan loads it with stand-ins for those
+two, `occplan.cli.app.load_help_renderer`), what typer imports to run a
+command with its own coercion (typer 0.29 coerces every parameter through a pydantic TypeAdapter;
+occplan's `PlainText` coerces text, paths and flags without), the room loader's numpy and shapely,
+and what `validate` cannot go below: python, typer, rich's console and numpy + shapely. The last
+column names the heavy packages each command imported (`python -X importtime`).
 
     python benchmarks/bench_cli_startup.py [--rounds 7] [--baseline f38d54f]
 """
@@ -40,6 +43,9 @@ HEAVY = (
     "trimesh",
     "ezdxf",
     "pydantic",
+    "markdown_it",
+    "pygments",
+    "attr",
     "shapely",
     "numpy",
 )
@@ -48,7 +54,7 @@ FLOORS = {
     "floor: typer + its help renderer": "import typer, typer.rich_utils",
     "floor: typer's parameter coercion (pydantic)": "import typer, typer._adapters",
     "floor: numpy + shapely (the room loader's)": "import numpy, shapely",
-    "floor: typer's coercion + numpy + shapely": "import typer, typer._adapters, numpy, shapely",
+    "floor: typer + rich console + numpy + shapely": "import typer, rich.console, numpy, shapely",
 }
 
 
