@@ -10,9 +10,9 @@ as the deployment (common random numbers: run r sees the same world) at every cr
   simulated and met) and by their static coverage, which is exact.
 - The N-1 table of the recommendation: every loss is simulated when the deployment has at most
   `ALL_LOSSES_SIMULATED_UP_TO` cameras; beyond that the worst `LOSSES_SIMULATED`, the rest by the
-  ranking. A loss in the table gets `min_runs` runs, and two more at a time only while its verdict
-  (meets or misses, by the plan's confidence bounds) is undecided, up to the recommendation's runs:
-  the table's precision is what its verdict needs (at most six times the recommendation's runs).
+  ranking. A loss in the table gets `min_runs` runs, and two more at a time only while its mean
+  is at or below the target and its verdict (meets or misses, by the plan's confidence bounds) is
+  undecided, up to the recommendation's runs: the table's precision is what its verdict needs.
 """
 
 from __future__ import annotations
@@ -89,10 +89,14 @@ class LossCheck:
         return j is None or j.simulated_ok(results)
 
     def _decided(self, results: dict[int, Samples], runs: dict[int, int]) -> bool:
-        """A loss's verdict cannot change with more runs at this confidence: at every crowd size
+        """No more runs for this loss in the N-1 table: its mean RMSE_tr is above the target at
+        some crowd size (it is not shown to meet, and more runs would have to pull the mean below
+        the target by more than the bound's margin to change that), or at every crowd size
         RMSE_tr's one-sided bounds lie on one side of the target (or the deployment's runs are
         reached), and so do the other required simulated values'."""
         race, j = self.race, self.race.judge
+        if any(s.mean > race.target for s in results.values()):
+            return True
         for m, s in results.items():
             lo, hi = s.bounds(race.confidence)
             if lo <= race.target < hi and s.runs < runs[m]:
