@@ -59,3 +59,9 @@ def test_block_path_bit_for_bit_the_rows_with_partial_visibility(n_cams, n_seen)
         )  # fmt: skip
         assert np.isfinite(new).sum() > len(pts) // 2
         assert np.array_equal(new, old)
+
+
+def test_the_cases_cover_both_forms_of_eq6():
+    """The block form (at most NU_BLOCK unseen cameras) and the per-particle one (more) both run."""
+    unseen = [n - s for n, s in [(4, 0), (4, 2), (5, 1), (6, 0), (7, 2)]]
+    assert min(unseen) <= NU_BLOCK < max(unseen)

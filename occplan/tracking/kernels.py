@@ -239,12 +239,20 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     zm = np.zeros((max(nu, 1), nblk), dtype=np.bool_)
     pu = np.zeros(max(nu, 1))
     tblk = np.zeros(nblk)
+    pok = np.zeros(nblk, dtype=np.bool_)
+    live = np.zeros((max(nu, 1), a), dtype=np.bool_)  # unseen camera j's q of m not all 0
+    live_o = np.zeros(a, dtype=np.bool_)
     for i in range(n):
         if not seen[i]:
             pu[slot[i]] = cams[i, PDET]
     for l0 in range(0, n_p, nblk):
         nb = min(nblk, n_p - l0)
         if blocked:
+            for u in range(nb):  # the particles consistent with O: the others need no q
+                pok[u] = True
+                for i in range(n):
+                    if seen[i] and not visible[l0 + u, i]:
+                        pok[u] = False
             for i in range(n):
                 for u in range(nb):
                     rx = points[l0 + u, 0] - cams[i, CX]
@@ -252,7 +260,8 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                     r = math.hypot(rx, ry)  # no underflow for x within 1e-154 of the camera
                     lo, hi = cams[i, TLO] * r, cams[i, THI] * r
                     good = not (r == 0.0 or lo >= hi)  # else: at the camera, or above people
-                    rok[i, u] = good
+                    want = pok[u] and (seen[i] or visible[l0 + u, i])
+                    rok[i, u] = good and want
                     rex[i, u] = rx / r if good else 0.0
                     rey[i, u] = ry / r if good else 0.0
                     rlo[i, u] = lo
@@ -262,20 +271,16 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                     qb[m, u] = 0.0
             for i in range(n):
                 if seen[i]:
-                    _q_block(
-                        rex[i], rey[i], rlo[i], rhi[i], rok[i], nb, i, tables, half_d, qb, True
-                    )
+                    q, add, lv = qb, True, live_o
                 else:
-                    q = qu[slot[i]]
-                    _q_block(
-                        rex[i], rey[i], rlo[i], rhi[i], rok[i], nb, i, tables, half_d, q, False
-                    )
+                    q, add, lv = qu[slot[i]], False, live[slot[i]]
+                _q_block(rex[i], rey[i], rlo[i], rhi[i], rok[i], nb, i, tables, half_d, q, add, lv)
             if by_block:
                 for i in range(n):
                     if not seen[i]:
                         for u in range(nb):
                             zm[slot[i], u] = visible[l0 + u, i]
-                _pattern_block(nb, nu, zm, pu, qb, qu, work, tblk)
+                _pattern_block(nb, nu, zm, pu, qb, qu, live, work, tblk)
         for u in range(nb):
             l = l0 + u  # noqa: E741
             ok = True

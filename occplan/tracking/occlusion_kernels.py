@@ -180,14 +180,15 @@ def _q_row_rect(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf, clip, ta
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _q_block(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add):
+def _q_block(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live):
     """q[m, l] (add: q[m, l] += ...) of camera i for the block's rays l < nb (unit vector ex, ey,
-    blockable span [lo, hi], ok: nonempty) and every active occluder m; the rectangle by the
-    fast erf, or the tail-accurate one when tab.opts[0] (not the capsule: rows only)."""
+    blockable span [lo, hi], ok: nonempty and wanted) and every active occluder m; the rectangle
+    by the fast erf, or the tail-accurate one when tab.opts[0] (not the capsule: rows only).
+    live[m]: False when the screen dropped the whole block for m (its q are all 0)."""
     if tab.opts[0] != 0:
-        _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, TAIL_CLIP, True)
+        _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, TAIL_CLIP, True)
     else:
-        _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, ERF_CLIP, False)
+        _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, ERF_CLIP, False)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -207,7 +208,7 @@ def _keep_gen(exl, eyl, lo, hi, ok, dx, dy, w0, w1, vxg, vyg, lj, ln, sd, half_d
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, clip, tail):
+def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, clip, tail):
     iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
     gen_dmx, gen_dmy, gen_w0, gen_w1 = tab.gen_dmx, tab.gen_dmy, tab.gen_w0, tab.gen_w1
     vx, vy, lmin, lmaj, isd = tab.vx, tab.vy, tab.lmin, tab.lmaj, tab.isd
@@ -225,6 +226,7 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, clip, tail):
             ah = hi[l] - a
             keep = ok[l] & (k * (abs(b) - half_d) < clip) & (k * al > -clip) & (k * ah > -clip)
             cnt += keep
+        live[m] = cnt > 0
         if cnt == 0:  # the whole block screened out: q = 0 (nothing to add)
             if not add:
                 for l in range(nb):  # noqa: E741
@@ -260,6 +262,7 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, clip, tail):
         for l in range(nb):  # noqa: E741
             cnt += _keep_gen(ex[l], ey[l], lo[l], hi[l], ok[l], dx, dy, w0, w1, vxg, vyg, lj, ln,
                              sd, half_d, c2)  # fmt: skip
+        live[m] = cnt > 0
         if cnt == 0:
             if not add:
                 for l in range(nb):  # noqa: E741

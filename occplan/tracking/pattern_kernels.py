@@ -39,6 +39,8 @@ class PatternWork(NamedTuple):
     acc: np.ndarray
     cnt: np.ndarray
     two: np.ndarray
+    c1: np.ndarray
+    c2: np.ndarray
 
 
 @njit(cache=True)
@@ -59,6 +61,8 @@ def pattern_work(nu, a, nblk):
         np.empty((ns, a, nblk)),
         np.empty(nblk, dtype=np.int64),
         np.empty((a, nblk), dtype=np.bool_),
+        np.empty(a, dtype=np.int64),
+        np.empty(a, dtype=np.int64),
     )
 
 
@@ -182,21 +186,36 @@ def _pattern_adf(nz, nm, zlist, sidx, base2, qz, g0, g1, cams, lam):
 
 
 @njit(cache=True, error_model="numpy")
-def _pattern_block(nb, nu, zm, pu, qb, qu, w, total):
+def _pattern_block(nb, nu, zm, pu, qb, qu, live, w, total):
     """`_pattern_total` for the nb particles u of a block at once (SIMD over u), its nu <=
     NU_BLOCK unseen cameras in `pu` (their p_detect), zm[j, u]: camera j could see particle u's x
-    (in Z'), qb (K, B): Σ over the seen cameras of q, qu (nu, K, B): the unseen cameras' q.
+    (in Z'), qb (K, B): Σ over the seen cameras of q, qu (nu, K, B): the unseen cameras' q,
+    live (nu, K): False where camera j's q of occluder m is 0 for the whole block.
 
     The same products and sums in the same order as `_pattern_total` for each particle: a camera
-    outside Z' and an occluder outside a group multiply by 1.0, a subset T containing a camera
-    outside Z' has coefficient ±0, and both closed forms (no occluder touching two cameras of Z',
-    or the subset sum) are computed and one is selected: the same bits. `w` is work space,
-    `total` (B,) the result."""
+    outside Z' and an occluder outside a group multiply by 1.0 (or are skipped: x * 1.0 = x), a
+    subset T containing a camera outside Z' has coefficient ±0, and both closed forms (no
+    occluder touching two cameras of Z', or the subset sum) are computed and one is selected:
+    the same bits. `w` is work space, `total` (B,) the result."""
     a = qb.shape[0]
     ns = 1 << nu
     full = ns - 1
     common, nm, prodf, tot, prod = w.common, w.nm, w.prodf, w.tot, w.prod
     g0, g1, coef, gin, gout, acc, cnt, two = w.g0, w.g1, w.coef, w.gin, w.gout, w.acc, w.cnt, w.two
+    c1, c2 = w.c1, w.c2
+    # the occluders whose q is not 0 for some (two) unseen camera(s) somewhere in the block
+    n1 = 0
+    n2 = 0
+    for m in range(a):
+        k = 0
+        for j in range(nu):
+            k += live[j, m]
+        if k >= 1:
+            c1[n1] = m
+            n1 += 1
+        if k >= 2:
+            c2[n2] = m
+            n2 += 1
     for u in range(nb):
         common[u] = 1.0
         nm[u] = 0
@@ -205,67 +224,86 @@ def _pattern_block(nb, nu, zm, pu, qb, qu, w, total):
             g0[j, u] = 1.0
             g1[j, u] = 1.0
     # group the occluders by the cameras of Z' their q touches (0, 1, or two and more)
+    i1 = 0
+    i2 = 0
     for m in range(a):
+        if i1 < n1 and c1[i1] == m:
+            i1 += 1
+        else:  # touches no camera of Z' for any particle of the block
+            for u in range(nb):
+                common[u] *= max(1.0 - qb[m, u], 0.0)
+            continue
         for u in range(nb):
             cnt[u] = 0
         for j in range(nu):
-            for u in range(nb):
-                cnt[u] += zm[j, u] & (qu[j, m, u] != 0.0)
+            if live[j, m]:
+                for u in range(nb):
+                    cnt[u] += zm[j, u] & (qu[j, m, u] != 0.0)
         for u in range(nb):
             f0 = max(1.0 - qb[m, u], 0.0)
             common[u] *= f0 if cnt[u] == 0 else 1.0
-            two[m, u] = cnt[u] >= 2
-            nm[u] += cnt[u] >= 2
-        for j in range(nu):
+        if i2 < n2 and c2[i2] == m:
             for u in range(nb):
-                sel = (cnt[u] == 1) & zm[j, u] & (qu[j, m, u] != 0.0)
-                f0 = max(1.0 - qb[m, u], 0.0)
-                g0[j, u] *= f0 if sel else 1.0
-                g1[j, u] *= max(1.0 - qb[m, u] - qu[j, m, u], 0.0) if sel else 1.0
+                two[i2, u] = cnt[u] >= 2
+                nm[u] += cnt[u] >= 2
+            i2 += 1
+        for j in range(nu):
+            if live[j, m]:
+                for u in range(nb):
+                    sel = (cnt[u] == 1) & zm[j, u] & (qu[j, m, u] != 0.0)
+                    f0 = max(1.0 - qb[m, u], 0.0)
+                    g0[j, u] *= f0 if sel else 1.0
+                    g1[j, u] *= max(1.0 - qb[m, u] - qu[j, m, u], 0.0) if sel else 1.0
     # no occluder touches two cameras of Z': Π_j (g0_j - p_j g1_j)
+    any_two = False
     for u in range(nb):
         prodf[u] = 1.0
+        any_two = any_two or nm[u] > 0
     for j in range(nu):
         p = pu[j]
         for u in range(nb):
             prodf[u] *= (g0[j, u] - p * g1[j, u]) if zm[j, u] else 1.0
-    # the subset sum over T ⊆ Z' (subsets of all nu cameras, those leaving Z' weighted ±0)
-    for u in range(nb):
-        coef[0, u] = 1.0
-        gin[0, u] = 1.0
-        gout[0, u] = 1.0
-        tot[u] = 1.0
-    for m in range(a):
+    if any_two:
+        # the subset sum over T ⊆ Z' (subsets of all nu cameras, those leaving Z' weighted ±0),
+        # over the occluders of c2 only (any other has factor 1.0 for every particle)
         for u in range(nb):
-            v = qb[m, u]
-            acc[0, m, u] = v
-            tot[u] *= max(1.0 - v, 0.0) if two[m, u] else 1.0
-    for t in range(1, ns):
-        prev = t & (t - 1)
-        low = 0
-        while not (t >> low) & 1:
-            low += 1
-        p = pu[low]
-        for u in range(nb):
-            coef[t, u] = -coef[prev, u] * (p if zm[low, u] else 0.0)
-            gin[t, u] = gin[prev, u] * g1[low, u]
-            gout[t, u] = gout[prev, u] * g0[low, u]
-    for u in range(nb):
-        tot[u] *= gout[full, u]
-    for t in range(1, ns):
-        prev = t & (t - 1)
-        low = 0
-        while not (t >> low) & 1:
-            low += 1
-        for u in range(nb):
-            prod[u] = gin[t, u] * gout[full ^ t, u]
-        for m in range(a):
+            coef[0, u] = 1.0
+            gin[0, u] = 1.0
+            gout[0, u] = 1.0
+            tot[u] = 1.0
+        for c in range(n2):
+            m = c2[c]
             for u in range(nb):
-                v = acc[prev, m, u] + qu[low, m, u]
-                acc[t, m, u] = v
-                prod[u] *= max(1.0 - v, 0.0) if two[m, u] else 1.0
+                v = qb[m, u]
+                acc[0, c, u] = v
+                tot[u] *= max(1.0 - v, 0.0) if two[c, u] else 1.0
+        for t in range(1, ns):
+            prev = t & (t - 1)
+            low = 0
+            while not (t >> low) & 1:
+                low += 1
+            p = pu[low]
+            for u in range(nb):
+                coef[t, u] = -coef[prev, u] * (p if zm[low, u] else 0.0)
+                gin[t, u] = gin[prev, u] * g1[low, u]
+                gout[t, u] = gout[prev, u] * g0[low, u]
         for u in range(nb):
-            tot[u] += coef[t, u] * prod[u]
+            tot[u] *= gout[full, u]
+        for t in range(1, ns):
+            prev = t & (t - 1)
+            low = 0
+            while not (t >> low) & 1:
+                low += 1
+            for u in range(nb):
+                prod[u] = gin[t, u] * gout[full ^ t, u]
+            for c in range(n2):
+                m = c2[c]
+                for u in range(nb):
+                    v = acc[prev, c, u] + qu[low, m, u]
+                    acc[t, c, u] = v
+                    prod[u] *= max(1.0 - v, 0.0) if two[c, u] else 1.0
+            for u in range(nb):
+                tot[u] += coef[t, u] * prod[u]
     for u in range(nb):
         c = common[u]
         r = (prodf[u] if nm[u] == 0 else tot[u]) if c > 0.0 else 0.0
