@@ -56,11 +56,11 @@ from occplan.tracking.likelihood import (
 from occplan.tracking.perfect_kernels import soften
 from occplan.tracking.proposal import (
     RandomWaypointProposal,
-    first_stage,
+    first_stage_weights,
     shadow_propagate,
     shadow_targets,
 )
-from occplan.tracking.resampling import get_resampler, normalised, shift_by_max
+from occplan.tracking.resampling import get_resampler, shift_by_max
 from occplan.tracking.robust import PriorReliability, RobustOccluders
 
 __all__ = ["Tracker", "TrackerSettings", "TrackResult", "track"]
@@ -341,9 +341,9 @@ class Tracker:
         ll_kappa = self.log_likelihood(kappa, z, occlusion)
         if isinstance(occlusion, RobustOccluders):
             self.reliability.update(self.logw, ll_kappa, occlusion, self.like.cams)
-        first, ll_k, fell_back = first_stage(self.logw, ll_kappa)
+        weights, ll_k, fell_back = first_stage_weights(self.logw, ll_kappa)
         self.sir_fallbacks += fell_back
-        parents = self.resample(normalised(first), self.rng)
+        parents = self.resample(weights, self.rng)
         corr = self.propagate_shadow(parents, z, occlusion)
         ll = self.log_likelihood(self.x, z, occlusion)
         logw = np.empty(len(ll))

@@ -33,11 +33,13 @@ from occplan.model.motion_kernels import (
     propagate_boxed,
     propagate_particles,
 )
+from occplan.tracking.resampling import normalised
 
 __all__ = [
     "TARGET_TRIES",
     "RandomWaypointProposal",
     "first_stage",
+    "first_stage_weights",
     "shadow_propagate",
     "shadow_targets",
 ]
@@ -101,6 +103,38 @@ def first_stage(logw: np.ndarray, ll_kappa: np.ndarray) -> tuple[np.ndarray, np.
     if not np.isfinite(np.max(first)):
         return logw, np.zeros_like(ll_kappa), True
     return first, ll_kappa, False
+
+
+def first_stage_weights(
+    logw: np.ndarray, ll_kappa: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """`first_stage` with its log-weights turned into weights (`resampling.normalised`): the
+    sum and the shift by the max in one compiled pass (exact, so the same numbers), then numpy's
+    exp and sum. Returns (weights, κ log-likelihoods, fell back)."""
+    w = np.empty(len(ll_kappa))
+    top = _sum_shifted(logw, ll_kappa, w)
+    if not np.isfinite(top):
+        return normalised(logw), np.zeros_like(ll_kappa), True
+    np.exp(w, out=w)
+    w /= w.sum()
+    return w, ll_kappa, False
+
+
+@njit(cache=True)
+def _sum_shifted(a, b, out):
+    """out = (a + b) - max(a + b) when that max is finite; returns the max (NaN if any is NaN)."""
+    top = -np.inf
+    for k in range(a.shape[0]):
+        v = a[k] + b[k]
+        out[k] = v
+        if v > top:
+            top = v
+        elif v != v and top == top:
+            top = v
+    if np.isfinite(top):
+        for k in range(a.shape[0]):
+            out[k] -= top
+    return top
 
 
 def shadow_targets(

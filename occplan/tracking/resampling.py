@@ -79,16 +79,33 @@ def _cumsum_normalised(w, c):
     return True
 
 
-def _cumulative(weights: np.ndarray) -> np.ndarray:
-    w = np.asarray(weights, dtype=float)
+def _checked(weights: np.ndarray) -> np.ndarray:
+    w = weights
+    if not (isinstance(w, np.ndarray) and w.dtype == np.float64 and w.flags.c_contiguous):
+        w = np.ascontiguousarray(w, dtype=np.float64)
     if w.ndim != 1 or len(w) == 0:
         raise ParameterError("weights", "must be a non-empty 1-D array")
-    if not w.flags.c_contiguous:
-        w = np.ascontiguousarray(w)
+    return w
+
+
+_BAD_WEIGHTS = "must be finite, non-negative and not all zero"
+
+
+def _cumulative(weights: np.ndarray) -> np.ndarray:
+    w = _checked(weights)
     c = np.empty(len(w))
     if not _cumsum_normalised(w, c):
-        raise ParameterError("weights", "must be finite, non-negative and not all zero")
+        raise ParameterError("weights", _BAD_WEIGHTS)
     return c
+
+
+@njit(cache=True)
+def _systematic(w, c, u0, out):
+    """`_cumsum_normalised` into c, then `_systematic_pick` (one compiled call); False: bad w."""
+    if not _cumsum_normalised(w, c):
+        return False
+    _systematic_pick(c, u0, out)
+    return True
 
 
 @njit(cache=True)
@@ -111,10 +128,10 @@ def _pick(c: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 def systematic(weights: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
     """One uniform offset, n evenly spaced points: each particle gets floor(nw) or ceil(nw) copies."""
-    c = _cumulative(weights)
-    n = len(c) if n is None else int(n)
-    out = np.empty(n, dtype=np.intp)
-    _systematic_pick(c, rng.random(), out)
+    w = _checked(weights)
+    out = np.empty(len(w) if n is None else int(n), dtype=np.intp)
+    if not _systematic(w, np.empty(len(w)), rng.random(), out):
+        raise ParameterError("weights", _BAD_WEIGHTS)
     return out
 
 
