@@ -7,7 +7,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Any, get_args, get_origin
+from typing import Any, cast, get_args, get_origin
 
 import typer
 from rich.console import Console
@@ -16,11 +16,13 @@ from typer.core import TyperCommand, TyperGroup
 try:  # typer >= 0.29 coerces every parameter through a pydantic TypeAdapter, built lazily
     from typer._coercion import RuntimeParam, TypeDescriptor, build_runtime_param
     from typer._param_types import coerce_cli_path
+
+    TYPER_COERCION = True
 except ImportError:  # another typer: its own coercion, untouched
-    RuntimeParam = None
+    TYPER_COERCION = False
 
 
-if RuntimeParam is not None:
+if TYPER_COERCION:
 
     @dataclass(frozen=True)
     class PlainText(RuntimeParam):
@@ -65,7 +67,8 @@ if RuntimeParam is not None:
             info = self.parameter_info
             if isinstance(v, Path):
                 return coerce_cli_path(v, info, path_type=Path, param=param, ctx=ctx)
-            return Path(coerce_cli_path(v, info, path_type=None, param=param, ctx=ctx))
+            text = coerce_cli_path(v, info, path_type=None, param=param, ctx=ctx)
+            return Path(cast(str, text))  # a str in, a str out (path_type None)
 
     def plain_text(descriptor: TypeDescriptor) -> PlainText | None:
         """`PlainText` for a parameter annotated `str`, `Path`, `bool` or a list of one that
@@ -82,7 +85,7 @@ if RuntimeParam is not None:
 
 def plain_parameters(params: list[Any]) -> None:
     """Give typer parameters `PlainText` coercion where it applies (before they are parsed)."""
-    if RuntimeParam is None:
+    if not TYPER_COERCION:
         return
     for param in params:
         descriptor = getattr(param, "type_descriptor", None)
@@ -117,15 +120,14 @@ def load_help_renderer() -> None:
     `sys.modules` only while it imports, so any later import of those modules gets rich's own."""
     if "typer.rich_utils" in sys.modules:
         return
-    stand_ins = {
-        name: ModuleType(name)
-        for name in ("rich.markdown", "rich.traceback")
-        if name not in sys.modules
-    }
-    if "rich.markdown" in stand_ins:
-        stand_ins["rich.markdown"].Markdown = _Markdown
-    if "rich.traceback" in stand_ins:
-        stand_ins["rich.traceback"].Traceback = _Traceback
+    stand_ins = {}
+    for name, attribute, stand_in in (
+        ("rich.markdown", "Markdown", _Markdown),
+        ("rich.traceback", "Traceback", _Traceback),
+    ):
+        if name not in sys.modules:
+            stand_ins[name] = ModuleType(name)
+            stand_ins[name].__dict__[attribute] = stand_in
     sys.modules.update(stand_ins)
     try:
         import typer.rich_utils  # noqa: F401
