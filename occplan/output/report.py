@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from occplan.model.options import deployment_room, deployment_toml
 from occplan.model.room import Room
@@ -85,6 +86,34 @@ def deployment_of(plan: Plan) -> Room:
     return replace(room, requirements=plan.requirements)
 
 
+def _start_pdf(plan: Plan, out: Path, wording: Wording) -> Any:
+    """A forked process writing report.pdf (it shares the plan, nothing is pickled), or None on
+    one core or where fork is missing; `write_report` writes the PDF itself if the child fails."""
+    import multiprocessing as mp
+    import os
+
+    if "fork" not in mp.get_all_start_methods() or len(os.sched_getaffinity(0)) < 2:
+        return None
+    child = mp.get_context("fork").Process(
+        target=_write_pdf_quietly, args=(plan, out, wording), daemon=True
+    )
+    child.start()
+    return child
+
+
+def _write_pdf_quietly(plan: Plan, out: Path, wording: Wording) -> None:
+    """The forked child's work: report.pdf, or exit code 1 (the parent then writes it itself and
+    raises whatever it raises there)."""
+    import os
+
+    from occplan.output.pdf_report import write_pdf
+
+    try:
+        write_pdf(plan, out, wording=wording)
+    except BaseException:
+        os._exit(1)
+
+
 def write_report(
     plan: Plan, out_dir: str | Path, wording: Wording = API_WORDING
 ) -> dict[str, Path]:
@@ -99,6 +128,7 @@ def write_report(
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    pdf_child = _start_pdf(plan, out, wording)  # the PDF beside the rest, on another core
     figs = save_figures(plan, out / "figures")
     items = blocks(plan, wording)
     files: dict[str, Path] = {}
@@ -114,7 +144,11 @@ def write_report(
     text = json.dumps(_json_clean(report_dict(plan, wording)), indent=2)
     files["report.json"].write_text(text, encoding="utf-8")
     files["placement.csv"] = write_placement_csv(plan, out / "placement.csv")
-    files["report.pdf"] = write_pdf(plan, out, wording=wording)
+    if pdf_child is not None:
+        pdf_child.join()
+    if pdf_child is None or pdf_child.exitcode != 0:  # one core, no fork, or it failed: here
+        write_pdf(plan, out, wording=wording)
+    files["report.pdf"] = out / "report.pdf"
     if plan.chosen is not None:
         deployment = deployment_of(plan)
         files[DEPLOYMENT_FILE] = out / DEPLOYMENT_FILE
