@@ -6,7 +6,6 @@ crowd, target motion and costs, as immutable dataclasses holding shapely geometr
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from dataclasses import dataclass, field, fields, replace
@@ -234,6 +233,8 @@ class Room:
     @cached_property
     def content_hash(self) -> str:
         """SHA-256 of everything that determines a simulation in this room (not its name or file path)."""
+        import hashlib  # here: its OpenSSL start is 3 ms of `occplan validate`, which needs no hash
+
         return hashlib.sha256(
             json.dumps(self.to_dict(include_meta=False), sort_keys=True).encode()
         ).hexdigest()
