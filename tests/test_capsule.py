@@ -4,13 +4,17 @@ within D/2 of the blockable part of the sight line) against an independent Monte
 assumption (d) for priors within D/2 of x (every camera's capsule contains that disc)."""
 
 import itertools
+import math
 
 import numpy as np
 import pytest
+from scipy import integrate
+from scipy.special import ndtr
 
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras
 from occplan.model.room import Mount, load_room
+from occplan.tracking.capsule_kernels import Z_SCREEN
 from occplan.tracking.filter import TrackerSettings
 from occplan.tracking.likelihood import (
     Likelihood,
@@ -179,3 +183,64 @@ def test_assumption_d_priors_within_d_over_2_of_x():
         x[None], cams, mu, covs, D, erf="tail", occlusion_region="capsule"
     )[0]
     assert abs(clear - mc[(True, True, True)]) <= 0.01
+
+
+def _half_disc_oracle(mu, cov):
+    """Mass of the half-disc {a >= 0, a² + b² <= (D/2)²} under N(mu, cov), (a, b) coordinates:
+    b outside by adaptive quadrature, a inside in closed form (the kernel integrates the other
+    way round, a outside by a fixed rule)."""
+    r = D / 2
+    saa, sab, sbb = cov[0, 0], cov[0, 1], cov[1, 1]
+    sa = math.sqrt(saa - sab * sab / sbb)
+
+    def f(b):
+        ma = mu[0] + sab / sbb * (b - mu[1])
+        w = math.sqrt(max(r * r - b * b, 0.0))
+        pb = math.exp(-0.5 * (b - mu[1]) ** 2 / sbb) / math.sqrt(2 * math.pi * sbb)
+        return pb * (ndtr((w - ma) / sa) - ndtr(-ma / sa))
+
+    pts = [mu[1]] if abs(mu[1]) < r else None
+    return integrate.quad(f, -r, r, points=pts, limit=400, epsabs=1e-13, epsrel=1e-10)[0]
+
+
+def _half_disc_cases():
+    """Priors near x from 0.03 D/2 to 4 D/2 (narrow: the across factor a steep step in a; wide:
+    the fast erf's 5-node rule), elongated and tilted, plus isotropic ones just inside and just
+    outside the fast screen (mean at D/2 + Z_SCREEN σ from x)."""
+    r = D / 2
+    rng = np.random.default_rng(3)
+    out = []
+    for _ in range(80):
+        smaj = r * np.exp(rng.uniform(np.log(0.03), np.log(4.0)))
+        smin = smaj * (rng.uniform(0.3, 1.0) if rng.random() < 0.5 else 1.0)
+        th = rng.uniform(0.0, np.pi)
+        off = rng.uniform(-1.0, 1.0, 2) * (r + 2.5 * smaj)
+        off[0] = abs(off[0])
+        out.append((off, _cov(smaj, smin, th)))
+    for s in (0.5, 3.35, 6.0):
+        for f in (0.97, 1.03):
+            for ang in (0.0, 1.0):
+                d = (r + f * Z_SCREEN * s) * np.array([np.cos(ang), np.sin(ang)])
+                out.append((d, np.eye(2) * s * s))
+    return out
+
+
+@pytest.mark.parametrize("erf", ["fast", "tail"])
+def test_half_disc_at_x_matches_an_independent_quadrature(erf):
+    """The capsule's half-disc beyond x (q_capsule - q_rectangle with the camera far away) within
+    1e-3 of the oracle, narrow priors included (the old ±8.5 σ window with 12 nodes was up to 0.2
+    off), and within 3e-5 where the fast screen drops it (its bound: 1e-5 per half-disc)."""
+    cams = _cameras([((0.0, 0.0), 0.0)])
+    x = np.array([40.0, 0.0])  # the sight line along +x: the half-disc at x faces +x
+    worst = 0.0
+    for off, cov in _half_disc_cases():
+        mu = (x + off)[None]
+        caps = occlusion_probability(
+            x[None], cams, mu, cov[None], D, erf=erf, occlusion_region="capsule"
+        )[0, 0, 0]
+        rect = occlusion_probability(x[None], cams, mu, cov[None], D, erf=erf)[0, 0, 0]
+        want = _half_disc_oracle(off, cov)
+        worst = max(worst, abs(caps - rect - want))
+        if want < 1e-4:
+            assert abs(caps - rect - want) <= 3e-5, (off, cov, caps - rect, want)
+    assert worst <= 1e-3, worst

@@ -22,6 +22,9 @@ def test_erf_pair_is_accurate_relative_to_its_value():
     rng = np.random.default_rng(1)
     x = rng.uniform(-7, 7, 4000)
     y = np.concatenate([rng.uniform(-7, 7, 3000), -x[3000:] + rng.uniform(0.01, 0.1, 1000)])
+    small = rng.uniform(-0.5, 0.5, 1000)  # both arguments small: erfc differences near 1
+    x = np.concatenate([x, small])
+    y = np.concatenate([y, -small + rng.uniform(0.01, 0.5, 1000)])
     flip = x + y < 0
     x[flip], y[flip] = -x[flip], -y[flip]
     keep = x + y >= 0.01

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from occplan.tracking.columns import CX, CY
-from occplan.tracking.erf import FASTMATH, erf_pair_tail, exp_neg
+from occplan.tracking.erf import FASTMATH, erf_pair_tail, erf_sum_parts, exp_neg
 
 # --- The capsule (issue 16): the half-discs at the ends, and assumption (d) ---------------------
 # The world blocks a sight line when an occluder's centre is within D/2 of its blockable part
@@ -22,26 +22,41 @@ from occplan.tracking.erf import FASTMATH, erf_pair_tail, exp_neg
 #     ∫_0^r φ(a') P(|b| <= sqrt(r² - a'²) | a') da',
 # with the substitution a' = r sin θ, t = tan(θ/2) (rational: no trigonometry, smooth at a' = r),
 # over the part of [0, r] within Z = 8.5 standard deviations of the along mean, by a fixed
-# Gauss-Legendre rule (GL_NODES) with the tail-accurate erf and exp.
+# Gauss-Legendre rule (GL_* nodes) with exp_neg and the tail-accurate erf (erf="tail") or the
+# fast one.
 
 GL_WIDE = 6  # nodes for a prior whose across spread given a is at least 1.5 r (smooth integrand)
-GL_NARROW = 12  # nodes for narrower ones (the across factor is a steep step in a)
-_GLXW, _GLWW = np.polynomial.legendre.leggauss(GL_WIDE)
-_GLXW = 0.5 * (_GLXW + 1.0)  # on [0, 1]
-_GLWW = 0.5 * _GLWW
-_GLXN, _GLWN = np.polynomial.legendre.leggauss(GL_NARROW)
-_GLXN = 0.5 * (_GLXN + 1.0)
-_GLWN = 0.5 * _GLWN
-ZEND = 8.5  # along-mean window of a half-disc integral (exp argument >= -36.2, in exp_neg's range)
+GL_NARROW = 16  # nodes for narrower ones (the across factor is a steep step in a)
+GL_WIDE_FAST = 5  # the wide rule with erf="fast": 5.3e-6 absolute at most (4000 random priors)
+
+
+def _gl(n):
+    x, w = np.polynomial.legendre.leggauss(n)
+    return 0.5 * (x + 1.0), 0.5 * w  # on [0, 1]
+
+
+_GLXW, _GLWW = _gl(GL_WIDE)
+_GLXN, _GLWN = _gl(GL_NARROW)
+_GLXWF, _GLWWF = _gl(GL_WIDE_FAST)
+ZEND = 8.5  # erf="tail": a half-disc is skipped beyond ZEND deviations (mass < Φ̄(8.5) = 1e-17)
+# erf="fast" (the fast erf's q is good to ~1e-6 absolute anyway): a half-disc is skipped when an
+# upper bound on its mass is below Φ̄(Z_SCREEN) = 1e-5 (two per q: within 2e-5 of the 0.01 the
+# capsule's q is held to).
+Z_SCREEN = 4.265
+# The integral runs over [0, r] ∩ (a* ± ZWIN σ_a), a* the point of [0, r] nearest the along mean
+# (the along density's maximum on [0, r]): the along mass left out is below about Φ̄(5) = 2.9e-7
+# of the along mass kept. A window of ±8.5 σ_a around the mean was too wide for 12 nodes to resolve the across step
+# of a narrow prior (up to 0.2 off; tests/test_capsule.py, the half-disc oracle).
+ZWIN = 5.0
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _half_discs(sc, n, r):
+def _half_discs(sc, n, r, tail):
     """Half-disc masses P(a >= 0, a² + b² <= r²) of n Gaussians (a, b), read from the scratch
     columns 0..n-1, rows 0-4 (means mua, mub; Var a, Cov(a, b), det Σ), written to row 8. The
     terms whose across spread given a is below 1.5 r are moved to the end and get GL_NARROW
-    nodes, the others GL_WIDE. The node loop is outside and the term loop inside (vectorised)."""
+    nodes, the others GL_WIDE (GL_WIDE_FAST with the fast erf: not tail). The node loop is outside and the term loop inside (vectorised)."""
     # partition: wide first, narrow last (keeps each column's five inputs together)
     lo = 0
     hi = n - 1
@@ -58,19 +73,24 @@ def _half_discs(sc, n, r):
             sc[9, lo] = sc[9, hi]
             sc[9, hi] = ib
             hi -= 1
-    _half_disc_nodes(sc, 0, lo, r, _GLXW, _GLWW)
-    _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN)
+    if tail:
+        _half_disc_nodes(sc, 0, lo, r, _GLXW, _GLWW, True)
+        _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN, True)
+    else:
+        _half_disc_nodes(sc, 0, lo, r, _GLXWF, _GLWWF, False)
+        _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN, False)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _half_disc_nodes(sc, j0, j1, r, glx, glw):
+def _half_disc_nodes(sc, j0, j1, r, glx, glw, tail):
     n = j1
     for j in range(j0, j1):
         mua = sc[0, j]
         saa = sc[2, j]
         sa = math.sqrt(saa)
-        s0 = min(max(mua - ZEND * sa, 0.0), r) / r
-        s1 = min(max(mua + ZEND * sa, 0.0), r) / r
+        amax = min(max(mua, 0.0), r)  # the along density's maximum on [0, r]
+        s0 = min(max(amax - ZWIN * sa, 0.0), r) / r
+        s1 = min(max(amax + ZWIN * sa, 0.0), r) / r
         t0 = s0 / (1.0 + math.sqrt(max(1.0 - s0 * s0, 0.0)))
         t1 = s1 / (1.0 + math.sqrt(max(1.0 - s1 * s1, 0.0)))
         sc[5, j] = t0
@@ -93,7 +113,11 @@ def _half_disc_nodes(sc, j0, j1, r, glx, glw):
             m = sc[1, j] + sc[3, j] * d
             kk = sc[4, j]
             f = wk * (1.0 - t2) * inv * inv * exp_neg(-d * d * sc[2, j])
-            sc[8, j] += f * erf_pair_tail(kk * (w - m), kk * (w + m))
+            if tail:
+                sc[8, j] += f * erf_pair_tail(kk * (w - m), kk * (w + m))
+            else:
+                num, den = erf_sum_parts(kk * (w - m), kk * (w + m))
+                sc[8, j] += f * num / den
     for j in range(j0, n):
         sc[8, j] *= sc[7, j]
 
@@ -122,9 +146,12 @@ def _moments(tab, i, m, ex, ey):
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _q_row_ends(ex, ey, lo, hi, i, tab, r, out, o, buf, ibuf):
     """Adds the two half-discs of the capsule to q (out[o, :]), screened: a half-disc is skipped
-    when its disc B(end, r) is more than ZEND major deviations from the prior's mean."""
+    when its disc B(end, r) is more than ZEND (tail) or Z_SCREEN (fast) major deviations from the
+    prior's mean."""
     a = out.shape[1]
     sc = tab.scratch
+    tail = tab.opts[0] != 0
+    zs = ZEND if tail else Z_SCREEN
     n = 0
     for end in range(2 if r > 0.0 else 0):
         for m in range(a):
@@ -135,7 +162,7 @@ def _q_row_ends(ex, ey, lo, hi, i, tab, r, out, o, buf, ibuf):
                 mua = lo - mua  # outwards behind the start of the blockable part
                 sab = -sab
             # the half-disc lies in B(end, r): mass <= Φ̄((|μ - end| - r) / σ_maj)
-            reach = r + ZEND * math.sqrt(max(saa, sbb) + abs(sab))  # >= σ_maj
+            reach = r + zs * math.sqrt(max(saa, sbb) + abs(sab))  # >= σ_maj
             keep = mua * mua + mub * mub < reach * reach
             sc[0, n] = mua
             sc[1, n] = mub
@@ -145,7 +172,7 @@ def _q_row_ends(ex, ey, lo, hi, i, tab, r, out, o, buf, ibuf):
             sc[9, n] = m
             if keep:
                 n += 1
-    _half_discs(sc, n, r)
+    _half_discs(sc, n, r, tail)
     for j in range(n):
         out[o, int(sc[9, j])] += sc[8, j]
 
@@ -156,6 +183,8 @@ def disc_row(px, py, cams, tab, r, pb):
     camera's capsule contains (its halves facing +x and -x)."""
     a = pb.shape[0]
     sc = tab.scratch
+    tail = tab.opts[0] != 0
+    zs = ZEND if tail else Z_SCREEN
     dxc = cams[0, CX] - px
     dyc = cams[0, CY] - py
     n = 0
@@ -165,7 +194,7 @@ def disc_row(px, py, cams, tab, r, pb):
         mua, mub, saa, sab, sbb, det = _moments(tab, 0, m, 1.0, 0.0)
         mua += dxc
         mub += dyc
-        reach = r + ZEND * math.sqrt(max(saa, sbb) + abs(sab))  # >= σ_maj: mass < Φ̄(ZEND)
+        reach = r + zs * math.sqrt(max(saa, sbb) + abs(sab))  # >= σ_maj: mass < Φ̄(zs)
         if mua * mua + mub * mub > reach * reach:
             continue
         for side in (1.0, -1.0):
@@ -176,7 +205,7 @@ def disc_row(px, py, cams, tab, r, pb):
             sc[4, n] = det
             sc[9, n] = m
             n += 1
-    _half_discs(sc, n, r)
+    _half_discs(sc, n, r, tail)
     for j in range(n):
         pb[int(sc[9, j])] += sc[8, j]
 
