@@ -15,9 +15,10 @@ rooms/paper-sim-open.toml, with priors none, perfect and sigma-v=8:
 
 Targets (issue 4): >= 10x the reference for sigma-v=8, <= 3 ms per step at N = 4 on one core, time
 per step about linear in N (the paper's Fig. 13), never like 2^N. Issue 17: <= 1.0 ms per step at
-N = 4, sigma-v=8 (docs/performance.md: the profile and why culling alone cannot get there).
+N = 4, sigma-v=8, <= 2.5 ns per term, <= 2.0 ms per step with visual-hull priors
+(docs/performance.md: the profile before and after).
 
-    python benchmarks/bench_tracker.py [--steps 150] [--quick] [--priors none,perfect,sigma-v=8]
+    python benchmarks/bench_tracker.py [--steps 150] [--quick] [--priors none,perfect,sigma-v=8,visual-hull]
 
 `--priors` picks the prior modes (visual-hull: general, non-isotropic Σ, the q rows' other path).
 """
@@ -159,7 +160,9 @@ def main() -> None:
     ap.add_argument("--warm", type=int, default=30)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--quick", action="store_true", help="N = 4 only, fewer steps")
-    ap.add_argument("--priors", default="none,perfect,sigma-v=8", help="comma-separated modes")
+    ap.add_argument(
+        "--priors", default="none,perfect,sigma-v=8,visual-hull", help="comma-separated modes"
+    )
     args = ap.parse_args()
     room = load_room(ROOT / "rooms" / "paper-sim-open.toml")
     sets = ["n4"] if args.quick else ["n2", "n4", "n8"]
@@ -190,6 +193,16 @@ def main() -> None:
         print(
             f"target <= 3 ms/step at N=4: none {by[(4, 'none')]['ms_step']:.2f}, "
             f"perfect {by[(4, 'perfect')]['ms_step']:.2f}, sigma-v=8 {r['ms_step']:.2f} ms"
+        )
+    if (4, "sigma-v=8") in by:
+        r = by[(4, "sigma-v=8")]
+        print(
+            f"issue 17 (N=4): sigma-v=8 {r['ms_step']:.2f} ms/step (<= 1.0), "
+            f"{r['ns_term']:.2f} ns/term (<= 2.5)"
+        )
+    if (4, "visual-hull") in by:
+        print(
+            f"issue 17 (N=4): visual-hull {by[(4, 'visual-hull')]['ms_step']:.2f} ms/step (<= 2.0)"
         )
     if all((n, p) in by for n in (2, 8) for p in ("none", "sigma-v=8")):
         for prior in ("none", "sigma-v=8"):
