@@ -196,3 +196,20 @@ def test_long_run_occupancy_has_no_holes(name):
     missing, total, hist = _unvisited(room, pos, 0.5)
     assert total > 200
     assert missing == 0
+
+
+def test_free_space_sample_is_the_per_point_rejection_stream(room):
+    """FreeSpace.sample (one compiled call) draws exactly what one `_uniform_point` call per point
+    draws, and leaves the Generator at the same place: re-seeding and the tracker's start depend on
+    the stream, not only on the distribution."""
+    from occplan.model import motion
+
+    space = FreeSpace(room)
+    g1, g2 = np.random.default_rng(7), np.random.default_rng(7)
+    got = space.sample(500, g1)
+    want = np.array(
+        [motion._uniform_point(space.kernel_space, g2, 1_000_000)[:2] for _ in range(500)]
+    )
+    assert np.array_equal(got, want)
+    assert g1.random() == g2.random()
+    assert space.contains(got).all()

@@ -291,6 +291,20 @@ def _segments_free_many(space, a, b):
 
 
 @numba.njit(cache=True)
+def _uniform_points_many(space, rng, n, max_tries):
+    """n points by `_uniform_point` in one compiled call (the same draws in the same order; a call
+    per point from Python unboxes the Generator each time: ~90 us a point); ok False if one fails."""
+    out = np.empty((n, 2))
+    for k in range(n):
+        x, y, ok = _uniform_point(space, rng, max_tries)
+        if not ok:
+            return out, False
+        out[k, 0] = x
+        out[k, 1] = y
+    return out, True
+
+
+@numba.njit(cache=True)
 def _draw_targets_many(space, rng, origins, max_tries):
     out = np.empty_like(origins)
     for k in range(origins.shape[0]):
@@ -376,12 +390,9 @@ class FreeSpace:
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """(n, 2) points uniform in this free space."""
-        out = np.empty((n, 2))
-        for k in range(n):
-            x, y, ok = _uniform_point(self._space, rng, 1_000_000)
-            if not ok:  # pragma: no cover - a free space of positive area always yields
-                raise RoomError(self.room.source, "floor", "cannot sample the free floor")
-            out[k] = x, y
+        out, ok = _uniform_points_many(self._space, rng, int(n), 1_000_000)
+        if not ok:  # pragma: no cover - a free space of positive area always yields
+            raise RoomError(self.room.source, "floor", "cannot sample the free floor")
         return out
 
     def draw_targets(
