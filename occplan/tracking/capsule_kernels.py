@@ -144,6 +144,29 @@ def _moments(tab, i, m, ex, ey):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _end_margins(ex, ey, lo, hi, i, tab, r, zs, buf):
+    """buf[0, m] (the end at x, c + hi e) and buf[1, m] (the end c + lo e): |μ_m - end|² minus
+    (r + zs σ_maj)², negative where the half-disc is kept."""
+    n_iso = tab.iso_k.shape[0]
+    for m in range(n_iso):
+        dx = tab.iso_dmx[i, m]
+        dy = tab.iso_dmy[i, m]
+        al = ex * dx + ey * dy
+        b2 = (ex * dy - ey * dx) ** 2
+        reach = r + zs * (0.7071067811865476 / tab.iso_k[m])  # σ = 1 / (√2 k)
+        buf[0, m] = (al - hi) ** 2 + b2 - reach * reach
+        buf[1, m] = (al - lo) ** 2 + b2 - reach * reach
+    for g in range(tab.isd.shape[0]):
+        dx = tab.gen_dmx[i, g]
+        dy = tab.gen_dmy[i, g]
+        al = ex * dx + ey * dy
+        b2 = (ex * dy - ey * dx) ** 2
+        reach = r + zs * math.sqrt(tab.lmaj[g])
+        buf[0, n_iso + g] = (al - hi) ** 2 + b2 - reach * reach
+        buf[1, n_iso + g] = (al - lo) ** 2 + b2 - reach * reach
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _q_row_ends(ex, ey, lo, hi, i, tab, r, out, o, buf, ibuf):
     """Adds the two half-discs of the capsule to q (out[o, :]), screened: a half-disc is skipped
     when its disc B(end, r) is more than ZEND (tail) or Z_SCREEN (fast) major deviations from the
@@ -153,28 +176,48 @@ def _q_row_ends(ex, ey, lo, hi, i, tab, r, out, o, buf, ibuf):
     tail = tab.opts[0] != 0
     zs = ZEND if tail else Z_SCREEN
     n = 0
-    for end in range(2 if r > 0.0 else 0):
+    if r <= 0.0:
+        return
+    # the half-disc lies in B(end, r): mass <= Φ̄((|μ - end| - r) / σ_maj). First the margins
+    # |μ - end|² - reach² of both ends for every prior (a loop without branches: SIMD; buf is free
+    # once the rectangle is done), then the moments of the few kept ones only.
+    _end_margins(ex, ey, lo, hi, i, tab, r, zs, buf)
+    for end in range(2):
         for m in range(a):
+            if buf[end, m] >= 0.0:
+                continue
             mua, mub, saa, sab, sbb, det = _moments(tab, i, m, ex, ey)
             if end == 0:
                 mua = mua - hi  # outwards beyond x
             else:
                 mua = lo - mua  # outwards behind the start of the blockable part
                 sab = -sab
-            # the half-disc lies in B(end, r): mass <= Φ̄((|μ - end| - r) / σ_maj)
-            reach = r + zs * math.sqrt(max(saa, sbb) + abs(sab))  # >= σ_maj
-            keep = mua * mua + mub * mub < reach * reach
             sc[0, n] = mua
             sc[1, n] = mub
             sc[2, n] = saa
             sc[3, n] = sab
             sc[4, n] = det
             sc[9, n] = m
-            if keep:
-                n += 1
+            n += 1
     _half_discs(sc, n, r, tail)
     for j in range(n):
         out[o, int(sc[9, j])] += sc[8, j]
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _disc_margins(tab, dxc, dyc, r, zs, sc):
+    """sc[5, m] = |μ_m - x|² - (r + zs σ_maj)² (dxc, dyc: camera 0 minus x)."""
+    n_iso = tab.iso_k.shape[0]
+    for m in range(n_iso):
+        dx = tab.iso_dmx[0, m] + dxc
+        dy = tab.iso_dmy[0, m] + dyc
+        reach = r + zs * (0.7071067811865476 / tab.iso_k[m])
+        sc[5, m] = dx * dx + dy * dy - reach * reach
+    for g in range(tab.isd.shape[0]):
+        dx = tab.gen_dmx[0, g] + dxc
+        dy = tab.gen_dmy[0, g] + dyc
+        reach = r + zs * math.sqrt(tab.lmaj[g])
+        sc[5, n_iso + g] = dx * dx + dy * dy - reach * reach
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
@@ -190,13 +233,14 @@ def disc_row(px, py, cams, tab, r, pb):
     n = 0
     for m in range(a):
         pb[m] = 0.0
+    if r > 0.0:  # margins |μ - x|² - (r + zs σ_maj)² first (SIMD), as in _q_row_ends
+        _disc_margins(tab, dxc, dyc, r, zs, sc)
     for m in range(a if r > 0.0 else 0):
+        if sc[5, m] >= 0.0:  # row 5 is free until _half_discs (the loop writes rows 0-4, 9)
+            continue
         mua, mub, saa, sab, sbb, det = _moments(tab, 0, m, 1.0, 0.0)
         mua += dxc
         mub += dyc
-        reach = r + zs * math.sqrt(max(saa, sbb) + abs(sab))  # >= σ_maj: mass < Φ̄(zs)
-        if mua * mua + mub * mub > reach * reach:
-            continue
         for side in (1.0, -1.0):
             sc[0, n] = side * mua
             sc[1, n] = mub
