@@ -21,9 +21,10 @@ from occplan.errors import ParameterError
 from occplan.model.scene import Scene
 from occplan.model.world import WorldTrace
 from occplan.prior_spec import PriorMode, PriorSpec
+from occplan.priors.hull_run import hull_run
 from occplan.priors.occluder_priors import OccluderPriors, rmse_max
 from occplan.priors.scanline import ScanLines, trace_scan_lines
-from occplan.priors.visual_hull import HullGrid, HullParts, HullSettings, hull_grid, hull_parts
+from occplan.priors.visual_hull import HullGrid, HullSettings, hull_grid
 
 __all__ = [
     "HullPriors",
@@ -77,25 +78,6 @@ class HullPriors:
     from_hull: np.ndarray  # (T, K) bool: valid and fitted to a hull part (not a catch-all prior)
 
 
-def _count_truth(grid: HullGrid, parts: HullParts, people, obj, diameter: float, st) -> int:
-    kept_label = np.concatenate(([False], parts.kept))
-    flat = parts.labels.ravel()
-    idx = grid.cell_of(people)
-    lab = np.where(idx >= 0, flat[np.maximum(idx, 0)], 0)
-    lab = np.where(kept_label[lab], lab, 0)
-    k = len(parts)
-    holds = np.bincount(lab[lab > 0] - 1, minlength=k)
-    st.people += int(np.isfinite(people).all(axis=1).sum())
-    st.missed += int((lab == 0).sum())
-    phantom = parts.kept & (holds == 0)
-    st.phantoms += int(phantom.sum())
-    st.merged += int((parts.kept & (holds >= 2)).sum())
-    if np.isfinite(obj).all():
-        near = np.linalg.norm(parts.centroid - obj.reshape(1, 2), axis=1) < diameter
-        st.object_parts += int((phantom & near).sum())
-    return int(phantom.sum())
-
-
 def visual_hull_priors(
     grid: HullGrid,
     scan_lines: ScanLines,
@@ -110,54 +92,56 @@ def visual_hull_priors(
     With `settings.count == "area"` and the expected crowd size `crowd` (M) given, part k stands for
     n_k = max(1, round(M area_k / Σ area)) people (people spread evenly over the hull): its Gaussian
     is repeated n_k times. With the true positions given, `stats` counts phantoms, missed people and
-    the object's parts."""
+    the object's parts. The hull of every step is built in one compiled pass (`hull_run`)."""
+    t0 = time.perf_counter()
     t_count = scan_lines.n_steps
-    means: list[np.ndarray] = []
-    covs: list[np.ndarray] = []
-    st = HullStats()
-    phantoms = np.zeros(t_count, dtype=np.int32)
-    n_priors = np.zeros(t_count, dtype=np.int32)
-    prev = None
     settings = grid.settings
+    run = hull_run(grid, scan_lines, diameter, occluder_positions, object_positions)
     extra = (settings.size_sigma * diameter) ** 2 * np.eye(2)
-    for t in range(t_count):
-        t0 = time.perf_counter()
-        parts = hull_parts(grid, scan_lines.people(t), diameter, scan_lines.object(t), prev)
-        prev = parts.kept_mask() if settings.support == "persistent" else None
-        mk, ck = parts.centroid[parts.kept], parts.cov[parts.kept] + extra
-        if settings.count == "area" and crowd and len(mk):
-            a = parts.area[parts.kept]
-            reps = np.maximum(1, np.rint(crowd * a / a.sum())).astype(np.int64)
-            mk, ck = np.repeat(mk, reps, axis=0), np.repeat(ck, reps, axis=0)
-        if settings.catch_all:
-            mk = np.vstack([mk, np.repeat(grid.floor_mean[None], settings.catch_all, axis=0)])
-            ck = np.concatenate([ck, np.repeat(grid.floor_cov[None], settings.catch_all, axis=0)])
-        means.append(mk)
-        covs.append(ck)
-        st.gaussians += len(mk)
-        st.seconds += time.perf_counter() - t0
-        st.parts += len(parts)
-        st.priors += int(parts.kept.sum())
-        n_priors[t] = int(parts.kept.sum())
-        if occluder_positions is not None:
-            obj = (
-                object_positions[t : t + 1]
-                if object_positions is not None
-                else np.full((1, 2), np.nan)
-            )
-            phantoms[t] = _count_truth(grid, parts, occluder_positions[t], obj, diameter, st)
-    st.steps = t_count
-    st.per_step = {"priors": n_priors, "phantoms": phantoms}
-    k_max = max((len(m) for m in means), default=0)
+    starts = run.starts
+    n_kept = np.diff(starts)
+    step_of = np.repeat(np.arange(t_count), n_kept)
+    cov = run.cov + extra
+    reps = np.ones(len(run.area), dtype=np.int64)
+    if settings.count == "area" and crowd:
+        sums = np.ones(t_count)
+        for t in np.flatnonzero(n_kept):  # the per-step sum as numpy sums it (pairwise)
+            sums[t] = run.area[starts[t] : starts[t + 1]].sum()
+        reps = np.maximum(1, np.rint(crowd * run.area / sums[step_of])).astype(np.int64)
+    n_hull = np.bincount(step_of, weights=reps, minlength=t_count).astype(np.int64)
+    n_gauss = n_hull + settings.catch_all
+    k_max = int(n_gauss.max()) if t_count else 0
     out_m = np.zeros((t_count, k_max, 2))
     out_c = np.tile(np.eye(2), (t_count, k_max, 1, 1))
-    valid = np.zeros((t_count, k_max), dtype=bool)
-    from_hull = np.zeros((t_count, k_max), dtype=bool)
-    for t, (m, c) in enumerate(zip(means, covs, strict=True)):
-        out_m[t, : len(m)] = m
-        out_c[t, : len(c)] = c
-        valid[t, : len(m)] = True
-        from_hull[t, : len(m) - settings.catch_all] = True
+    slot = np.arange(k_max)[None, :]
+    valid = slot < n_gauss[:, None]
+    from_hull = slot < n_hull[:, None]
+    row = np.repeat(np.arange(len(reps)), reps)
+    row_step = step_of[row]
+    first_row = np.concatenate(([0], np.cumsum(n_hull)[:-1]))
+    pos = np.arange(len(row)) - first_row[row_step]
+    out_m[row_step, pos] = run.centroid[row]
+    out_c[row_step, pos] = cov[row]
+    catch = valid & ~from_hull
+    out_m[catch] = grid.floor_mean
+    out_c[catch] = grid.floor_cov
+    st = HullStats(
+        steps=t_count,
+        parts=int(run.n_parts.sum()),
+        priors=int(n_kept.sum()),
+        gaussians=int(n_gauss.sum()),
+        seconds=time.perf_counter() - t0,
+    )
+    if occluder_positions is not None:
+        st.phantoms = int(run.phantoms.sum())
+        st.object_parts = run.object_parts
+        st.missed = run.missed
+        st.people = run.people
+        st.merged = run.merged
+    st.per_step = {
+        "priors": n_kept.astype(np.int32),
+        "phantoms": run.phantoms.astype(np.int32),
+    }
     return HullPriors(out_m, out_c, valid, st, from_hull)
 
 
