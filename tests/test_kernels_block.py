@@ -65,3 +65,54 @@ def test_the_cases_cover_both_forms_of_eq6():
     """The block form (at most NU_BLOCK unseen cameras) and the per-particle one (more) both run."""
     unseen = [n - s for n, s in [(4, 0), (4, 2), (5, 1), (6, 0), (7, 2)]]
     assert min(unseen) <= NU_BLOCK < max(unseen)
+
+
+def per_particle(nu, zm, pu, qb, qu, u):
+    """`_pattern_total` for particle u of a block (the per-particle form of eq. 6)."""
+    from occplan.tracking.columns import PDET
+    from occplan.tracking.pattern_kernels import NZ_EXACT, _pattern_total
+
+    a = qb.shape[0]
+    cams = np.zeros((nu, PDET + 1))
+    cams[:, PDET] = pu
+    zlist = np.flatnonzero(zm[:, u]).astype(np.int64)
+    nz = len(zlist)
+    ns = 1 << min(nz, NZ_EXACT)
+    qz = np.ascontiguousarray(qu[zlist, :, u]) if nz else np.zeros((1, a))
+    g = [np.empty(max(nz, 1)) for _ in range(2)]
+    return _pattern_total(
+        nz, zlist, np.ascontiguousarray(qb[:, u][None, :]), qz, g[0], g[1],
+        np.empty(a, dtype=np.int64), np.empty((ns, a)), np.empty(ns), np.empty(ns),
+        np.empty(ns), np.empty(a), cams,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("nu", [12, 20])
+def test_many_missing_cameras_block_adf_bit_for_bit_the_per_particle_form(nu):
+    """Beyond NU_BLOCK unseen cameras the block runs assumed-density filtering for the particles
+    with more than NZ_EXACT cameras in Z' (SIMD over the block, `_adf_block`) and flags the others
+    for the exact subset sum: every flagged-off particle's total is `_pattern_total`'s, bit for
+    bit, including saturated occluders (λ q >= 1), an occluder blocking a view for certain, and
+    Z' of every size."""
+    from occplan.tracking.pattern_kernels import NZ_EXACT, _pattern_block, pattern_work
+
+    rng = np.random.default_rng(nu)
+    a, nb = 23, kernels.BLOCK
+    zm = rng.random((nu, nb)) < rng.uniform(0.2, 1.0, nb)  # Z' from a few cameras to all
+    pu = rng.uniform(0.5, 1.0, nu)
+    qb = np.where(rng.random((a, nb)) < 0.5, rng.uniform(0.0, 0.3, (a, nb)), 0.0)
+    qu = np.where(rng.random((nu, a, nb)) < 0.3, rng.uniform(0.0, 0.4, (nu, a, nb)), 0.0)
+    qu[:, a - 1, :] = 0.0  # an occluder no unseen camera's q touches (not live)
+    qu[:, 3, : nb // 4] = 0.9  # saturates λ q for a quarter of the block
+    qb[5, nb // 2 : nb // 2 + 4] = 1.0  # blocks a seen camera for certain: p = 0
+    live = (qu != 0.0).any(axis=2)
+    w = pattern_work(nu, a, nb)
+    total = np.empty(nb)
+    need = np.zeros(nb, dtype=np.bool_)
+    _pattern_block(nb, nu, zm, pu, qb, qu, live, w, total, need)
+    nz = zm.sum(axis=0)
+    assert need.any() and (~need & (nz > NZ_EXACT)).sum() > nb // 4
+    assert (total[~need] > 0.0).sum() > nb // 4
+    for u in np.flatnonzero(~need):
+        assert total[u] == per_particle(nu, zm, pu, qb, qu, u), u
+    assert all(nz[u] <= NZ_EXACT for u in np.flatnonzero(need))

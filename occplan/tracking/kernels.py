@@ -54,7 +54,6 @@ from occplan.tracking.occlusion_kernels import (
     prior_tables,
 )
 from occplan.tracking.pattern_kernels import (
-    NU_BLOCK,
     NZ_EXACT,
     _pattern_block,
     _pattern_total,
@@ -234,8 +233,9 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     rok = np.zeros((n, nblk), dtype=np.bool_)
     qb = np.zeros((a, nblk))  # Σ over the seen cameras of q, per particle of the block
     qu = np.zeros((max(nu, 1), a, nblk))  # q of each unseen camera
-    by_block = blocked and nu <= NU_BLOCK  # eq. 6 for the whole block (`_pattern_block`)
+    by_block = blocked  # eq. 6 for the whole block (`_pattern_block`)
     work = pattern_work(nu if by_block else 0, a, nblk)
+    need = np.zeros(nblk, dtype=np.bool_)  # the particles that need the per-particle subset sum
     zm = np.zeros((max(nu, 1), nblk), dtype=np.bool_)
     pu = np.zeros(max(nu, 1))
     tblk = np.zeros(nblk)
@@ -280,7 +280,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                     if not seen[i]:
                         for u in range(nb):
                             zm[slot[i], u] = visible[l0 + u, i]
-                _pattern_block(nb, nu, zm, pu, qb, qu, live, work, tblk)
+                _pattern_block(nb, nu, zm, pu, qb, qu, live, work, tblk, need)
         for u in range(nb):
             l = l0 + u  # noqa: E741
             ok = True
@@ -296,7 +296,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
             if not ok:
                 out[l] = -np.inf
                 continue
-            if by_block:
+            if by_block and not need[u]:
                 total = tblk[u]
                 out[l] = math.log(total) + log_pdet_o if total > 0.0 else -np.inf
                 continue

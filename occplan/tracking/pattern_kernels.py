@@ -41,12 +41,18 @@ class PatternWork(NamedTuple):
     two: np.ndarray
     c1: np.ndarray
     c2: np.ndarray
+    lam: np.ndarray
+    sv: np.ndarray
+    fac: np.ndarray
+    zer: np.ndarray
+    dead: np.ndarray
 
 
 @njit(cache=True)
 def pattern_work(nu, a, nblk):
-    """A `PatternWork` for nu unseen cameras, a occluders and blocks of nblk particles."""
-    ns = 1 << nu
+    """A `PatternWork` for nu unseen cameras, a occluders and blocks of nblk particles (subset
+    tables only for nu <= NU_BLOCK)."""
+    ns = 1 << nu if nu <= NU_BLOCK else 1
     return PatternWork(
         np.empty(nblk),
         np.empty(nblk, dtype=np.int64),
@@ -58,11 +64,16 @@ def pattern_work(nu, a, nblk):
         np.empty((ns, nblk)),
         np.empty((ns, nblk)),
         np.empty((ns, nblk)),
-        np.empty((ns, a, nblk)),
+        np.empty((ns, a if nu <= NU_BLOCK else 1, nblk)),
         np.empty(nblk, dtype=np.int64),
         np.empty((a, nblk), dtype=np.bool_),
         np.empty(a, dtype=np.int64),
         np.empty(a, dtype=np.int64),
+        np.empty((a if nu > NU_BLOCK else 1, nblk)),
+        np.empty(nblk),
+        np.empty(nblk),
+        np.empty(nblk),
+        np.empty(nblk, dtype=np.bool_),
     )
 
 
@@ -186,17 +197,19 @@ def _pattern_adf(nz, nm, zlist, sidx, base2, qz, g0, g1, cams, lam):
 
 
 @njit(cache=True, error_model="numpy")
-def _pattern_block(nb, nu, zm, pu, qb, qu, live, w, total):
-    """`_pattern_total` for the nb particles u of a block at once (SIMD over u), its nu <=
-    NU_BLOCK unseen cameras in `pu` (their p_detect), zm[j, u]: camera j could see particle u's x
-    (in Z'), qb (K, B): Σ over the seen cameras of q, qu (nu, K, B): the unseen cameras' q,
-    live (nu, K): False where camera j's q of occluder m is 0 for the whole block.
+def _pattern_block(nb, nu, zm, pu, qb, qu, live, w, total, need):
+    """`_pattern_total` for the nb particles u of a block at once (SIMD over u), its nu unseen
+    cameras in `pu` (their p_detect), zm[j, u]: camera j could see particle u's x (in Z'),
+    qb (K, B): Σ over the seen cameras of q, qu (nu, K, B): the unseen cameras' q, live (nu, K):
+    False where camera j's q of occluder m is 0 for the whole block.
 
     The same products and sums in the same order as `_pattern_total` for each particle: a camera
     outside Z' and an occluder outside a group multiply by 1.0 (or are skipped: x * 1.0 = x), a
     subset T containing a camera outside Z' has coefficient ±0, and both closed forms (no
-    occluder touching two cameras of Z', or the subset sum) are computed and one is selected:
-    the same bits. `w` is work space, `total` (B,) the result."""
+    occluder touching two cameras of Z', or the subset sum; with nu > NU_BLOCK assumed-density
+    filtering, `_adf_block`) are computed and one is selected: the same bits. `w` is work space,
+    `total` (B,) the result; need[u]: with nu > NU_BLOCK, particle u needs the exact subset sum
+    (at most NZ_EXACT cameras in its Z', some occluder touching two): call `_pattern_total`."""
     a = qb.shape[0]
     ns = 1 << nu
     full = ns - 1
@@ -263,7 +276,10 @@ def _pattern_block(nb, nu, zm, pu, qb, qu, live, w, total):
         p = pu[j]
         for u in range(nb):
             prodf[u] *= (g0[j, u] - p * g1[j, u]) if zm[j, u] else 1.0
-    if any_two:
+    big = nu > NU_BLOCK
+    if any_two and big:
+        _adf_block(nb, nu, zm, pu, qb, qu, live, n2, c2, w)
+    elif any_two:
         # the subset sum over T ⊆ Z' (subsets of all nu cameras, those leaving Z' weighted ±0),
         # over the occluders of c2 only (any other has factor 1.0 for every particle)
         for u in range(nb):
@@ -305,6 +321,78 @@ def _pattern_block(nb, nu, zm, pu, qb, qu, live, w, total):
             for u in range(nb):
                 tot[u] += coef[t, u] * prod[u]
     for u in range(nb):
+        nzu = 0
+        for j in range(nu):
+            nzu += zm[j, u]
         c = common[u]
         r = (prodf[u] if nm[u] == 0 else tot[u]) if c > 0.0 else 0.0
         total[u] = r * c
+        need[u] = big and c > 0.0 and nm[u] > 0 and nzu <= NZ_EXACT
+
+
+@njit(cache=True, error_model="numpy")
+def _adf_block(nb, nu, zm, pu, qb, qu, live, n2, c2, w):
+    """`_pattern_adf` for every particle of the block at once into w.tot (SIMD over u), its
+    occluders touching two cameras of Z' (w.two) among c2[:n2], g0/g1 from `_pattern_block`'s
+    grouping: the same operations in the same order per particle (a camera outside Z' or an
+    occluder outside the particle's set multiplies by 1.0, its λ is left alone; a particle whose
+    per-particle form returns 0 early is marked dead, and its lane's later values unused)."""
+    g0, g1, two, tot, prod = w.g0, w.g1, w.two, w.tot, w.prod
+    lam, sv, fac, zer, dead = w.lam, w.sv, w.fac, w.zer, w.dead
+    for u in range(nb):
+        tot[u] = 1.0
+    for c in range(n2):
+        m = c2[c]
+        for u in range(nb):
+            f0 = max(1.0 - qb[m, u], 0.0)
+            tot[u] *= f0 if two[c, u] else 1.0
+            lam[c, u] = 1.0 / f0 if f0 > 0.0 else 0.0
+    for u in range(nb):
+        dead[u] = tot[u] == 0.0
+    for j in range(nu):
+        p = pu[j]
+        zj = zm[j]
+        g0j = g0[j]
+        g1j = g1[j]
+        for u in range(nb):
+            dead[u] = dead[u] | (zj[u] & (g0j[u] <= 0.0))
+            sv[u] = g1j[u] / g0j[u]
+            prod[u] = 1.0
+            zer[u] = 0.0
+        for c in range(n2):
+            m = c2[c]
+            if not live[j, m]:  # q = 0 for the whole block: π = 0, factor 1.0, λ unchanged
+                continue
+            lc = lam[c]
+            tc = two[c]
+            qj = qu[j, m]
+            for u in range(nb):
+                pi = min(lc[u] * qj[u], 1.0)
+                t = tc[u]
+                zer[u] += 1.0 if t & (pi >= 1.0) else 0.0
+                prod[u] *= (1.0 - pi) if t & (pi < 1.0) else 1.0  # (not NaN: λ, q finite)
+        for u in range(nb):
+            clear = sv[u] * prod[u] if zer[u] == 0.0 else 0.0
+            factor = 1.0 - p * clear
+            tot[u] *= g0j[u] * factor if zj[u] else 1.0
+            dead[u] = dead[u] | (zj[u] & (factor <= 0.0))
+            fac[u] = factor
+        for c in range(n2):
+            m = c2[c]
+            if not live[j, m]:
+                continue
+            lc = lam[c]
+            tc = two[c]
+            qj = qu[j, m]
+            for u in range(nb):
+                q = qj[u]
+                lcu = lc[u]
+                pi = min(lcu * q, 1.0)
+                sp = sv[u] * prod[u]
+                r1 = sp if zer[u] == 1.0 else 0.0
+                r0 = sp / (1.0 - pi) if zer[u] == 0.0 else 0.0
+                r = r1 if pi >= 1.0 else r0
+                upd = zj[u] & tc[u] & (q != 0.0)
+                lc[u] = lcu * ((1.0 - p * r) / fac[u]) if upd else lcu
+    for u in range(nb):
+        tot[u] = 0.0 if dead[u] else tot[u]
