@@ -12,7 +12,7 @@ import pytest
 
 from occplan.model.room import load_room
 from occplan.model.world import resolve_cameras, simulate_world
-from occplan.priors.hull_priors import visual_hull_priors
+from occplan.priors.hull_priors import nearest_prior_rmse, visual_hull_priors
 from occplan.priors.hull_run import hull_run
 from occplan.priors.scanline import trace_scan_lines
 from occplan.priors.visual_hull import HullSettings, hull_grid, hull_parts
@@ -135,3 +135,18 @@ def test_hull_run_holds_each_steps_kept_parts_in_label_order():
         assert np.array_equal(run.area[rows], parts.area[parts.kept])
         assert np.array_equal(run.centroid[rows], parts.centroid[parts.kept])
         assert np.array_equal(run.cov[rows], parts.cov[parts.kept])
+
+
+def test_nearest_prior_rmse_is_the_numpy_formula_bit_for_bit():
+    rng = np.random.default_rng(3)
+    occ = rng.uniform(0, 100, (40, 12, 2))
+    occ[rng.random((40, 12)) < 0.1] = np.nan  # people outside the room this step
+    means = rng.uniform(0, 100, (40, 9, 2))
+    valid = rng.random((40, 9)) < 0.6
+    valid[5] = False  # a step without any prior: the room centre
+    fallback = np.array([50.0, 50.0])
+    d2 = ((occ[:, :, None, :] - means[:, None, :, :]) ** 2).sum(-1)
+    best = np.where(valid[:, None, :], d2, np.inf).min(axis=2)
+    best = np.where(np.isfinite(best), best, ((occ - fallback) ** 2).sum(-1))
+    ok = np.isfinite(occ).all(-1)
+    assert nearest_prior_rmse(means, valid, occ, fallback) == float(np.sqrt(best[ok].mean()))

@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from occplan.errors import ParameterError
 from occplan.model.scene import Scene
@@ -145,15 +146,30 @@ def visual_hull_priors(
     return HullPriors(out_m, out_c, valid, st, from_hull)
 
 
+@njit(cache=True)
+def _nearest_d2(occ, means, valid):
+    """(T, M) squared distance from each person to the nearest valid prior mean (inf: none)."""
+    t_count, m_count = occ.shape[0], occ.shape[1]
+    out = np.full((t_count, m_count), np.inf)
+    for t in range(t_count):
+        for p in range(m_count):
+            best = np.inf
+            for k in range(means.shape[1]):
+                if valid[t, k]:
+                    dx = occ[t, p, 0] - means[t, k, 0]
+                    dy = occ[t, p, 1] - means[t, k, 1]
+                    best = min(best, dx * dx + dy * dy)
+            out[t, p] = best
+    return out
+
+
 def nearest_prior_rmse(
     means: np.ndarray, valid: np.ndarray, occluder_positions: np.ndarray, fallback: np.ndarray
 ) -> float:
     """RMSE over person-steps of the distance from each person to the nearest valid prior mean
     (to `fallback`, the room centre, at steps without any prior): RMSE_occ for priors with K != M."""
     occ = np.asarray(occluder_positions, dtype=float)
-    d2 = ((occ[:, :, None, :] - means[:, None, :, :]) ** 2).sum(-1)  # (T, M, K)
-    d2 = np.where(valid[:, None, :], d2, np.inf)
-    best = d2.min(axis=2) if d2.shape[2] else np.full(occ.shape[:2], np.inf)
+    best = _nearest_d2(np.ascontiguousarray(occ), np.ascontiguousarray(means, dtype=float), valid)
     fb = ((occ - np.asarray(fallback)) ** 2).sum(-1)
     best = np.where(np.isfinite(best), best, fb)
     ok = np.isfinite(occ).all(-1)

@@ -75,7 +75,8 @@ def _hull_run(pbits, obits, w_max, lo, hi, olo, ohi, dist, columns, cells, centr
     pcs = np.zeros((n, w_max + 1), dtype=np.int32)
     ocs = np.zeros((n, w_max + 1), dtype=np.int32)
     obj_cams = np.zeros(n, dtype=np.bool_)
-    blob = np.full((n, w_max), -1, dtype=np.int64)
+    col_lo = np.zeros((n, w_max), dtype=np.int64)
+    col_hi = np.zeros((n, w_max), dtype=np.int64)
     own = np.zeros(c_count, dtype=np.bool_)
     inside = np.zeros(c_count, dtype=np.bool_)
     grid_lab = np.zeros(ny * nx, dtype=np.int32)  # provisional labels, 0 outside the hull
@@ -103,7 +104,6 @@ def _hull_run(pbits, obits, w_max, lo, hi, olo, ohi, dist, columns, cells, centr
         # -- scan lines: prefix sums of people and object columns, blob ids (as hull_occupancy)
         _unpack(pbits, t, n, w_max, ppl)
         _unpack(obits, t, n, w_max, ob)
-        n_blobs = 0
         for i in range(n):
             obj_cams[i] = False
             for u in range(w_max):
@@ -111,12 +111,6 @@ def _hull_run(pbits, obits, w_max, lo, hi, olo, ohi, dist, columns, cells, centr
                 ocs[i, u + 1] = ocs[i, u] + ob[i, u]
                 if ob[i, u]:
                     obj_cams[i] = True
-                if ppl[i, u]:
-                    if u == 0 or not ppl[i, u - 1]:
-                        n_blobs += 1
-                    blob[i, u] = n_blobs - 1
-                else:
-                    blob[i, u] = -1
         # -- occupancy (visual_hull._occupancy, the same rule)
         n_obj = 0
         for i in range(n):
@@ -182,6 +176,8 @@ def _hull_run(pbits, obits, w_max, lo, hi, olo, ohi, dist, columns, cells, centr
                 n_prov += 1
                 parent[n_prov] = n_prov
                 grid_lab[p] = n_prov
+            elif left == up:  # inside a part: no union to make
+                grid_lab[p] = left
             elif left != 0 and up != 0:
                 ra = _find(parent, left)
                 rb = _find(parent, up)
@@ -235,8 +231,10 @@ def _hull_run(pbits, obits, w_max, lo, hi, olo, ohi, dist, columns, cells, centr
         # -- the phantom rules (hull_parts)
         certain = np.zeros(k, dtype=np.bool_)
         if k and support != 0:
-            first = np.full(max(n_blobs, 1), -1, dtype=np.int64)
-            many = np.zeros(max(n_blobs, 1), dtype=np.bool_)
+            # the lowest and highest big part each camera's column meets; a blob is certain
+            # for part m when every part its columns meet is m (visual_hull._certain's rule)
+            col_lo[:, :] = k
+            col_hi[:, :] = -1
             for j in range(h):
                 m = part_of[j] - 1
                 if not big[m]:
@@ -244,18 +242,23 @@ def _hull_run(pbits, obits, w_max, lo, hi, olo, ohi, dist, columns, cells, centr
                 c = hull_cells[j]
                 for i in range(n):
                     u = columns[c, i]
-                    if u < 0:
+                    if u >= 0:
+                        col_lo[i, u] = min(col_lo[i, u], m)
+                        col_hi[i, u] = max(col_hi[i, u], m)
+            for i in range(n):
+                u = 0
+                while u < w_max:
+                    if not ppl[i, u]:
+                        u += 1
                         continue
-                    b = blob[i, u]
-                    if b < 0:
-                        continue
-                    if first[b] < 0:
-                        first[b] = m
-                    elif first[b] != m:
-                        many[b] = True
-            for b in range(n_blobs):
-                if first[b] >= 0 and not many[b]:
-                    certain[first[b]] = True
+                    b_lo = k
+                    b_hi = -1
+                    while u < w_max and ppl[i, u]:
+                        b_lo = min(b_lo, col_lo[i, u])
+                        b_hi = max(b_hi, col_hi[i, u])
+                        u += 1
+                    if b_hi >= 0 and b_lo == b_hi:
+                        certain[b_lo] = True
         kept = np.zeros(k, dtype=np.bool_)
         for m in range(k):
             if support == 0 or (support == 2 and not have_prev):
