@@ -45,6 +45,7 @@ __all__ = [
     "log_pattern_matched",
 ]
 
+MISS_CLASSES = ("shared", "learned", "none")  # the all-miss steps' weight: w, its own, floor
 RHO_RANGE = (0.02, 0.98)  # the crowd's blocking rate ρ is kept inside this range
 
 
@@ -89,15 +90,20 @@ class RobustOccluders(OcclusionModel):
         weight: float,
         rho: float,
         matched: bool = True,
+        miss_weight: float | None = None,
     ) -> None:
         if not 0.0 <= weight <= 1.0:
             raise ParameterError("weight", f"must lie in [0, 1], got {weight}")
+        if miss_weight is not None and not 0.0 <= miss_weight <= 1.0:
+            raise ParameterError("miss_weight", f"must lie in [0, 1], got {miss_weight}")
         if not 0.0 < rho < 1.0:
             raise ParameterError("rho", f"must lie in (0, 1), got {rho}")
         self.prior = prior
         self.weight = float(weight)
         self.rho = float(rho)
         self.matched = bool(matched)
+        # the weight of the steps where every camera misses (None: `weight` there too)
+        self.miss_weight = None if miss_weight is None else float(miss_weight)
         self.last: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @classmethod
@@ -113,13 +119,23 @@ class RobustOccluders(OcclusionModel):
         lp_none = log_pattern_blocked(points, visible, seen, cams, self.rho)
         if self.matched:
             lp_none = log_pattern_matched(points, visible, seen, cams, lp_none)
-        w = self.weight
+        w = self.weight_for(seen)
         with np.errstate(divide="ignore"):
             out = np.logaddexp(
                 math.log(w) + lp_prior if w > 0 else -np.inf, math.log1p(-w) + lp_none
             )
         self.last = (visible, seen, lp_prior, lp_none)
         return out
+
+    def weight_for(self, seen: np.ndarray) -> float:
+        """The prior's weight for a step with detections `seen` (N,) bool."""
+        if self.miss_weight is not None and not np.any(seen):
+            return self.miss_weight
+        return self.weight
+
+
+def _sigmoid(a: float) -> float:
+    return 1.0 / (1.0 + math.exp(-a))
 
 
 def _logsumexp(a: np.ndarray) -> float:
@@ -141,9 +157,13 @@ class PriorReliability:
         forgetting: float = 0.8,
         floor: float = 1e-3,
         none_side: str = "matched",
+        miss_class: str = "shared",
+        instant: bool = False,
     ) -> None:
         if none_side not in ("matched", "blocked"):
             raise ParameterError("none_side", f"must be 'matched' or 'blocked', got {none_side!r}")
+        if miss_class not in MISS_CLASSES:
+            raise ParameterError("miss_class", f"must be one of {MISS_CLASSES}, got {miss_class!r}")
         if not 0.0 < forgetting <= 1.0:
             raise ParameterError("robust_forgetting", f"must lie in (0, 1], got {forgetting}")
         if not 0.0 < floor < 0.5:
@@ -151,10 +171,13 @@ class PriorReliability:
         self.forgetting = float(forgetting)
         self.max_logit = math.log((1.0 - floor) / floor)
         self.logit = 0.0
+        self.miss_logit = 0.0  # the all-miss steps' own logit (miss_class "learned")
         self.misses = 1.0  # forgotten counts of unexplained misses and of chances to see
         self.chances = 2.0
         self.rho = 0.5
         self.none_side = none_side
+        self.miss_class = miss_class
+        self.instant = bool(instant)
 
     @property
     def weight(self) -> float:
@@ -162,7 +185,8 @@ class PriorReliability:
 
     def model(self, prior: OcclusionModel) -> RobustOccluders:
         """This step's mixture of `prior` with p_none at the current weight and rates."""
-        return RobustOccluders(prior, self.weight, self.rho, self.none_side == "matched")
+        miss = {"shared": None, "learned": _sigmoid(self.miss_logit), "none": 0.0}[self.miss_class]
+        return RobustOccluders(prior, self.weight, self.rho, self.none_side == "matched", miss)
 
     def update(
         self, logw: np.ndarray, log_lik: np.ndarray, occlusion: RobustOccluders, cams: np.ndarray
@@ -172,10 +196,11 @@ class PriorReliability:
         if occlusion.last is None:
             return
         visible, seen, lp_prior, lp_none = occlusion.last
+        w_used = occlusion.weight_for(seen)
         with np.errstate(divide="ignore", invalid="ignore"):
             lp_mix = np.logaddexp(
-                math.log(occlusion.weight) + lp_prior if occlusion.weight > 0 else -np.inf,
-                math.log1p(-occlusion.weight) + lp_none,
+                math.log(w_used) + lp_prior if w_used > 0 else -np.inf,
+                math.log1p(-w_used) + lp_none,
             )
             ok = np.isfinite(lp_mix)
             meas = np.where(ok, log_lik - np.where(ok, lp_mix, 0.0), -np.inf)
@@ -190,7 +215,17 @@ class PriorReliability:
         else:
             llr = m_prior - m_none
         g = self.forgetting
-        self.logit = min(max(g * self.logit + llr, -self.max_logit), self.max_logit)
+        lim = self.max_logit
+        all_miss = not np.any(seen)
+        if all_miss and self.miss_class != "shared":
+            if self.miss_class == "learned":
+                self.miss_logit = min(max(g * self.miss_logit + llr, -lim), lim)
+                if self.instant:
+                    occlusion.miss_weight = _sigmoid(self.miss_logit)
+        else:
+            self.logit = min(max(g * self.logit + llr, -lim), lim)
+            if self.instant:
+                occlusion.weight = self.weight
         # ρ from the first-stage posterior's visibility counts
         post = logw + log_lik
         top = np.max(post)
