@@ -5,7 +5,14 @@ simulation and the cluster head's grid hull (parts, phantom rules, Gaussian fit)
 what the hull got right (priors, phantoms, people missed), and, for N = 8 and M = 40, the exact
 shapely hull on the same scan lines (side by side, in one run: read the ratio).
 
+Then one run's priors per phase (issue 17: `--run-room`, 1000 steps, M = 40, N = 4 and 8), CPU
+seconds: the scan geometry, the hull grid, the scan lines, the priors by the per-step loop of
+commit 17cbedd (`_per_step_priors`, kept here) beside the one compiled pass (`hull_run`), and
+RMSE_occ by the old (T, M, K) NumPy formula beside the compiled one; `same` says whether the
+priors (means, covs, valid) and RMSE_occ are equal bit for bit.
+
     python benchmarks/bench_visual_hull.py [--room FILE] [--steps T] [--shapely-steps S]
+        [--run-room FILE] [--run-steps T] [--skip-table]
 """
 
 from __future__ import annotations
@@ -13,12 +20,99 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
+
 from occplan.model.room import load_room
 from occplan.model.world import resolve_cameras, simulate_world
 from occplan.priors.hull_polygons import visual_hull_polygons
-from occplan.priors.hull_priors import visual_hull_priors
-from occplan.priors.scanline import scan_geometry, simulate_scan_lines
-from occplan.priors.visual_hull import HullSettings, hull_grid
+from occplan.priors.hull_priors import nearest_prior_rmse, visual_hull_priors
+from occplan.priors.scanline import scan_geometry, simulate_scan_lines, trace_scan_lines
+from occplan.priors.visual_hull import HullSettings, hull_grid, hull_parts
+
+
+def _per_step_priors(grid, lines, diameter, crowd):
+    """The priors loop of commit 17cbedd (one `hull_parts` per step; truth counts left out)."""
+    settings = grid.settings
+    extra = (settings.size_sigma * diameter) ** 2 * np.eye(2)
+    means, covs, prev = [], [], None
+    for t in range(lines.n_steps):
+        parts = hull_parts(grid, lines.people(t), diameter, lines.object(t), prev)
+        prev = parts.kept_mask() if settings.support == "persistent" else None
+        mk, ck = parts.centroid[parts.kept], parts.cov[parts.kept] + extra
+        if settings.count == "area" and crowd and len(mk):
+            a = parts.area[parts.kept]
+            reps = np.maximum(1, np.rint(crowd * a / a.sum())).astype(np.int64)
+            mk, ck = np.repeat(mk, reps, axis=0), np.repeat(ck, reps, axis=0)
+        if settings.catch_all:
+            mk = np.vstack([mk, np.repeat(grid.floor_mean[None], settings.catch_all, axis=0)])
+            ck = np.concatenate([ck, np.repeat(grid.floor_cov[None], settings.catch_all, axis=0)])
+        means.append(mk)
+        covs.append(ck)
+    k_max = max((len(m) for m in means), default=0)
+    out_m = np.zeros((lines.n_steps, k_max, 2))
+    out_c = np.tile(np.eye(2), (lines.n_steps, k_max, 1, 1))
+    valid = np.zeros((lines.n_steps, k_max), dtype=bool)
+    from_hull = np.zeros((lines.n_steps, k_max), dtype=bool)
+    for t, (m, c) in enumerate(zip(means, covs, strict=True)):
+        out_m[t, : len(m)], out_c[t, : len(c)], valid[t, : len(m)] = m, c, True
+        from_hull[t, : len(m) - settings.catch_all] = True
+    return out_m, out_c, valid, from_hull
+
+
+def _old_rmse(means, valid, occ, fallback):
+    """RMSE_occ by the (T, M, K) NumPy formula of commit 17cbedd."""
+    d2 = ((occ[:, :, None, :] - means[:, None, :, :]) ** 2).sum(-1)
+    best = np.where(valid[:, None, :], d2, np.inf).min(axis=2)
+    best = np.where(np.isfinite(best), best, ((occ - np.asarray(fallback)) ** 2).sum(-1))
+    ok = np.isfinite(occ).all(-1)
+    return float(np.sqrt(best[ok].mean()))
+
+
+def run_phases(path: str, steps: int, seed: int) -> None:
+    """One run's visual-hull priors per phase, old beside new (CPU seconds)."""
+    room = load_room(path)
+    clock = time.process_time
+    print(f"\none run's visual-hull priors, {path}, M = 40, {steps} steps, CPU s")
+    print(
+        f"{'N':>2} {'geometry':>8} {'grid':>6} {'scan':>6} {'priors old':>10} {'new':>6}"
+        f" {'ratio':>6} {'rmse old':>8} {'new':>6} {'all old':>8} {'new':>6} {'ratio':>6} same"
+    )
+    for n in (4, 8):
+        cams = resolve_cameras(room, n)
+        trace = simulate_world(room, cams, 40, steps, seed)
+        geom = scan_geometry(room, cams)
+        grid = hull_grid(room, cams, trace.diameter, HullSettings(), geometry=geom)
+        lines = trace_scan_lines(trace, room, geom)
+        occ, fb = trace.occluder_positions, room.free_centroid
+        visual_hull_priors(grid, trace_scan_lines(trace, room, geom), trace.diameter, crowd=40)
+        t0 = clock()
+        geom = scan_geometry(room, cams)
+        t1 = clock()
+        grid = hull_grid(room, cams, trace.diameter, HullSettings(), geometry=geom)
+        t2 = clock()
+        lines = trace_scan_lines(trace, room, geom)
+        t3 = clock()
+        om, oc, ov, ofh = _per_step_priors(grid, lines, trace.diameter, 40)
+        t4 = clock()
+        hp = visual_hull_priors(grid, lines, trace.diameter, crowd=40)
+        t5 = clock()
+        r_old = _old_rmse(om, ofh, occ, fb)
+        t6 = clock()
+        r_new = nearest_prior_rmse(hp.means, hp.from_hull, occ, fb)
+        t7 = clock()
+        same = (
+            om.tobytes() == hp.means.tobytes()
+            and oc.tobytes() == hp.covs.tobytes()
+            and np.array_equal(ov, hp.valid)
+            and r_old == r_new
+        )
+        base = (t1 - t0) + (t2 - t1) + (t3 - t2)
+        all_old, all_new = base + (t4 - t3) + (t6 - t5), base + (t5 - t4) + (t7 - t6)
+        print(
+            f"{n:>2} {t1 - t0:8.3f} {t2 - t1:6.3f} {t3 - t2:6.3f} {t4 - t3:10.3f} {t5 - t4:6.3f}"
+            f" {(t4 - t3) / (t5 - t4):5.1f}x {t6 - t5:8.3f} {t7 - t6:6.3f} {all_old:8.3f}"
+            f" {all_new:6.3f} {all_old / all_new:5.1f}x {same}"
+        )
 
 
 def main() -> None:
@@ -27,7 +121,13 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--shapely-steps", type=int, default=10)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--run-room", default="rooms/paper-sim.toml")
+    ap.add_argument("--run-steps", type=int, default=1000)
+    ap.add_argument("--skip-table", action="store_true", help="only the one-run phases")
     args = ap.parse_args()
+    if args.skip_table:
+        run_phases(args.run_room, args.run_steps, args.seed)
+        return
     room = load_room(args.room)
     print(f"room {args.room}, {args.steps} steps, defaults {HullSettings()}")
     print("(first call compiles; each figure is timed on a second call)")
@@ -89,6 +189,7 @@ def main() -> None:
                 )
     if shapely_line:
         print(shapely_line)
+    run_phases(args.run_room, args.run_steps, args.seed)
 
 
 if __name__ == "__main__":
