@@ -273,7 +273,9 @@ def plan_command(
     check_output_dir(report, "--report")  # a bad --report or --store fails now, not after hours
     check_store_path(store)
     from occplan.cli.words import CLI_WORDING
+    from occplan.engine.config import model_version
     from occplan.engine.fidelity import fidelity_of
+    from occplan.engine.placement_table import PlacementTable
     from occplan.engine.store import open_store
     from occplan.engine.sweep import SweepInterrupted
     from occplan.model.bundled import resolve_room_path
@@ -303,7 +305,10 @@ def plan_command(
         )
         try:
             with ex:
-                getattr(ex, "start", lambda: None)()  # workers load while the cameras are placed
+                if not PlacementTable(st).holds_room(room.content_hash, model_version()):
+                    # a new room: the workers load while the cameras are placed; a repeat starts
+                    # them only when a run is missing (none when every run asked is stored)
+                    getattr(ex, "start", lambda: None)()
                 result = make_plan(
                     room,
                     target_rmse,

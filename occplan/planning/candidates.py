@@ -18,11 +18,16 @@ options and requirements gives exactly the candidates it gave before issue 14.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
+import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 
+from occplan.engine.config import code_fingerprint, simulation_sources
 from occplan.errors import RoomError
 from occplan.model.coverage import CoverageMap
 from occplan.model.room import Mount, Room, evenly_spaced_mounts
@@ -33,6 +38,8 @@ __all__ = [
     "CameraCandidate",
     "Placements",
     "Placer",
+    "PlacementStore",
+    "placement_key",
     "PriorOption",
     "Rejected",
     "CHEAPEST",
@@ -272,17 +279,88 @@ class Placements:
         return tuple(sorted(self.selections))
 
 
+class PlacementStore(Protocol):
+    """Where placements are kept between plans (`occplan.engine.store.ResultStore`)."""
+
+    def get_placement(self, key: str) -> dict[str, Any] | None: ...
+
+    def put_placement(self, key: str, value: Mapping[str, Any]) -> None: ...
+
+
+#: Bump by hand when placements change in a way the code fingerprint cannot see (e.g. cvxpy's
+#: solvers): it is part of every stored placement's key.
+PLACEMENT_REVISION = "1"
+
+
+@functools.cache
+def placement_fingerprint() -> str:
+    """The code fingerprint of this module and everything it imports (the information model, the
+    relaxation, the coverage checks, the room model), with `PLACEMENT_REVISION`."""
+    paths = simulation_sources("occplan.planning.candidates")
+    return f"{PLACEMENT_REVISION}+{code_fingerprint(paths)}"
+
+
+def placement_key(room: Room, n_occluders: int, n_grid: int, n: int) -> str:
+    """The store key of N = n's placement: SHA-256 of the room's content hash, M, the grid, N and
+    the code fingerprint (`placement_fingerprint`)."""
+    parts = [room.content_hash, int(n_occluders), int(n_grid), int(n), placement_fingerprint()]
+    return hashlib.sha256(json.dumps(parts).encode()).hexdigest()
+
+
+def _selection_record(sel: placement.Selection, cheap: tuple[str, ...] | None) -> dict[str, Any]:
+    return {"selection": dataclasses.asdict(sel), "cheap": None if cheap is None else list(cheap)}
+
+
+def _stored_selection(
+    model: placement.InformationModel, record: Mapping[str, Any], n: int
+) -> tuple[placement.Selection, tuple[str, ...] | None] | None:
+    """The (selection, cheapest-options selection) of a stored record; None when it does not fit
+    this model (another mount list: recompute)."""
+    try:
+        d = dict(record["selection"])
+        d["indices"], d["mount_ids"] = tuple(d["indices"]), tuple(d["mount_ids"])
+        d["z"] = tuple(float(v) for v in d["z"])
+        for name in ("value", "rounded_value", "relaxed_value", "bound", "solve_seconds"):
+            d[name] = float(d[name])  # None (a non-finite value on write): recompute
+        sel = placement.Selection(**d)
+        cheap = None if record["cheap"] is None else tuple(str(m) for m in record["cheap"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    ids = model.mount_ids
+    if (
+        sel.n_cameras != n
+        or len(sel.z) != len(ids)
+        or len(sel.indices) != len(sel.mount_ids)
+        or any(
+            not 0 <= i < len(ids) or ids[i] != m
+            for i, m in zip(sel.indices, sel.mount_ids, strict=True)
+        )
+        or (cheap is not None and not set(cheap) <= set(ids))
+    ):
+        return None
+    return sel, cheap
+
+
 class Placer:
     """Step 1 one N at a time: the information model at M = `n_occluders`, one compiled relaxation
     for every N (and one among the cheapest options), the static coverage when the room has
     geometric requirements. `add(n)` places N = n cameras; `placements()` is what was placed so
     far. The planner places an N only when its race reaches it (a hall of hundreds of mounts needs
-    a handful of N, not one relaxation per mount count)."""
+    a handful of N, not one relaxation per mount count).
+
+    With `store`, each N's selections (the relaxation, rounding, swaps and repair) are kept under
+    `placement_key` and read back by a later plan, which then solves nothing (and imports no cvxpy)."""
 
     def __init__(
-        self, room: Room, n_occluders: int, n_grid: int = placement.DEFAULT_GRID_POINTS
+        self,
+        room: Room,
+        n_occluders: int,
+        n_grid: int = placement.DEFAULT_GRID_POINTS,
+        store: PlacementStore | None = None,
     ) -> None:
         self.room = room
+        self.store = store if hasattr(store, "get_placement") else None
+        self.n_grid = n_grid
         self.model = placement.information_model(room, n_occluders, n_grid=n_grid)
         self.relaxation = placement.Relaxation(self.model)
         self.coverage: CoverageMap | None = None
@@ -299,17 +377,33 @@ class Placer:
         """The camera candidates of N = n (placed once; [] when n was placed before)."""
         if n in self.selections:
             return []
-        sel = placement.select_cameras(self.model, n, relaxation=self.relaxation, guard=self.guard)
+        sel, cheap_n = self._select(n)
         self.selections[n] = sel
-        cheap = {}
-        if self._cheap is not None:
-            idx, sub, relaxation = self._cheap
-            cheap[n] = _cheap_selection(self.model, idx, sub, relaxation, n, self.guard)
+        cheap = {} if cheap_n is None else {n: cheap_n}
         cands = camera_candidates(
             self.room, self.model, [n], {n: sel}, self.coverage, self.rejected, cheap
         )
         self.candidates.extend(cands)
         return cands
+
+    def _select(self, n: int) -> tuple[placement.Selection, tuple[str, ...] | None]:
+        """N = n's optimised selection and its cheapest-options one (None: the options cost the
+        same), from the store when it holds them."""
+        key = None
+        if self.store is not None:
+            key = placement_key(self.room, self.model.n_occluders, self.n_grid, n)
+            record = self.store.get_placement(key)
+            found = None if record is None else _stored_selection(self.model, record, n)
+            if found is not None and (found[1] is None) == (self._cheap is None):
+                return found
+        sel = placement.select_cameras(self.model, n, relaxation=self.relaxation, guard=self.guard)
+        cheap = None
+        if self._cheap is not None:
+            idx, sub, relaxation = self._cheap
+            cheap = _cheap_selection(self.model, idx, sub, relaxation, n, self.guard)
+        if self.store is not None and key is not None:
+            self.store.put_placement(key, _selection_record(sel, cheap))
+        return sel, cheap
 
     def placements(self) -> Placements:
         """Every N placed so far (candidates by N, then predicted RMSE)."""
@@ -323,6 +417,7 @@ def placements(
     n_occluders: int,
     n_values: Sequence[int],
     n_grid: int = placement.DEFAULT_GRID_POINTS,
+    store: PlacementStore | None = None,
 ) -> Placements:
     """The information model at M = `n_occluders`, the optimised N-camera selections for each N
     (one compiled relaxation for all N; repaired to meet the geometric requirements), with options
@@ -331,7 +426,7 @@ def placements(
 
     `room` is the room of candidate cameras (`occplan.model.options.option_room(room)`); N may
     not exceed its number of physical mounts (`InformationModel.n_sites`)."""
-    placer = Placer(room, n_occluders, n_grid)
+    placer = Placer(room, n_occluders, n_grid, store)
     for n in n_values:
         placer.add(n)
     return placer.placements()

@@ -36,9 +36,8 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cache, cached_property
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
-import cvxpy as cp
 import numpy as np
 import shapely
 
@@ -47,6 +46,9 @@ from occplan.model.camera import Cameras, camera_frame, measurement_std
 from occplan.model.room import Mount, Room
 from occplan.model.sightline import people_block_span
 from occplan.model.visibility import VisibilityMap
+
+if TYPE_CHECKING:  # cvxpy (seconds to import) is imported by the solves only
+    import cvxpy as cp
 
 DEFAULT_GRID_POINTS = 200
 
@@ -304,6 +306,8 @@ def relaxed_selection(
         relaxation = Relaxation(model)
     elif relaxation.model is not model:
         raise ValueError("relaxed_selection: the relaxation belongs to another information model")
+    import cvxpy as cp
+
     names = [solver] if solver else list(_solvers())
     t0 = time.perf_counter()
     last: Exception | str = "no solver installed"
@@ -332,6 +336,8 @@ def relaxed_selection(
 @cache
 def _solvers() -> tuple[str, ...]:
     """CLARABEL then SCS, those installed (cvxpy's check imports every solver: once per process)."""
+    import cvxpy as cp
+
     return tuple(s for s in ("CLARABEL", "SCS") if s in cp.installed_solvers())
 
 
@@ -347,6 +353,8 @@ def _relaxation_problem(
     This is exactly `cvxpy.log_det` of the 2 x 2 matrix (tests/test_placement.py solves both and
     compares) but compiles in milliseconds instead of seconds (one cone block, not G PSD atoms).
     The information is multiplied by `scale` for conditioning."""
+    import cvxpy as cp
+
     g, k = model.weighted.shape[:2]
     w = model.weighted * scale
     p0 = model.prior * scale
