@@ -31,6 +31,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 from occplan.engine.fidelity import Fidelity, fidelity_of
+from occplan.engine.placement_table import placement_table
 from occplan.errors import ParameterError
 from occplan.model.requirements import Requirements
 from occplan.model.room import Room
@@ -383,13 +384,13 @@ def plan(
     priors = candidates.prior_options(room, visual_hull)
     # 1. camera candidates, 2. prior options: every configuration (placed N by N as the race
     # reaches each N, unless a geometric requirement filters them over all N at once)
-    placer = None
+    placer, kept = None, placement_table(getattr(evaluator, "store", None))
     if placements is not None:
         geometry = _check_placements(placements, room, goal)
     elif judge.geometric_required:
-        geometry = candidates.placements(room, m, ns, n_grid)
+        geometry = candidates.placements(room, m, ns, n_grid, kept)
     else:
-        placer = candidates.Placer(room, m, n_grid)
+        placer = candidates.Placer(room, m, n_grid, kept)
     configs: list[Configuration] = []
     supply = None
     if placer is None:
