@@ -54,6 +54,7 @@ from occplan.tracking.occlusion_kernels import (
     prior_tables,
 )
 from occplan.tracking.pattern_kernels import (
+    NU_BLOCK,
     NZ_EXACT,
     _pattern_block,
     _pattern_total,
@@ -233,7 +234,9 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     rok = np.zeros((n, nblk), dtype=np.bool_)
     qb = np.zeros((a, nblk))  # Σ over the seen cameras of q, per particle of the block
     qu = np.zeros((max(nu, 1), a, nblk))  # q of each unseen camera
-    by_block = blocked  # eq. 6 for the whole block (`_pattern_block`)
+    # eq. 6 for the whole block (`_pattern_block`): the subset sum for few unseen cameras, ADF for
+    # many; in between (no particle can need ADF) the per-particle subset sum
+    by_block = blocked and (nu <= NU_BLOCK or nu > NZ_EXACT)
     work = pattern_work(nu if by_block else 0, a, nblk)
     need = np.zeros(nblk, dtype=np.bool_)  # the particles that need the per-particle subset sum
     zm = np.zeros((max(nu, 1), nblk), dtype=np.bool_)

@@ -260,6 +260,11 @@ def _pattern_block(nb, nu, zm, pu, qb, qu, live, w, total, need):
                 two[i2, u] = cnt[u] >= 2
                 nm[u] += cnt[u] >= 2
             i2 += 1
+        one = 0
+        for u in range(nb):
+            one += cnt[u] == 1
+        if one == 0:  # no particle has m in a single camera's group: g0, g1 unchanged
+            continue
         for j in range(nu):
             if live[j, m]:
                 for u in range(nb):
