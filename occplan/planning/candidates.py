@@ -23,11 +23,11 @@ import hashlib
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
-from occplan.engine.config import code_fingerprint, simulation_sources
 from occplan.errors import RoomError
 from occplan.model.coverage import CoverageMap
 from occplan.model.room import Mount, Room, evenly_spaced_mounts
@@ -292,12 +292,24 @@ class PlacementStore(Protocol):
 PLACEMENT_REVISION = "1"
 
 
+#: The package's layers up to this one (docs/architecture.md: imports only go down), whose sources
+#: a placement may depend on: the package's top-level modules, model, priors, tracking, engine,
+#: planning.
+_LAYERS = ("", "model", "priors", "tracking", "engine", "planning")
+
+
 @functools.cache
 def placement_fingerprint() -> str:
-    """The code fingerprint of this module and everything it imports (the information model, the
-    relaxation, the coverage checks, the room model), with `PLACEMENT_REVISION`."""
-    paths = simulation_sources("occplan.planning.candidates")
-    return f"{PLACEMENT_REVISION}+{code_fingerprint(paths)}"
+    """12 hex digits of SHA-256 over `PLACEMENT_REVISION` and the bytes of every source file of
+    the layers a placement can import (a few milliseconds, where the syntax-tree fingerprint of
+    the import closure takes a second on a busy machine; an edit anywhere below the CLI and the
+    output layer makes the placements be solved again, which is cheap and never wrong)."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256(PLACEMENT_REVISION.encode())
+    for layer in _LAYERS:
+        for f in sorted((root / layer).glob("*.py")):
+            h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:12]
 
 
 def placement_key(room: Room, n_occluders: int, n_grid: int, n: int) -> str:
