@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 from occplan.model.room import load_room
+from occplan.model.scene import Scene
 from occplan.model.world import resolve_cameras, simulate_world
 from occplan.priors.hull_priors import nearest_prior_rmse, visual_hull_priors
 from occplan.priors.hull_run import hull_run
-from occplan.priors.scanline import trace_scan_lines
+from occplan.priors.scanline import scan_geometry, trace_scan_lines
 from occplan.priors.visual_hull import HullSettings, hull_grid, hull_parts
 
 
@@ -150,3 +151,15 @@ def test_nearest_prior_rmse_is_the_numpy_formula_bit_for_bit():
     best = np.where(np.isfinite(best), best, ((occ - fallback) ** 2).sum(-1))
     ok = np.isfinite(occ).all(-1)
     assert nearest_prior_rmse(means, valid, occ, fallback) == float(np.sqrt(best[ok].mean()))
+
+
+def test_a_high_rooms_scan_geometry_reuses_the_scenes_visibility_map_to_the_bit():
+    room = load_room("rooms/retail-store.toml")  # mounting heights: rays cut by visible polygons
+    scene = Scene(room, 3)
+    alone = scan_geometry(room, scene.cameras)
+    shared = scan_geometry(room, scene.cameras, scene.visibility)
+    assert shared.seen_lo is not None
+    for name in ("widths", "ray_dirs", "wall_depth", "seen_lo", "seen_hi", "span"):
+        assert getattr(shared, name).tobytes() == getattr(alone, name).tobytes(), name
+    other = Scene(room, 2).visibility  # another camera set's map is not used
+    assert scan_geometry(room, scene.cameras, other).seen_lo.tobytes() == alone.seen_lo.tobytes()

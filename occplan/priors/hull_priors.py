@@ -24,7 +24,7 @@ from occplan.model.world import WorldTrace
 from occplan.prior_spec import PriorMode, PriorSpec
 from occplan.priors.hull_run import hull_run
 from occplan.priors.occluder_priors import OccluderPriors, rmse_max
-from occplan.priors.scanline import ScanLines, trace_scan_lines
+from occplan.priors.scanline import ScanLines, scan_geometry, trace_scan_lines
 from occplan.priors.visual_hull import HullGrid, HullSettings, hull_grid
 
 __all__ = [
@@ -198,7 +198,9 @@ def visual_hull_mode(
         raise ParameterError("scene", "the scene's cameras are not the trace's")
     room = scene.room
     if grid is None:
-        grid = hull_grid(room, scene.cameras, trace.diameter, settings)
+        cams = scene.cameras
+        geometry = scan_geometry(room, cams, scene.visibility if cams.has_height else None)
+        grid = hull_grid(room, cams, trace.diameter, settings, geometry=geometry)
     elif grid.settings != settings or tuple(grid.geometry.cameras.ids) != tuple(trace.camera_ids):
         raise ParameterError("grid", "the hull grid was built for other cameras or settings")
     t0 = time.perf_counter()

@@ -35,7 +35,7 @@ from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, measurement_std
 from occplan.model.room import Room
 from occplan.model.sightline import people_block_span
-from occplan.model.visibility import build_visibility
+from occplan.model.visibility import VisibilityMap, build_visibility
 from occplan.model.world import WorldTrace
 from occplan.seeding import camera_streams
 
@@ -174,8 +174,12 @@ class ScanGeometry:
         return np.where(ok, col, -1)
 
 
-def scan_geometry(room: Room, cameras: Cameras) -> ScanGeometry:
-    """Column rays and their wall depths for every camera (shapely, once per room and camera set)."""
+def scan_geometry(
+    room: Room, cameras: Cameras, visibility: VisibilityMap | None = None
+) -> ScanGeometry:
+    """Column rays and their wall depths for every camera (shapely, once per room and camera set).
+    With mounting heights the rays are cut by the visibility map's visible polygons (`visibility`:
+    the map of these cameras, built here when not given)."""
     n = len(cameras)
     widths = np.rint(2.0 * cameras.focal_px * np.tan(cameras.half_fov)).astype(np.int64)
     w_max = int(widths.max()) if n else 0
@@ -187,6 +191,8 @@ def scan_geometry(room: Room, cameras: Cameras) -> ScanGeometry:
     far = 2.0 * np.hypot(maxx - minx, maxy - miny) + 1.0
     start = np.broadcast_to(cameras.positions[:, None, :], dirs.shape)
     rays = shapely.linestrings(np.stack([start, start + far * dirs], axis=2).reshape(-1, 2, 2))
+    if cameras.has_height:  # the seen intervals give the depth: no 2-D ray cast
+        return _seen_intervals(room, cameras, widths, dirs, rays, visibility)
     inside = shapely.intersection(rays, room.free_floor)
     cam_pts = shapely.points(start.reshape(-1, 2))
     depth: np.ndarray = np.zeros(n * w_max)
@@ -198,16 +204,15 @@ def scan_geometry(room: Room, cameras: Cameras) -> ScanGeometry:
     depth = depth.reshape(n, w_max)
     depth = np.minimum(depth, cameras.max_range[:, None])
     depth[cols[None, :] >= widths[:, None]] = 0.0
-    if not cameras.has_height:
-        return ScanGeometry(cameras, widths, dirs, depth)
-    return _seen_intervals(room, cameras, widths, dirs, rays)
+    return ScanGeometry(cameras, widths, dirs, depth)
 
 
-def _seen_intervals(room, cameras, widths, dirs, rays) -> ScanGeometry:
+def _seen_intervals(room, cameras, widths, dirs, rays, vis) -> ScanGeometry:
     """The 2.5-D scan geometry: each column ray cut by the camera's visible polygon (the point
     query's own polygons: FOV, range, vertical field of view, walls and bounded shadows)."""
     n, w_max = dirs.shape[:2]
-    vis = build_visibility(room, cameras)
+    if vis is None or tuple(vis.cameras.ids) != tuple(cameras.ids):
+        vis = build_visibility(room, cameras)
     owner_cam = np.repeat(np.arange(n), w_max)
     polys = np.asarray(vis.visible_polygons, dtype=object)[owner_cam]
     parts, owner = shapely.get_parts(shapely.intersection(rays, polys), return_index=True)
