@@ -1,6 +1,6 @@
 """A run's set-up outside the tracker, phase by phase, this tree beside a baseline tree.
 
-One quick-fidelity screening run (paper-sim, N = 4, M = 40, 400 steps, 300 particles) per prior
+One quick-fidelity screening run (default paper-sim, N = 4, M = 40, 400 steps, 300 particles) per prior
 mode: the Scene's visibility map, the world (`simulate_world`), the priors (`make_priors`), and the
 whole run (`run_detailed`, tracker included) for scale. Each phase is timed in CPU seconds, the
 median of `--repeat` seeds after a warm-up, in this process for this tree and in a child process
@@ -8,7 +8,7 @@ for the baseline tree (`--base DIR`, a `git worktree add DIR <commit>`, default 
 alternating, so both see the same load. The priors of both trees are compared bit for bit.
 
     git worktree add /tmp/w_base 17cbedd
-    python benchmarks/bench_run_setup.py [--base /tmp/w_base] [--repeat 3] [--steps 400]
+    python benchmarks/bench_run_setup.py [--base /tmp/w_base] [--room FILE] [--repeat 3] [--steps 400]
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import numpy as np
 MODES = ("none", "sigma-v=8", "visual-hull")
 
 
-def phases(steps: int, particles: int, repeat: int) -> dict:
+def phases(path: str, steps: int, particles: int, repeat: int) -> dict:
     """{mode: {phase: median CPU s}, mode + ' digest': priors checksum} for this interpreter's
     occplan."""
     from occplan.engine.run import run_detailed
@@ -36,7 +36,7 @@ def phases(steps: int, particles: int, repeat: int) -> dict:
     from occplan.seeding import stream
     from occplan.tracking.filter import TrackerSettings
 
-    room = load_room("rooms/paper-sim.toml")
+    room = load_room(path)
     settings = TrackerSettings(n_particles=particles)
     clock = time.process_time
     out: dict = {}
@@ -69,21 +69,22 @@ def phases(steps: int, particles: int, repeat: int) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="/tmp/w_base")
+    ap.add_argument("--room", default="rooms/paper-sim.toml")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--particles", type=int, default=300)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        print(json.dumps(phases(args.steps, args.particles, args.repeat)))
+        print(json.dumps(phases(args.room, args.steps, args.particles, args.repeat)))
         return
     env = dict(os.environ, PYTHONPATH=os.path.abspath(args.base))
     cmd = [sys.executable, os.path.abspath(__file__), "--child", "--repeat", str(args.repeat),
-           "--steps", str(args.steps), "--particles", str(args.particles)]  # fmt: skip
+           "--steps", str(args.steps), "--room", os.path.abspath(args.room), "--particles", str(args.particles)]  # fmt: skip
     base = json.loads(subprocess.run(cmd, env=env, check=True, capture_output=True, text=True,
                                      cwd=args.base).stdout)  # fmt: skip
-    here = phases(args.steps, args.particles, args.repeat)
-    print(f"paper-sim N = 4, M = 40, {args.steps} steps, {args.particles} particles; CPU s, median"
+    here = phases(args.room, args.steps, args.particles, args.repeat)
+    print(f"{args.room} N = 4, M = 40, {args.steps} steps, {args.particles} particles; CPU s, median"
           f" of {args.repeat} seeds; base = {args.base}, load {os.getloadavg()[0]:.1f}")  # fmt: skip
     print(f"{'mode':12} {'phase':7} {'base':>7} {'now':>7} {'ratio':>6}")
     for mode in MODES:
