@@ -440,3 +440,31 @@ def test_track_runs_rejects_bad_settings_naming_the_parameter(room, change, para
     with pytest.raises(ParameterError) as exc:
         track_runs(room, **{**args, **change})
     assert exc.value.parameter == parameter
+
+
+def test_the_fingerprint_cache_is_exact_and_optional(tmp_path):
+    """Each source's tree digest is cached by its bytes (FACTS_CACHE beside the bytecode): the
+    fingerprint from the cache equals the one parsed from scratch, an edit is seen with the cache
+    warm, and a damaged cache file is ignored, never trusted."""
+    import shutil
+
+    from occplan.engine.config import FACTS_CACHE, PACKAGE_ROOT, code_fingerprint
+
+    pkg = tmp_path / "occplan"
+    shutil.copytree(PACKAGE_ROOT, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    cold = code_fingerprint(root=pkg)
+    assert (pkg / FACTS_CACHE).is_file()
+    assert code_fingerprint(root=pkg) == cold
+    world = pkg / "model" / "world.py"
+    text = world.read_text()
+    world.write_text(text.replace("return", "return  ", 1))  # layout only: the same tree
+    assert code_fingerprint(root=pkg) == cold
+    world.write_text(text + "\n_EDITED = 1\n")
+    assert code_fingerprint(root=pkg) != cold
+    world.write_text(text)
+    for junk in ("{not json", "[1, 2]", '{"x": [1]}'):
+        (pkg / FACTS_CACHE).write_text(junk)
+        assert code_fingerprint(root=pkg) == cold
+    shutil.rmtree(pkg / "__pycache__")
+    (pkg / "__pycache__").write_text("a file where the cache folder would be")
+    assert code_fingerprint(root=pkg) == cold

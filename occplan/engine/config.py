@@ -14,8 +14,11 @@ is covered).
 from __future__ import annotations
 
 import ast
+import contextlib
 import functools
 import hashlib
+import json
+import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -81,57 +84,126 @@ def _imported_modules(path: Path, tree: ast.Module, package: str, root: Path) ->
     return out
 
 
-def _parsed_sources(entry: str, root: Path) -> dict[Path, ast.Module]:
-    """The syntax tree of every source file that module `entry` imports, directly or through other
-    modules, by path (each file parsed once)."""
+def _strip_docstrings(tree: ast.Module) -> ast.Module:
+    """The tree without the docstrings of its module, classes and functions (in place)."""
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (
+            isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef)
+            and body
+            and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)
+        ):
+            node.body = body[1:] or [ast.Pass()]
+    return tree
+
+
+def _tree_digest(tree: ast.Module) -> str:
+    """SHA-256 of a syntax tree without its docstrings (comments and layout are not in the tree)."""
+    dump = ast.dump(_strip_docstrings(tree), annotate_fields=False, include_attributes=False)
+    return hashlib.sha256(dump.encode()).hexdigest()
+
+
+#: Per-file facts of the fingerprint (its syntax tree's digest and the package modules it imports),
+#: kept beside the bytecode, keyed by SHA-256 of the file's path and bytes: a file whose bytes are
+#: unchanged has the same tree, so a hit is exact. Parsing the ~55 sources costs ~0.4 s a process.
+FACTS_CACHE = Path("__pycache__") / "occplan-code-facts.json"
+_FACTS_KEEP = 4000  # entries kept in the cache file (the newest)
+
+
+class _Facts:
+    """The fingerprint's per-file facts, from the cache file under `root` where it can be read."""
+
+    def __init__(self, root: Path, package: str) -> None:
+        self.root, self.package = root, package
+        self.path = root / FACTS_CACHE
+        try:
+            self.known: dict[str, list] = json.loads(self.path.read_text(encoding="utf-8"))
+            if not isinstance(self.known, dict):
+                self.known = {}
+        except (OSError, ValueError):
+            self.known = {}
+        self.added = False
+
+    def of(self, path: Path) -> tuple[str, set[str]]:
+        """(digest of the docstring-free syntax tree, package modules imported) of one source."""
+        data = path.read_bytes()
+        try:
+            name = path.resolve().relative_to(self.root.resolve()).as_posix()
+        except ValueError:  # a file outside the package: no imports to follow, nothing cached
+            return _tree_digest(ast.parse(data.decode("utf-8"))), set()
+        key = hashlib.sha256(name.encode() + b"\0" + data).hexdigest()
+        hit = self.known.get(key)
+        if isinstance(hit, list) and len(hit) == 2 and isinstance(hit[0], str):
+            return hit[0], set(hit[1])
+        tree = ast.parse(data.decode("utf-8"))
+        imports = _imported_modules(path, tree, self.package, self.root)
+        digest = _tree_digest(tree)
+        self.known[key] = [digest, sorted(imports)]
+        self.added = True
+        return digest, imports
+
+    def save(self) -> None:
+        """Write the cache back when it grew (atomically; a folder that cannot be written: none)."""
+        if not self.added:
+            return
+        keep = dict(list(self.known.items())[-_FACTS_KEEP:])
+        tmp = self.path.with_name(f"{self.path.name}.{os.getpid()}.tmp")
+        try:
+            self.path.parent.mkdir(exist_ok=True)
+            tmp.write_text(json.dumps(keep), encoding="utf-8")
+            os.replace(tmp, self.path)
+        except OSError:
+            with contextlib.suppress(OSError):
+                tmp.unlink(missing_ok=True)
+
+
+def _source_digests(entry: str, root: Path) -> dict[Path, str]:
+    """The tree digest of every source file that module `entry` imports, directly or through other
+    modules, by path (each file read once)."""
     package = entry.split(".")[0]
+    facts = _Facts(root, package)
     todo, seen = [entry], set()
-    trees: dict[Path, ast.Module] = {}
+    digests: dict[Path, str] = {}
     while todo:
         mod = todo.pop()
         if mod in seen:
             continue
         seen.add(mod)
         f = _module_file(mod, root)
-        if f is None or f in trees:
+        if f is None or f in digests:
             continue  # a name imported from a module (from occplan.x import func), not a module
-        trees[f] = ast.parse(f.read_text(encoding="utf-8"))
-        todo.extend(_imported_modules(f, trees[f], package, root) - seen)
-    return dict(sorted(trees.items()))
+        digests[f], imports = facts.of(f)
+        todo.extend(imports - seen)
+    facts.save()
+    return dict(sorted(digests.items()))
 
 
 def simulation_sources(entry: str = SIMULATION_ENTRY, root: Path = PACKAGE_ROOT) -> list[Path]:
     """Every source file of the package that the module `entry` imports, directly or through
     other modules (found by walking the import statements, so a new or moved file is covered)."""
-    return list(_parsed_sources(entry, root))
+    return list(_source_digests(entry, root))
 
 
 def code_fingerprint(paths: Sequence[Path] | None = None, root: Path = PACKAGE_ROOT) -> str:
     """12 hex digits of SHA-256 over the syntax trees of the simulation sources (default:
     `simulation_sources()`), without docstrings; comments and formatting do not enter the tree, any
-    change of code does."""
-    h = hashlib.sha256()
+    change of code does. Each file's tree digest is cached by its bytes (`FACTS_CACHE`)."""
     if paths is None:
-        trees = _parsed_sources(SIMULATION_ENTRY, root)
+        digests = _source_digests(SIMULATION_ENTRY, root)
     else:
-        trees = {Path(p): ast.parse(Path(p).read_text(encoding="utf-8")) for p in paths}
-    for path, tree in trees.items():
-        for node in ast.walk(tree):
-            body = getattr(node, "body", None)
-            if (
-                isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef)
-                and body
-                and isinstance(body[0], ast.Expr)
-                and isinstance(body[0].value, ast.Constant)
-                and isinstance(body[0].value.value, str)
-            ):
-                node.body = body[1:] or [ast.Pass()]
+        facts = _Facts(root, SIMULATION_ENTRY.split(".")[0])
+        digests = {Path(p): facts.of(Path(p))[0] for p in sorted(paths)}
+        facts.save()
+    h = hashlib.sha256()
+    for path, digest in digests.items():
         try:
             name = path.resolve().relative_to(root.resolve()).as_posix()
         except ValueError:
             name = path.name
         h.update(name.encode())
-        h.update(ast.dump(tree, annotate_fields=False, include_attributes=False).encode())
+        h.update(digest.encode())
     return h.hexdigest()[:12]
 
 
@@ -139,7 +211,8 @@ def code_fingerprint(paths: Sequence[Path] | None = None, root: Path = PACKAGE_R
 def model_version() -> str:
     """`MODEL_VERSION`: part of every run's key. It changes whenever the simulation code would give
     different results for the same config, so the store never serves a stale run (pruning the
-    outdated runs removes those of other versions). Computed once per process (~0.4 s)."""
+    outdated runs removes those of other versions). Computed once per process (~0.4 s cold,
+    a few ms from the per-file cache)."""
     return f"{MODEL_REVISION}+{code_fingerprint()}"
 
 

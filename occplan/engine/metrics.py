@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 import shapely
-from scipy.stats import chi2
+from scipy.special import chdtri  # chi2.ppf(p, n) = chdtri(n, 1 - p); lighter than scipy.stats
 
 from occplan.model.camera import Cameras
 from occplan.model.requirements import METRES_PER_UNIT, default_track_loss_distance
@@ -121,13 +121,14 @@ def average_nees(error_vectors: np.ndarray, covariances: np.ndarray) -> tuple[fl
 def anees_bounds(runs: int, steps: int, level: float = 0.95, dim: int = DIM) -> tuple[float, float]:
     """Two-sided `level` interval of ANEES for a consistent filter over `runs` x `steps` NEES
     values: dim x R x T x ANEES ~ chi-square with dim x R x T degrees of freedom (Bar-Shalom,
-    Li and Kirubarajan 2001, 5.4), so the bounds are chi2.ppf((1 -+ level) / 2, n) / n. The steps
-    of one run are correlated, which this count ignores: the band is narrower than the truth."""
+    Li and Kirubarajan 2001, 5.4), so the bounds are chi2.ppf((1 -+ level) / 2, n) / n (by
+    scipy.special.chdtri). The steps of one run are correlated, which this count ignores: the band
+    is narrower than the truth."""
     n = dim * int(runs) * int(steps)
     if n < 1:
         return (math.nan, math.nan)
     tail = (1.0 - level) / 2.0
-    lo, hi = chi2.ppf([tail, 1.0 - tail], n)
+    lo, hi = chdtri(n, 1.0 - tail), chdtri(n, tail)
     return float(lo / n), float(hi / n)
 
 

@@ -77,9 +77,9 @@ def t_interval(
 def _t_quantile(q: float, dof: int) -> float:
     """Student-t quantile (scipy's `t.ppf` costs about 0.3 ms a call; a plan asks for a handful of
     (q, dof) pairs thousands of times)."""
-    from scipy import stats  # heavy (about 0.5 s to import): only when an interval is asked for
+    from scipy import special  # scipy.stats is 3x heavier to import; stdtrit is its t.ppf
 
-    return float(stats.t.ppf(q, dof))
+    return float(special.stdtrit(dof, q))
 
 
 def largest_meeting(points: Sequence[tuple[float, float]], target: float) -> float | None:
