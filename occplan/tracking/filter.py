@@ -83,7 +83,7 @@ class TrackerSettings:
     # robust priors (issue 16, `occplan.tracking.robust`): the priors' occlusion model mixed with
     # the no-prior model at a weight learned online; False: the paper's model exactly
     robust_priors: bool = False
-    robust_forgetting: float = 0.8  # γ of the weight's update (memory ~ 1 / (1 - γ) steps)
+    robust_forgetting: float = 0.5  # γ of the weight's update (memory ~ 1 / (1 - γ) steps)
     robust_floor: float = 1e-3  # the weight stays in [floor, 1 - floor]
     # the shadow-aware importance density (issue 16, `proposal.shadow_propagate`): the share a of
     # the motion noise drawn toward the priors' shadows that explain a miss (0: the paper's 4.1),
