@@ -78,7 +78,7 @@ def test_instant_weight_uses_the_current_step(scene):
     Bayes factor (the second stage sees it); without, it keeps the previous step's weight."""
     like, blockers, cloud, vis = _setting(scene)
     for instant in (False, True):
-        rel = PriorReliability(forgetting=0.5, instant=instant)
+        rel = PriorReliability(forgetting=0.5, instant=instant, offset=0.0)
         model = _step(rel, like, blockers, cloud, vis)
         assert rel.weight < 0.5
         assert model.weight == (rel.weight if instant else 0.5)
@@ -89,3 +89,15 @@ def test_class_options_are_checked():
         PriorReliability(miss_class="all")
     with pytest.raises(ParameterError, match="miss_weight"):
         RobustOccluders(KnownPositions(np.zeros((1, 2)), 0.6), 0.5, 0.5, miss_weight=2.0)
+
+
+def test_offset_is_the_priors_log_odds_in_every_step(scene):
+    """`offset` b: w = σ(b + λ) starts at σ(b) (a sceptical start, so undecided steps run close to
+    the no-prior filter), this step's Bayes factor lifts or drops it at once; w stays within the floor."""
+    like, blockers, cloud, vis = _setting(scene)
+    rel = PriorReliability(forgetting=0.01, instant=True, offset=-4.6)
+    assert rel.weight == pytest.approx(1 / (1 + math.exp(4.6)))
+    model = _step(rel, like, blockers, cloud, np.zeros_like(vis))  # all miss: blockers explain it
+    assert model.weight == rel.weight > 10 / (1 + math.exp(4.6))
+    _step(rel, like, blockers, cloud, vis)  # seen through the blockers: they are wrong
+    assert rel.weight == pytest.approx(1e-3)

@@ -23,7 +23,12 @@ prediction of η. After each step, with the cloud {ω_ℓ, κ_ℓ} that the firs
                                 - log Σ_ℓ ω_ℓ f(Z | η, κ_ℓ) p_none(η | κ_ℓ),
 
 the Bayesian model weight with forgetting γ (w_t ∝ w_{t-1}^γ m_t), clamped to [floor, 1 - floor]
-so that neither model is ever ruled out for good. ρ is the share of (camera that sees the object,
+so that neither model is ever ruled out for good. The default since helper R2 (issue 16) is
+sceptical and immediate: w_t = σ(b + λ_t), λ_t = γ λ_{t-1} + log m_prior - log m_none with
+b = OFFSET (the priors' log odds in every step, w = 0.09 where the evidence is even) and γ = 0.5,
+and the step's mixture is re-weighted with λ_t itself before the second stage (`instant`): a
+step whose own Bayes factor is decisive uses the priors at once, an undecided one runs close to
+the no-prior filter (and, by common random numbers, close to its track). ρ is the share of (camera that sees the object,
 step) pairs with a miss not explained by p_detect, from the first-stage posterior's visibility
 counts, forgotten at the same rate.
 """
@@ -45,6 +50,7 @@ __all__ = [
     "log_pattern_matched",
 ]
 
+OFFSET = -2.3  # the priors' log odds b in every step: w = 0.09 where the evidence is even
 MISS_CLASSES = ("shared", "learned", "none")  # the all-miss steps' weight: w, its own, floor
 RHO_RANGE = (0.02, 0.98)  # the crowd's blocking rate ρ is kept inside this range
 
@@ -148,17 +154,22 @@ def _logsumexp(a: np.ndarray) -> float:
 class PriorReliability:
     """The online weight w of a run's priors and the crowd's blocking rate ρ (module docstring).
 
-    `forgetting` γ in (0, 1]: memory of about 1 / (1 - γ) steps (0.8: measured best of 0.8, 0.9,
-    0.98, docs/tracker.md); `floor`: w stays in
-    [floor, 1 - floor]; start w = 1/2, ρ = 1/2 (one pseudo-observation each way)."""
+    `forgetting` γ in (0, 1]: memory of about 1 / (1 - γ) steps; `floor`: w stays in
+    [floor, 1 - floor]; `offset` b (OFFSET): the priors' log odds in every step, w = σ(b + λ);
+    `instant`: the step's mixture is re-weighted with this step's Bayes factor before the second
+    stage (the default); `miss_class`: "shared" (one λ), "learned" (the all-miss steps' own λ) or
+    "none" (w = 0 in all-miss steps). Defaults: the model measured best (docs/tracker.md, "Robust
+    priors"); instant=False, offset=0, γ = 0.8 are the matched model of commit 602b83a. Start
+    λ = 0, ρ = 1/2 (one pseudo-observation each way)."""
 
     def __init__(
         self,
-        forgetting: float = 0.8,
+        forgetting: float = 0.5,
         floor: float = 1e-3,
         none_side: str = "matched",
         miss_class: str = "shared",
-        instant: bool = False,
+        instant: bool = True,
+        offset: float = OFFSET,
     ) -> None:
         if none_side not in ("matched", "blocked"):
             raise ParameterError("none_side", f"must be 'matched' or 'blocked', got {none_side!r}")
@@ -178,14 +189,19 @@ class PriorReliability:
         self.none_side = none_side
         self.miss_class = miss_class
         self.instant = bool(instant)
+        self.offset = float(offset)  # log prior odds for the priors in every step
 
     @property
     def weight(self) -> float:
-        return 1.0 / (1.0 + math.exp(-self.logit))
+        """w = σ(offset + λ), λ the forgotten sum of the Bayes factors' logs."""
+        lim = self.max_logit
+        return _sigmoid(min(max(self.offset + self.logit, -lim), lim))
 
     def model(self, prior: OcclusionModel) -> RobustOccluders:
         """This step's mixture of `prior` with p_none at the current weight and rates."""
-        miss = {"shared": None, "learned": _sigmoid(self.miss_logit), "none": 0.0}[self.miss_class]
+        miss = {"shared": None, "learned": _sigmoid(self.offset + self.miss_logit), "none": 0.0}[
+            self.miss_class
+        ]
         return RobustOccluders(prior, self.weight, self.rho, self.none_side == "matched", miss)
 
     def update(
@@ -221,7 +237,7 @@ class PriorReliability:
             if self.miss_class == "learned":
                 self.miss_logit = min(max(g * self.miss_logit + llr, -lim), lim)
                 if self.instant:
-                    occlusion.miss_weight = _sigmoid(self.miss_logit)
+                    occlusion.miss_weight = _sigmoid(self.offset + self.miss_logit)
         else:
             self.logit = min(max(g * self.logit + llr, -lim), lim)
             if self.instant:
