@@ -2,7 +2,14 @@
 tracker variants against the plain tracker (the paper's model), per prior mode.
 
 Variants (`--variants`, ';'-separated): `robust` (robust_priors=True), `shadow=A` (shadow_share=A),
-`robust+shadow=A`, `forget=G` (robust with robust_forgetting=G).
+`robust+shadow=A`, `forget=G` (robust with robust_forgetting=G), `weight=G:I:B:C` (robust with
+γ = G, instant I (0/1), offset b = B, all-miss class C of `robust.PriorReliability`;
+`weight=0.8:0:0:shared` is the matched model of commit 602b83a, `weight=0.5:1:-2.3:shared` the
+default since 201eabc). The paper-sim N = 4 screen of docs/tracker.md ("The sceptical, instant
+weight") was run with these settings by a one-off script with the same seeds (run_seed(0, r)):
+
+    python benchmarks/bench_robust.py --room rooms/paper-sim.toml --occluders 40 --runs 5 \
+        --seed 0 --priors visual-hull --variants "weight=0.8:0:0:shared;weight=0.5:1:-2.3:shared"
 
 Every run r uses the world seed run_seed(seed, r) for every configuration (common random numbers),
 so the differences are paired; each is printed with its two-sided 95% Student-t interval
@@ -29,13 +36,18 @@ from occplan.model.world import simulate_world
 from occplan.prior_spec import PriorSpec
 from occplan.priors.produce import make_priors
 from occplan.seeding import run_seed, stream
+from occplan.tracking import filter as filter_module
+from occplan.tracking import robust
 from occplan.tracking.filter import TrackerSettings, track
 
 
 def variant_settings(name: str, particles: int) -> TrackerSettings:
     kw: dict = {"n_particles": particles}
     for part in filter(None, name.split("+")):
-        if part == "robust":
+        if part.startswith("weight="):  # the reliability's options: see reliability_factory
+            kw["robust_priors"] = True
+            kw["robust_forgetting"] = float(part.split("=", 1)[1].split(":")[0])
+        elif part == "robust":
             kw["robust_priors"] = True
         elif part.startswith("shadow="):
             kw["shadow_share"] = float(part.split("=", 1)[1])
@@ -47,12 +59,30 @@ def variant_settings(name: str, particles: int) -> TrackerSettings:
     return TrackerSettings(**kw)
 
 
-def one(room, scene, m, prior, steps, seed, settings):
-    """RMSE_tr, recoveries, the tracker's CPU seconds alone, mean w: as `run_detailed` does it."""
+def reliability_factory(name: str):
+    """The `PriorReliability` the filter builds for a variant with `weight=G:I:B:C` (None: the
+    default one)."""
+    for part in name.split("+"):
+        if part.startswith("weight="):
+            _, inst, off, cls = part.split("=", 1)[1].split(":")
+            return lambda g, floor: robust.PriorReliability(
+                g, floor, miss_class=cls, instant=inst == "1", offset=float(off)
+            )
+    return None
+
+
+def one(room, scene, m, prior, steps, seed, settings, factory=None):
+    """RMSE_tr, recoveries, the tracker's CPU seconds alone, mean w: as `run_detailed` does it.
+    `factory`: the filter's PriorReliability for this run (reliability_factory)."""
     trace = simulate_world(room, scene.cameras, m, steps, seed, scene=scene)
     pri = make_priors(trace, PriorSpec.of(prior), room, stream(seed, "priors"), scene=scene)
     c0 = time.process_time()
-    res = track(room, scene.cameras, trace, pri, settings, stream(seed, "tracker"), scene=scene)
+    default = filter_module.PriorReliability
+    filter_module.PriorReliability = factory or default
+    try:
+        res = track(room, scene.cameras, trace, pri, settings, stream(seed, "tracker"), scene=scene)
+    finally:
+        filter_module.PriorReliability = default
     cpu = time.process_time() - c0
     w = res.prior_weights
     return res.rmse_tr, res.recoveries, cpu, (np.nan if w is None else float(w.mean()))
@@ -92,7 +122,8 @@ def main() -> None:
         none.append(one(room, scene, a.occluders, "none", a.steps, seed, sets["plain"]))
         for p in priors:
             for v in variants:
-                res[(p, v)].append(one(room, scene, a.occluders, p, a.steps, seed, sets[v]))
+                fac = reliability_factory(v)
+                res[(p, v)].append(one(room, scene, a.occluders, p, a.steps, seed, sets[v], fac))
     base = np.array([x[0] for x in none])
     print(f"none: RMSE_tr {base.mean():.3f} (runs {' '.join(f'{v:.2f}' for v in base)})")
     print(
