@@ -5,6 +5,7 @@ be needed (structured `Advice`, worded by the output layer)."""
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -286,7 +287,9 @@ class PredictionQuality:
     (a camera set's simulated RMSE_tr is typically within ratio / spread .. ratio x spread of
     ratio x its prediction), over `n` screened camera sets."""
 
-    spearman: float
+    #: The (predicted, simulated) pairs; Spearman's rho is computed from them when first read
+    #: (scipy.stats costs ~0.6 s to import, and a plan printed to the terminal never reads it).
+    pairs: tuple[tuple[float, float], ...]
     ratio: float
     spread: float = math.nan
     n: int = 0
@@ -296,6 +299,19 @@ class PredictionQuality:
     exponent: float = math.nan
     fit_spread: float = math.nan
     coefficient: float = math.nan  # c of the power law
+
+    @functools.cached_property
+    def spearman(self) -> float:
+        """Spearman's rank correlation of predicted and simulated (NaN below two pairs or when
+        either is constant)."""
+        if len(self.pairs) < 2:
+            return math.nan
+        from scipy import stats  # heavy to import: only when the prediction check is read
+
+        pred, sim = np.array(self.pairs, dtype=float).T
+        with np.errstate(invalid="ignore"):
+            rho = stats.spearmanr(pred, sim).statistic
+        return float(rho) if math.isfinite(rho) else math.nan
 
     def calibrate(self, predicted: float | np.ndarray) -> float | np.ndarray:
         """A predicted error (a value or the error map) in the simulation's scale: x `ratio` (a
@@ -319,10 +335,6 @@ def quality_of(predicted: Sequence[float], simulated: Sequence[float]) -> Predic
     """Spearman's rho, the geometric-mean ratio simulated / predicted and its geometric spread of
     paired predictions and simulations (at least two pairs; rho is NaN when either is constant)."""
     pred, sim = np.asarray(predicted, dtype=float), np.asarray(simulated, dtype=float)
-    from scipy import stats  # heavy to import: only for the prediction check
-
-    with np.errstate(invalid="ignore"):
-        rho = stats.spearmanr(pred, sim).statistic if len(pred) >= 2 else math.nan
     logs = np.log(sim / pred)
     exponent = fit_spread = coefficient = math.nan
     lp, ls = np.log(pred), np.log(sim)
@@ -331,7 +343,7 @@ def quality_of(predicted: Sequence[float], simulated: Sequence[float]) -> Predic
         exponent, coefficient = float(b), float(np.exp(a))
         fit_spread = float(np.exp(np.std(ls - (a + b * lp), ddof=2)))
     return PredictionQuality(
-        spearman=float(rho) if math.isfinite(rho) else math.nan,
+        pairs=tuple(zip(pred.tolist(), sim.tolist(), strict=True)),
         ratio=float(np.exp(np.mean(logs))),
         spread=float(np.exp(np.std(logs, ddof=1))) if len(logs) >= 2 else math.nan,
         n=len(logs),
