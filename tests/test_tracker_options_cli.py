@@ -98,3 +98,32 @@ def test_sweep_keys_the_store_by_the_options(tmp_path, capsys) -> None:
     assert again[0]["rmse_tr"] == plain[0]["rmse_tr"]
     sweep("--robust-priors")
     assert runs() == 3
+
+
+def test_perfect_softness_reaches_perfect_priors_only(capsys) -> None:
+    """--perfect-softness (perfect priors with soft edges, docs/reproduction.md) changes a run
+    with perfect priors on the same worlds, and leaves other prior modes' runs as they were."""
+    perfect = [*SHORT[:4], "-p", "perfect", *SHORT[6:]]
+    hard = _track_args(perfect, capsys)
+    soft = _track_args([*perfect, "--perfect-softness", "0.1"], capsys)
+    assert soft["perfect_softness"] == 0.1 and hard["perfect_softness"] == 0.0
+    assert soft["derived_seeds"] == hard["derived_seeds"]
+    assert soft["rmse_tr_runs"] != hard["rmse_tr_runs"], "the option did not reach the filter"
+    gaussian = _track([], capsys)
+    assert _track(["--perfect-softness", "0.1"], capsys)["rmse_tr_runs"] == gaussian["rmse_tr_runs"]
+
+
+def _track_args(args: list[str], capsys) -> dict:
+    code, out, err = _cli(["track", ROOM, *args, "--json"], capsys)
+    assert code == 0, err
+    return json.loads(out)
+
+
+@pytest.mark.parametrize("command", ["track", "sweep"])
+def test_a_negative_softness_is_one_line_naming_the_option(command, capsys, tmp_path) -> None:
+    store = ["--store", tmp_path / "s.sqlite"] if command == "sweep" else []
+    code, _, err = _cli([command, ROOM, "--perfect-softness", "-0.5", *store], capsys)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1, err
+    assert lines[0].startswith("error: --perfect-softness: must not be negative"), err
+    assert not (tmp_path / "s.sqlite").exists(), "no work before the options are checked"

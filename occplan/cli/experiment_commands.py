@@ -27,7 +27,13 @@ from occplan.cli.options import (
     check_store_path,
     cli_executor,
 )
-from occplan.cli.track_commands import ErfOpt, OcclusionRegionOpt, RobustPriorsOpt, tracker_options
+from occplan.cli.track_commands import (
+    ErfOpt,
+    OcclusionRegionOpt,
+    PerfectSoftnessOpt,
+    RobustPriorsOpt,
+    tracker_options,
+)
 from occplan.errors import InputError
 from occplan.output.format import format_interval, format_number
 from occplan.output.labels import camera_set_label
@@ -226,6 +232,7 @@ def sweep(
     occlusion_region: str = OcclusionRegionOpt,
     robust_priors: bool = RobustPriorsOpt,
     erf: str = ErfOpt,
+    perfect_softness: float = PerfectSoftnessOpt,
     seed: int = typer.Option(0, "--seed", help="Base seed; run r uses run_seed(seed, r)."),
     executor: str = typer.Option("local", "--executor", help="local (process pool) or dask."),
     workers: int = typer.Option(
@@ -249,7 +256,7 @@ def sweep(
     """
     check_output_dir(out, "--out")  # every output path before any work
     check_store_path(store)
-    options = tracker_options(occlusion_region, robust_priors, erf)  # keyed in the store
+    options = tracker_options(occlusion_region, robust_priors, erf, perfect_softness)  # keyed
     from occplan.cli.parsing import parse_camera_sets, parse_int_list, parse_priors
     from occplan.engine.store import open_store
     from occplan.engine.sweep import Sweep, SweepInterrupted, run_sweep
@@ -289,6 +296,7 @@ def sweep(
         "occlusion_region": occlusion_region,
         "robust_priors": robust_priors,
         "erf": erf,
+        "perfect_softness": perfect_softness,
         "runs": runs,
         "seed": seed,
         "executor": executor,

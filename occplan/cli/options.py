@@ -58,6 +58,7 @@ PARAMETER_FLAGS: dict[str, str] = {
     "occlusion_region": "--occlusion-region",
     "robust_priors": "--robust-priors",
     "erf": "--erf",
+    "perfect_softness": "--perfect-softness",
     "n_occluders": "--occluders",
     "occluders": "--occluders",
     "crowd_sizes": "--occluders",

@@ -41,13 +41,28 @@ ErfOpt: Any = typer.Option(
     "(accurate to 1e-3 relative down to p = 1e-12).",
 )
 
+PerfectSoftnessOpt: Any = typer.Option(
+    0.0,
+    "--perfect-softness",
+    help="Soft edges for perfect priors: a person blocks a view with probability "
+    "Phi((D/2 - r)/S), r its distance from the sight line, S this value in room units (0: the "
+    "paper's 0/1 model; 0.1 measured in docs/reproduction.md). Other prior modes ignore it.",
+)
 
-def tracker_options(occlusion_region: str, robust_priors: bool, erf: str) -> dict[str, Any]:
+
+def tracker_options(
+    occlusion_region: str, robust_priors: bool, erf: str, perfect_softness: float = 0.0
+) -> dict[str, Any]:
     """The TrackerSettings fields these options set, only those off their default, so a run with
     the defaults keeps its store key; checked here, so a bad value is one line before any work."""
     from occplan.tracking.filter import TrackerSettings
 
-    given = {"occlusion_region": occlusion_region, "robust_priors": robust_priors, "erf": erf}
+    given = {
+        "occlusion_region": occlusion_region,
+        "robust_priors": robust_priors,
+        "erf": erf,
+        "perfect_softness": perfect_softness,
+    }
     default = TrackerSettings()
     options = {k: v for k, v in given.items() if v != getattr(default, k)}
     TrackerSettings(**options)  # a bad value raises ParameterError naming its option
@@ -72,6 +87,7 @@ def track_command(
     occlusion_region: str = OcclusionRegionOpt,
     robust_priors: bool = RobustPriorsOpt,
     erf: str = ErfOpt,
+    perfect_softness: float = PerfectSoftnessOpt,
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     plot: Path = typer.Option(
         None, "--plot", help="Plot run 0: plan, true path, estimate, unseen steps (PNG, SVG, PDF)."
@@ -80,7 +96,7 @@ def track_command(
     """Track the object through R simulated runs (paper sections 4-5) and report RMSE_tr, the RMS of
     the 2-D tracking error over all steps, with a 95% interval over runs."""
     check_output_file(plot, "--plot", FIGURE_SUFFIXES)  # before any work
-    options = tracker_options(occlusion_region, robust_priors, erf)
+    options = tracker_options(occlusion_region, robust_priors, erf, perfect_softness)
     from occplan.engine.track import track_runs
     from occplan.model.bundled import resolve_room_path
     from occplan.model.room import load_room
@@ -110,6 +126,7 @@ def track_command(
         "occlusion_region": settings.occlusion_region,
         "robust_priors": settings.robust_priors,
         "erf": settings.erf,
+        "perfect_softness": settings.perfect_softness,
         "derived_seeds": [int(s) for s in summary.seeds],  # run r's world seed, run_seed(seed, r)
         "recoveries": summary.recoveries,
         "seconds": summary.seconds,
