@@ -87,3 +87,30 @@ def test_letter_paper(paper_plan, tmp_path):
 def test_unknown_paper_names_the_parameter(paper_plan):
     with pytest.raises(ParameterError, match="paper"):
         build_pdf(paper_plan, paper="A3")
+
+
+@pytest.mark.parametrize("child", ["stuck", "fails"])
+def test_report_pdf_is_written_when_the_forked_writer_hangs_or_fails(
+    child, paper_plan, tmp_path, monkeypatch
+):
+    """write_report writes report.pdf in a forked child beside the other files; a child that
+    never finishes (a lock held at the fork) is stopped after PDF_CHILD_TIMEOUT_S and one that
+    fails is replaced: either way the parent writes a whole PDF and returns."""
+    import os
+    import time
+
+    from occplan.output import report
+
+    def stuck(*_):
+        time.sleep(3600)
+
+    def fails(*_):
+        os._exit(1)
+
+    monkeypatch.setattr(report, "_write_pdf_quietly", stuck if child == "stuck" else fails)
+    monkeypatch.setattr(report, "PDF_CHILD_TIMEOUT_S", 1.0)
+    t0 = time.monotonic()
+    files = report.write_report(paper_plan, tmp_path)
+    assert time.monotonic() - t0 < 60
+    assert files["report.pdf"].read_bytes()[:5] == b"%PDF-"
+    assert files["report.pdf"].read_bytes().rstrip().endswith(b"%%EOF")

@@ -86,6 +86,11 @@ def deployment_of(plan: Plan) -> Room:
     return replace(room, requirements=plan.requirements)
 
 
+#: How long the parent waits for the forked PDF writer (it takes 1-4 s) before it stops the child
+#: and writes report.pdf itself: a forked child can deadlock on a lock another thread held.
+PDF_CHILD_TIMEOUT_S = 120.0
+
+
 def _start_pdf(plan: Plan, out: Path, wording: Wording) -> Any:
     """A forked process writing report.pdf (it shares the plan, nothing is pickled), or None on
     one core or where fork is missing; `write_report` writes the PDF itself if the child fails."""
@@ -145,8 +150,11 @@ def write_report(
     files["report.json"].write_text(text, encoding="utf-8")
     files["placement.csv"] = write_placement_csv(plan, out / "placement.csv")
     if pdf_child is not None:
-        pdf_child.join()
-    if pdf_child is None or pdf_child.exitcode != 0:  # one core, no fork, or it failed: here
+        pdf_child.join(PDF_CHILD_TIMEOUT_S)
+        if pdf_child.is_alive():  # stuck (a lock held by another thread at the fork): stop it
+            pdf_child.kill()
+            pdf_child.join()
+    if pdf_child is None or pdf_child.exitcode != 0:  # one core, no fork, failed or stuck: here
         write_pdf(plan, out, wording=wording)
     files["report.pdf"] = out / "report.pdf"
     if plan.chosen is not None:
