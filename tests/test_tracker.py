@@ -278,13 +278,14 @@ def test_track_command_json(capsys, tmp_path):
         "rmse_tr", "rmse_tr_runs", "rmse_tr_ci95", "rmse_occ", "rmse_max", "prior", "cameras",
         "occluders", "particles", "steps", "runs", "seed", "derived_seeds", "recoveries", "seconds",
         "ms_per_step", "p95_error", "track_loss", "track_loss_distance", "anees", "anees_bounds",
-        "zones", "occlusion_region", "robust_priors", "erf",
+        "zones", "occlusion_region", "robust_priors", "erf", "perfect_softness",
     }  # fmt: skip
-    assert (out["occlusion_region"], out["robust_priors"], out["erf"]) == (
-        "rectangle",
-        False,
-        "fast",
-    )
+    assert (
+        out["occlusion_region"],
+        out["robust_priors"],
+        out["erf"],
+        out["perfect_softness"],
+    ) == ("rectangle", False, "fast", 0.0)
     assert len(out["rmse_tr_runs"]) == 2
     assert out["rmse_tr"] == pytest.approx(np.mean(out["rmse_tr_runs"]))
     lo, hi = out["rmse_tr_ci95"]
