@@ -17,7 +17,12 @@ import numpy as np
 from numba import njit
 
 from occplan.priors.scanline import ScanLines
-from occplan.priors.visual_hull import OBJECT_BLOB_MODES, HullGrid, _people_block_from
+from occplan.priors.visual_hull import (
+    OBJECT_BLOB_MODES,
+    HullGrid,
+    _occupancy_into,
+    _people_block_from,
+)
 
 __all__ = ["HullRun", "hull_run"]
 
@@ -111,58 +116,11 @@ def _hull_run(pbits, obits, w_max, lo, hi, olo, ohi, dist, columns, cells, centr
                 ocs[i, u + 1] = ocs[i, u] + ob[i, u]
                 if ob[i, u]:
                     obj_cams[i] = True
-        # -- occupancy (visual_hull._occupancy, the same rule)
-        n_obj = 0
-        for i in range(n):
-            if obj_cams[i]:
-                n_obj += 1
-        own[:] = False
-        reach = np.full(n, np.inf)
-        if mode == 2:
-            reach[:] = 0.0
-        if n_obj >= 2:
-            far = np.full(n, -np.inf)
-            for c in range(c_count):
-                o = True
-                for i in range(n):
-                    if obj_cams[i]:
-                        a = olo[c, i]
-                        if a < 0 or ocs[i, ohi[c, i] + 1] - ocs[i, a] == 0:
-                            o = False
-                            break
-                if o:
-                    own[c] = True
-                    for i in range(n):
-                        if obj_cams[i] and dist[c, i] > far[i]:
-                            far[i] = dist[c, i]
-            if mode == 0:
-                for i in range(n):
-                    if obj_cams[i] and np.isfinite(far[i]):
-                        reach[i] = far[i]
-        lower = np.zeros(n)
-        if mode == 0:
-            for i in range(n):
-                if t_lo[i] > 0.0:
-                    lower[i] = t_lo[i] * reach[i]
+        # -- occupancy (visual_hull's rule)
+        _occupancy_into(lo, hi, olo, ohi, dist, pcs, ocs, obj_cams, mode, t_lo, own, inside)
         h = 0
         for c in range(c_count):
-            ins = not own[c]
-            if ins:
-                for i in range(n):
-                    a = lo[c, i]
-                    if a < 0:
-                        continue
-                    b = hi[c, i] + 1
-                    if pcs[i, b] - pcs[i, a] > 0:
-                        continue
-                    if ocs[i, b] - ocs[i, a] > 0 and (
-                        dist[c, i] >= reach[i] or dist[c, i] < lower[i]
-                    ):
-                        continue
-                    ins = False
-                    break
-            inside[c] = ins
-            if ins:
+            if inside[c]:
                 hull_cells[h] = c
                 h += 1
         # -- 4-connected parts, labelled by their first cell in raster order

@@ -205,12 +205,22 @@ def _occupancy(lo, hi, olo, ohi, dist, pcs, ocs, obj_cams, mode, t_lo):
     mounting heights, "depth" empties only [t_lo[i] x reach, reach): a person nearer camera i than
     that is under its sight line to the object and would not hide it (`people_block_span`; t_lo = 0
     in a 2-D room)."""
+    out = np.empty(lo.shape[0], dtype=np.bool_)
+    own = np.zeros(lo.shape[0], dtype=np.bool_)
+    _occupancy_into(lo, hi, olo, ohi, dist, pcs, ocs, obj_cams, mode, t_lo, own, out)
+    return out
+
+
+@njit(cache=True)
+def _occupancy_into(lo, hi, olo, ohi, dist, pcs, ocs, obj_cams, mode, t_lo, own, out):
+    """`_occupancy` into out (C,) bool, with own (C,) bool the object's own hull cells (buffers a
+    run reuses: `occplan.priors.hull_run`)."""
     c_count, n = lo.shape
     n_obj = 0
     for i in range(n):
         if obj_cams[i]:
             n_obj += 1
-    own = np.zeros(c_count, dtype=np.bool_)
+    own[:] = False
     reach = np.full(n, np.inf)  # how far each camera's object columns are known empty
     if mode == 2:
         reach[:] = 0.0
@@ -238,7 +248,6 @@ def _occupancy(lo, hi, olo, ohi, dist, pcs, ocs, obj_cams, mode, t_lo):
         for i in range(n):
             if t_lo[i] > 0.0:
                 lower[i] = t_lo[i] * reach[i]
-    out = np.empty(c_count, dtype=np.bool_)
     for c in range(c_count):
         inside = not own[c]
         if inside:
@@ -254,7 +263,6 @@ def _occupancy(lo, hi, olo, ohi, dist, pcs, ocs, obj_cams, mode, t_lo):
                 inside = False
                 break
         out[c] = inside
-    return out
 
 
 def _people_block_from(geometry: ScanGeometry) -> np.ndarray:
