@@ -137,30 +137,25 @@ def load_help_renderer() -> None:
                 del sys.modules[name]
 
 
-class PlainCommand(TyperCommand):
-    """typer's command, whose text, path and flag parameters are coerced by `PlainText` and whose
-    help renderer loads without what it does not use (`load_help_renderer`)."""
+class _PlainParsing:
+    """For a typer command or group: text, path and flag parameters coerced by `PlainText`, and
+    the help renderer loaded without what it does not use (`load_help_renderer`)."""
 
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
-        plain_parameters(self.get_params(ctx))
-        return super().parse_args(ctx, args)
+        plain_parameters(self.get_params(ctx))  # type: ignore[attr-defined]
+        return super().parse_args(ctx, args)  # type: ignore[misc]
 
     def format_help(self, ctx: Any, formatter: Any) -> Any:
         load_help_renderer()
-        return super().format_help(ctx, formatter)
+        return super().format_help(ctx, formatter)  # type: ignore[misc]
 
 
-class OccplanGroup(TyperGroup):
-    """typer's group, whose own text, path and flag parameters are coerced by `PlainText` and whose
-    help renderer loads without what it does not use (`load_help_renderer`)."""
+class PlainCommand(_PlainParsing, TyperCommand):
+    """typer's command with `_PlainParsing`."""
 
-    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
-        plain_parameters(self.get_params(ctx))
-        return super().parse_args(ctx, args)
 
-    def format_help(self, ctx: Any, formatter: Any) -> Any:
-        load_help_renderer()
-        return super().format_help(ctx, formatter)
+class OccplanGroup(_PlainParsing, TyperGroup):
+    """typer's group (its own parameters) with `_PlainParsing`."""
 
 
 class OccplanTyper(typer.Typer):
