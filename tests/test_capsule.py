@@ -92,6 +92,26 @@ def test_capsule_q_matches_monte_carlo_near_the_camera_and_near_x(erf):
     assert worst_rect > 0.2  # the paper's rectangle misses the ends (issue 16: up to 0.26)
 
 
+@pytest.mark.parametrize("erf", ["fast", "tail"])
+def test_capsule_q_of_priors_narrow_along_the_ray_near_an_end(erf):
+    """Elongated priors across the ray, narrow along it (σ 0.01-0.05), a little before x or
+    after the camera: their half-discs are kept by the screen (σ_maj is large) although the
+    along density at the disc is exp(-300) or less. q stays a probability within 0.01 of Monte
+    Carlo (it was 1e179 or NaN: exp_neg far below its range)."""
+    rng = np.random.default_rng(8)
+    cams = _cameras([((0.0, 0.0), 0.0)])
+    e = X / np.linalg.norm(X)
+    th = math.atan2(e[1], e[0]) + math.pi / 2  # major axis across the ray
+    for along, s_a, s_b in [(-0.5, 0.02, 1.0), (-0.9, 0.01, 2.0), (1.0, 0.05, 1.5)]:
+        mu = X + along * e if along < 0 else along * e  # before x, or after the camera
+        cov = _cov(s_b, s_a, th)
+        mc = _mc_blocked(rng, mu, cov, np.zeros(2), X)
+        q = occlusion_probability(
+            X[None], cams, mu[None], cov[None], D, erf=erf, occlusion_region="capsule"
+        )[0, 0, 0]
+        assert 0.0 <= q <= 1.0 and abs(q - mc) <= 0.01, (along, s_a, s_b, q, mc)
+
+
 def test_capsule_with_heights_is_the_capsule_of_the_blockable_part():
     """With mounting heights people block only [t_lo, 1] of the sight line: the capsule is the
     D/2-neighbourhood of that part (the world's rule), its half-disc at c + t_lo (x - c)."""

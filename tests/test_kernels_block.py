@@ -6,6 +6,7 @@ blocks, and more unseen cameras than the block form takes (the per-particle path
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -116,3 +117,80 @@ def test_many_missing_cameras_block_adf_bit_for_bit_the_per_particle_form(nu):
     for u in np.flatnonzero(~need):
         assert total[u] == per_particle(nu, zm, pu, qb, qu, u), u
     assert all(nz[u] <= NZ_EXACT for u in np.flatnonzero(need))
+
+
+def rows_oracle(pts, vis, seen, tab, tables, half_d):
+    """log p(η | x) per particle by the per-(particle, camera) rows: `_q_rows` (the rectangle and
+    the capsule's half-discs, `capsule_kernels._q_row_ends`), `capsule_overlap` (the disc
+    B(x, D/2) by `disc_row`) and `_pattern_total` (the capsule's path before the blocks)."""
+    from occplan.tracking.capsule_kernels import capsule_overlap
+    from occplan.tracking.pattern_kernels import NZ_EXACT, _pattern_total
+
+    n = tab.shape[0]
+    a = tables.iso_k.shape[0] + tables.isd.shape[0]
+    ns = 1 << min(n, NZ_EXACT)
+    out = np.empty(len(pts))
+    base2, qz = np.empty((1, a)), np.empty((n, a))
+    buf, ibuf = np.empty((5, a)), np.empty(a, dtype=np.int64)
+    logp = kernels.log_detect_seen(seen, tab)
+    for l, (x, y) in enumerate(pts):  # noqa: E741
+        if not vis[l, seen].all():
+            out[l] = -np.inf
+            continue
+        zlist = np.flatnonzero(~seen & vis[l]).astype(np.int64)
+        nz = len(zlist)
+        kernels._q_rows(x, y, seen, zlist, nz, tab, tables, half_d, False, base2, qz, buf, ibuf)
+        extra = capsule_overlap(x, y, seen, tab, tables, half_d, base2, qz, nz, np.empty(a))
+        total = _pattern_total(
+            nz, zlist, base2, qz, np.empty(n), np.empty(n), np.empty(a, dtype=np.int64),
+            np.empty((ns, a)), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(a), tab,
+        )  # fmt: skip
+        total = total + extra
+        out[l] = math.log(total) + logp if total > 0.0 else -np.inf  # libm, as the kernels
+    return out
+
+
+@pytest.mark.parametrize("capsule,erf", [(True, "fast"), (True, "tail"), (False, "tail")])
+@pytest.mark.parametrize("n_cams,n_seen", [(4, 0), (4, 2), (6, 0), (7, 2)])
+def test_capsule_and_tail_by_blocks_bit_for_bit_their_rows(n_cams, n_seen, capsule, erf):
+    """The capsule's half-discs (`_q_block_ends`) and the disc B(x, D/2) of assumption (d)
+    (`capsule_overlap_block`) for a block of particles give every particle's log p(η | x) bit
+    for bit as the per-particle rows, with priors near the cameras and near the particles (the
+    ends and the disc kept for some particles of a block and skipped for others), isotropic and
+    elongated, partial visibility, more unseen cameras than the block form of eq. 6 takes, and
+    particles exactly at a camera; so does the rectangle with the tail-accurate erf (its sum
+    over the seen cameras was a fused multiply-add off the rows by an ulp)."""
+    rng = np.random.default_rng(7 + 10 * n_cams + n_seen)
+    for _ in range(2):
+        cams = ring(n_cams, radius=4.0)
+        tab = camera_table(cams)
+        pts = np.ascontiguousarray(rng.normal(0.0, 1.2, (kernels.BLOCK * 2 + 37, 2)))
+        pts[5] = tab[0, :2]  # a particle at camera 0
+        k = 16
+        means = np.concatenate([rng.normal(0.0, 1.2, (k - 4, 2)), tab[:4, :2] * 0.9])
+        covs = covariances(rng, k) * rng.uniform(0.05, 1.0)
+        seen = np.zeros(n_cams, dtype=np.bool_)
+        seen[rng.choice(n_cams, n_seen, replace=False)] = True
+        vis = rng.random((len(pts), n_cams)) < 0.8
+        vis[:, seen] |= rng.random((len(pts), n_seen)) < 0.9
+        pri = GaussianPriors.build(means, covs, D)
+        tables, _ = pri.tables(tab, tail=erf == "tail", capsule=capsule)
+        new = np.empty(len(pts))
+        kernels.log_pattern_gaussian(pts, vis, seen, tab, tables, 0.5 * D, False, new)
+        old = rows_oracle(pts, vis, seen, tab, tables, 0.5 * D)
+        assert np.isfinite(new).sum() > len(pts) // 2
+        assert np.array_equal(new, old), np.abs(new - old).max()
+        if not capsule:
+            continue
+        # the capsule moved these likelihoods (its terms were computed, not skipped)
+        rect, _ = pri.tables(tab, tail=erf == "tail")
+        plain = np.empty(len(pts))
+        kernels.log_pattern_gaussian(pts, vis, seen, tab, rect, 0.5 * D, False, plain)
+        fin = np.isfinite(new) & np.isfinite(plain)
+        assert (np.abs(new - plain)[fin] > 1e-3).sum() > len(pts) // 4
+
+
+def test_capsule_scratch_holds_a_block():
+    from occplan.tracking.occlusion_kernels import CAPSULE_BLOCK_MAX
+
+    assert kernels.BLOCK <= CAPSULE_BLOCK_MAX

@@ -48,6 +48,11 @@ Z_SCREEN = 4.265
 # of the along mass kept. A window of ±8.5 σ_a around the mean was too wide for 12 nodes to resolve the across step
 # of a narrow prior (up to 0.2 off; tests/test_capsule.py, the half-disc oracle).
 ZWIN = 5.0
+# A node more than sqrt(2 * 37.3) = 8.6 along deviations from the mean weighs exp(-37.3) = 6e-17
+# or less and is dropped: exp_neg holds on [-37.3, 0.3] only (beyond ~-150 it returns garbage,
+# up to 1e179 and NaN: an elongated prior narrow along the ray, several deviations from an end
+# yet within the screen's reach of its disc).
+EXP_FLOOR = -37.3
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 
 
@@ -112,7 +117,9 @@ def _half_disc_nodes(sc, j0, j1, r, glx, glw, tail):
             d = s - sc[0, j]
             m = sc[1, j] + sc[3, j] * d
             kk = sc[4, j]
-            f = wk * (1.0 - t2) * inv * inv * exp_neg(-d * d * sc[2, j])
+            y = -d * d * sc[2, j]
+            e = exp_neg(max(y, EXP_FLOOR))  # exp_neg is garbage far below its range
+            f = wk * (1.0 - t2) * inv * inv * (e if y > EXP_FLOOR else 0.0)
             if tail:
                 sc[8, j] += f * erf_pair_tail(kk * (w - m), kk * (w + m))
             else:
@@ -143,115 +150,216 @@ def _moments(tab, i, m, ex, ey):
     return ex * dx + ey * dy, ex * dy - ey * dx, saa, e0 * e1 * (lmin - lmaj), sbb, lmin * lmaj
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _end_margins(ex, ey, lo, hi, i, tab, r, zs, buf):
-    """buf[0, m] (the end at x, c + hi e) and buf[1, m] (the end c + lo e): |μ_m - end|² minus
-    (r + zs σ_maj)², negative where the half-disc is kept."""
+@njit(cache=True, error_model="numpy")
+def _end_margin(ex, ey, dx, dy, end, reach):
+    """|μ - (c + end e)|² - reach², μ - c = (dx, dy): negative where a half-disc at that end is
+    kept. No fastmath (no fused multiply-adds): the rows and the blocks get the same bits."""
+    al = ex * dx + ey * dy - end
+    b = ex * dy - ey * dx
+    return al * al + b * b - reach * reach
+
+
+@njit(cache=True, error_model="numpy")
+def _reach(tab, m, r, zs):
+    """r + zs σ_maj of occluder row m (iso first: σ = 1 / (√2 k))."""
     n_iso = tab.iso_k.shape[0]
-    for m in range(n_iso):
-        dx = tab.iso_dmx[i, m]
-        dy = tab.iso_dmy[i, m]
-        al = ex * dx + ey * dy
-        b2 = (ex * dy - ey * dx) ** 2
-        reach = r + zs * (0.7071067811865476 / tab.iso_k[m])  # σ = 1 / (√2 k)
-        buf[0, m] = (al - hi) ** 2 + b2 - reach * reach
-        buf[1, m] = (al - lo) ** 2 + b2 - reach * reach
-    for g in range(tab.isd.shape[0]):
-        dx = tab.gen_dmx[i, g]
-        dy = tab.gen_dmy[i, g]
-        al = ex * dx + ey * dy
-        b2 = (ex * dy - ey * dx) ** 2
-        reach = r + zs * math.sqrt(tab.lmaj[g])
-        buf[0, n_iso + g] = (al - hi) ** 2 + b2 - reach * reach
-        buf[1, n_iso + g] = (al - lo) ** 2 + b2 - reach * reach
+    if m < n_iso:
+        return r + zs * (0.7071067811865476 / tab.iso_k[m])
+    return r + zs * math.sqrt(tab.lmaj[m - n_iso])
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy")
+def _dm(tab, i, m):
+    """μ_m - c_i of occluder row m (iso first)."""
+    n_iso = tab.iso_k.shape[0]
+    if m < n_iso:
+        return tab.iso_dmx[i, m], tab.iso_dmy[i, m]
+    return tab.gen_dmx[i, m - n_iso], tab.gen_dmy[i, m - n_iso]
+
+
+@njit(cache=True, error_model="numpy")
+def _put_end(sc, n, tab, i, m, ex, ey, lo, hi, end, col):
+    """Column n of the scratch: the half-disc at the end `end` (0: c + hi e, beyond x; 1: c + lo e)
+    of occluder row m for the ray (ex, ey) of camera i, in its own frame (a' outwards)."""
+    mua, mub, saa, sab, sbb, det = _moments(tab, i, m, ex, ey)
+    if end == 0:
+        mua = mua - hi
+    else:
+        mua = lo - mua
+        sab = -sab
+    sc[0, n] = mua
+    sc[1, n] = mub
+    sc[2, n] = saa
+    sc[3, n] = sab
+    sc[4, n] = det
+    sc[9, n] = col
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _q_row_ends(ex, ey, lo, hi, i, tab, r, out, o, buf, ibuf):
-    """Adds the two half-discs of the capsule to q (out[o, :]), screened: a half-disc is skipped
-    when its disc B(end, r) is more than ZEND (tail) or Z_SCREEN (fast) major deviations from the
-    prior's mean."""
+    """Adds the two half-discs of the capsule to q (out[o, :]): per occluder, the end at x first,
+    then the one at the camera (each 0 where skipped), screened: a half-disc is skipped when its
+    disc B(end, r) is more than ZEND (tail) or Z_SCREEN (fast) major deviations from the prior's
+    mean. The per-(particle, camera) form (`occlusion_probability_all`, erf="exact"); the
+    likelihood runs `_q_block_ends`, the same bits for a block of particles."""
     a = out.shape[1]
     sc = tab.scratch
     tail = tab.opts[0] != 0
     zs = ZEND if tail else Z_SCREEN
-    n = 0
     if r <= 0.0:
         return
-    # the half-disc lies in B(end, r): mass <= Φ̄((|μ - end| - r) / σ_maj). First the margins
-    # |μ - end|² - reach² of both ends for every prior (a loop without branches: SIMD; buf is free
-    # once the rectangle is done), then the moments of the few kept ones only.
-    _end_margins(ex, ey, lo, hi, i, tab, r, zs, buf)
+    # the half-disc lies in B(end, r): mass <= Φ̄((|μ - end| - r) / σ_maj). The moments of the
+    # kept ones only, then their masses (vectorised over the kept terms)
+    n = 0
     for end in range(2):
         for m in range(a):
-            if buf[end, m] >= 0.0:
+            buf[end, m] = 0.0
+            dx, dy = _dm(tab, i, m)
+            if _end_margin(ex, ey, dx, dy, hi if end == 0 else lo, _reach(tab, m, r, zs)) >= 0.0:
                 continue
-            mua, mub, saa, sab, sbb, det = _moments(tab, i, m, ex, ey)
-            if end == 0:
-                mua = mua - hi  # outwards beyond x
-            else:
-                mua = lo - mua  # outwards behind the start of the blockable part
-                sab = -sab
-            sc[0, n] = mua
-            sc[1, n] = mub
-            sc[2, n] = saa
-            sc[3, n] = sab
-            sc[4, n] = det
-            sc[9, n] = m
+            _put_end(sc, n, tab, i, m, ex, ey, lo, hi, end, end * a + m)
             n += 1
     _half_discs(sc, n, r, tail)
     for j in range(n):
-        out[o, int(sc[9, j])] += sc[8, j]
+        c = int(sc[9, j])
+        buf[c // a, c % a] = sc[8, j]
+    for m in range(a):
+        out[o, m] += buf[0, m]
+        out[o, m] += buf[1, m]
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _disc_margins(tab, dxc, dyc, r, zs, sc):
-    """sc[5, m] = |μ_m - x|² - (r + zs σ_maj)² (dxc, dyc: camera 0 minus x)."""
-    n_iso = tab.iso_k.shape[0]
-    for m in range(n_iso):
-        dx = tab.iso_dmx[0, m] + dxc
-        dy = tab.iso_dmy[0, m] + dyc
-        reach = r + zs * (0.7071067811865476 / tab.iso_k[m])
-        sc[5, m] = dx * dx + dy * dy - reach * reach
-    for g in range(tab.isd.shape[0]):
-        dx = tab.gen_dmx[0, g] + dxc
-        dy = tab.gen_dmy[0, g] + dyc
-        reach = r + zs * math.sqrt(tab.lmaj[g])
-        sc[5, n_iso + g] = dx * dx + dy * dy - reach * reach
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _q_block_ends(ex, ey, lo, hi, ok, nb, i, tab, r, q, live):
+    """`_q_row_ends` for the rays l < nb of a block of particles (camera i; ok[l]: the ray is
+    wanted): q[m, l] += the half-disc at x, then the one at the camera, the same bits as the rows.
+    Per occluder, a branch-free screen over the block's rays (SIMD over particles) skips the
+    occluder when no ray keeps either end; else the kept (ray, end) terms are gathered and
+    evaluated together (vectorised over them). live[m] is set where a term was kept."""
+    if r <= 0.0:
+        return
+    sc = tab.scratch  # rows 0-9: `_half_discs`' columns; rows 10, 11: margins; 12, 13: masses
+    tail = tab.opts[0] != 0
+    zs = ZEND if tail else Z_SCREEN
+    a = tab.iso_k.shape[0] + tab.isd.shape[0]
+    for m in range(a):
+        dx, dy = _dm(tab, i, m)
+        reach = _reach(tab, m, r, zs)
+        cnt = 0
+        for l in range(nb):  # noqa: E741
+            m0 = _end_margin(ex[l], ey[l], dx, dy, hi[l], reach)
+            m1 = _end_margin(ex[l], ey[l], dx, dy, lo[l], reach)
+            k0 = ok[l] & (m0 < 0.0)
+            k1 = ok[l] & (m1 < 0.0)
+            sc[10, l] = 1.0 if k0 else 0.0
+            sc[11, l] = 1.0 if k1 else 0.0
+            cnt += k0 + k1
+        if cnt == 0:
+            continue
+        live[m] = True
+        n = 0
+        for end in range(2):
+            for l in range(nb):  # noqa: E741
+                sc[12 + end, l] = 0.0
+                if sc[10 + end, l] != 0.0:
+                    _put_end(sc, n, tab, i, m, ex[l], ey[l], lo[l], hi[l], end, end * nb + l)
+                    n += 1
+        _half_discs(sc, n, r, tail)
+        for j in range(n):
+            c = int(sc[9, j])
+            sc[12 + c // nb, c % nb] = sc[8, j]
+        for l in range(nb):  # noqa: E741
+            q[m, l] += sc[12, l]
+            q[m, l] += sc[13, l]
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy")
+def _put_disc(sc, n, tab, m, dxc, dyc, side, col):
+    """Column n: the half-disc of B(x, r) facing side * (+x) of occluder row m (dxc, dyc: camera
+    0 minus x)."""
+    mua, mub, saa, sab, sbb, det = _moments(tab, 0, m, 1.0, 0.0)
+    mua += dxc
+    mub += dyc
+    sc[0, n] = side * mua
+    sc[1, n] = mub
+    sc[2, n] = saa
+    sc[3, n] = side * sab
+    sc[4, n] = det
+    sc[9, n] = col
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
 def disc_row(px, py, cams, tab, r, pb):
     """pb[m] = P(occluder m's centre within r = D/2 of the point (px, py)): the disc every
-    camera's capsule contains (its halves facing +x and -x)."""
+    camera's capsule contains (its half facing +x, then the one facing -x)."""
     a = pb.shape[0]
     sc = tab.scratch
     tail = tab.opts[0] != 0
     zs = ZEND if tail else Z_SCREEN
     dxc = cams[0, CX] - px
     dyc = cams[0, CY] - py
-    n = 0
     for m in range(a):
         pb[m] = 0.0
-    if r > 0.0:  # margins |μ - x|² - (r + zs σ_maj)² first (SIMD), as in _q_row_ends
-        _disc_margins(tab, dxc, dyc, r, zs, sc)
-    for m in range(a if r > 0.0 else 0):
-        if sc[5, m] >= 0.0:  # row 5 is free until _half_discs (the loop writes rows 0-4, 9)
+    if r <= 0.0:
+        return
+    # margins |μ - x|² - (r + zs σ_maj)² (an end at x on the ray (1, 0)), then both halves
+    n = 0
+    for m in range(a):
+        dx, dy = _dm(tab, 0, m)
+        if _end_margin(1.0, 0.0, dx + dxc, dy + dyc, 0.0, _reach(tab, m, r, zs)) >= 0.0:
             continue
-        mua, mub, saa, sab, sbb, det = _moments(tab, 0, m, 1.0, 0.0)
-        mua += dxc
-        mub += dyc
-        for side in (1.0, -1.0):
-            sc[0, n] = side * mua
-            sc[1, n] = mub
-            sc[2, n] = saa
-            sc[3, n] = side * sab
-            sc[4, n] = det
-            sc[9, n] = m
-            n += 1
+        _put_disc(sc, n, tab, m, dxc, dyc, 1.0, m)
+        _put_disc(sc, n + 1, tab, m, dxc, dyc, -1.0, a + m)
+        n += 2
     _half_discs(sc, n, r, tail)
-    for j in range(n):
-        pb[int(sc[9, j])] += sc[8, j]
+    for side in range(2):  # pb = (0 + the half facing +x) + the half facing -x
+        for j in range(n):
+            c = int(sc[9, j])
+            if c // a == side:
+                pb[c % a] += sc[8, j]
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _disc_block(px, py, nb, cams, tab, r, pb):
+    """`disc_row` for the points l < nb of a block: pb[m, l], the same bits (screened per
+    occluder over the block, branch-free; the kept halves evaluated together)."""
+    sc = tab.scratch
+    tail = tab.opts[0] != 0
+    zs = ZEND if tail else Z_SCREEN
+    a = pb.shape[0]
+    for m in range(a):
+        for l in range(nb):  # noqa: E741
+            pb[m, l] = 0.0
+    if r <= 0.0:
+        return
+    for m in range(a):
+        dx, dy = _dm(tab, 0, m)
+        reach = _reach(tab, m, r, zs)
+        cnt = 0
+        for l in range(nb):  # noqa: E741
+            dxc = cams[0, CX] - px[l]
+            dyc = cams[0, CY] - py[l]
+            k = _end_margin(1.0, 0.0, dx + dxc, dy + dyc, 0.0, reach) < 0.0
+            sc[10, l] = 1.0 if k else 0.0
+            cnt += k
+        if cnt == 0:
+            continue
+        n = 0
+        for l in range(nb):  # noqa: E741
+            sc[12, l] = 0.0
+            sc[13, l] = 0.0
+            if sc[10, l] != 0.0:
+                dxc = cams[0, CX] - px[l]
+                dyc = cams[0, CY] - py[l]
+                _put_disc(sc, n, tab, m, dxc, dyc, 1.0, l)
+                _put_disc(sc, n + 1, tab, m, dxc, dyc, -1.0, nb + l)
+                n += 2
+        _half_discs(sc, n, r, tail)
+        for j in range(n):
+            c = int(sc[9, j])
+            sc[12 + c // nb, c % nb] = sc[8, j]
+        for l in range(nb):  # noqa: E741
+            pb[m, l] += sc[12, l]
+            pb[m, l] += sc[13, l]
 
 
 @njit(cache=True, error_model="numpy")
@@ -281,6 +389,44 @@ def capsule_overlap(px, py, seen, cams, tab, r, base, qz, nz, pb):
             qz[j, m] = max(qz[j, m] - p, 0.0)
         prod *= max(1.0 - p, 0.0)
     return 1.0 - prod if n_o == 0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def capsule_overlap_block(points, l0, nb, seen, cams, tab, r, qb, qu, extra):
+    """`capsule_overlap` for the particles l0 .. l0 + nb - 1 of a block, the same bits per
+    particle: rewrites qb (K, B) (Σ over the seen cameras of q) and qu (nu, K, B) (each unseen
+    camera's q; 0 stays 0 for a camera outside a particle's Z') and writes extra[u], what eq. 6's
+    sum must add. A no-op (extra = 0) unless tab.opts[1] (the capsule)."""
+    for u in range(nb):
+        extra[u] = 0.0
+    if tab.opts[1] == 0:
+        return
+    a = qb.shape[0]
+    px = np.empty(nb)
+    py = np.empty(nb)
+    n_o = np.zeros(nb, dtype=np.int64)
+    prod = np.ones(nb)
+    pb = np.empty((a, nb))
+    for u in range(nb):
+        px[u] = points[l0 + u, 0]
+        py[u] = points[l0 + u, 1]
+        for i in range(cams.shape[0]):
+            if seen[i] and (px[u] != cams[i, CX] or py[u] != cams[i, CY]):
+                n_o[u] += 1
+    _disc_block(px, py, nb, cams, tab, r, pb)
+    for m in range(a):
+        for u in range(nb):
+            p = pb[m, u]
+            if n_o[u] == 0:
+                qb[m, u] = p
+            else:
+                qb[m, u] = max(qb[m, u] - (n_o[u] - 1) * p, p)
+            prod[u] *= max(1.0 - p, 0.0)
+        for s in range(qu.shape[0]):
+            for u in range(nb):
+                qu[s, m, u] = max(qu[s, m, u] - pb[m, u], 0.0)
+    for u in range(nb):
+        extra[u] = 1.0 - prod[u] if n_o[u] == 0 else 0.0
 
 
 @njit(cache=True, error_model="numpy")

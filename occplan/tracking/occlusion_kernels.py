@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from occplan.tracking.capsule_kernels import _q_row_ends
+from occplan.tracking.capsule_kernels import _q_block_ends, _q_row_ends
 
 # Camera table columns (one row per camera): occplan.tracking.columns.
 from occplan.tracking.columns import (  # noqa: F401 (re-exported)
@@ -38,6 +38,8 @@ from occplan.tracking.erf import (
     erf_sum_parts,
 )
 
+CAPSULE_BLOCK_MAX = 256  # the capsule's blocks (kernels.BLOCK particles) fit its scratch
+
 
 class PriorTables(NamedTuple):
     """The active occluder priors as the q rows read them (`prior_tables`): isotropic priors
@@ -48,7 +50,9 @@ class PriorTables(NamedTuple):
     `opts` (2,) int64: [tail, capsule]: tail = 1 evaluates the rectangle with the tail-accurate
     erf (`erf_pair_tail`), capsule = 1 adds the half-discs at both ends of the blockable part of
     the sight line (issue 16); [0, 0] is the paper's eq. 4 with the fast erf, bit for bit.
-    `scratch` (10, 2 A), `iscratch` (2 A,): the capsule's work space (one step, one thread)."""
+    `scratch` (14, max(2 A, CAPSULE_BLOCK_MAX)), `iscratch` (2 A,): work space of the capsule
+    and of the tail-accurate blocks (one step, one thread; blocks of at most CAPSULE_BLOCK_MAX
+    particles); empty for the paper's [0, 0]."""
 
     iso_dmx: np.ndarray
     iso_dmy: np.ndarray
@@ -183,12 +187,15 @@ def _q_row_rect(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf, clip, ta
 def _q_block(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live):
     """q[m, l] (add: q[m, l] += ...) of camera i for the block's rays l < nb (unit vector ex, ey,
     blockable span [lo, hi], ok: nonempty and wanted) and every active occluder m; the rectangle
-    by the fast erf, or the tail-accurate one when tab.opts[0] (not the capsule: rows only).
+    by the fast erf, or the tail-accurate one when tab.opts[0]; with tab.opts[1] plus the
+    capsule's half-discs (`capsule_kernels._q_block_ends`), bit for bit `_q_row_fast`'s rows.
     live[m]: False when the screen dropped the whole block for m (its q are all 0)."""
     if tab.opts[0] != 0:
         _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, TAIL_CLIP, True)
     else:
         _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, ERF_CLIP, False)
+    if tab.opts[1] != 0:
+        _q_block_ends(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, live)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -212,6 +219,7 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, clip, ta
     iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
     gen_dmx, gen_dmy, gen_w0, gen_w1 = tab.gen_dmx, tab.gen_dmy, tab.gen_w0, tab.gen_w1
     vx, vy, lmin, lmaj, isd = tab.vx, tab.vy, tab.lmin, tab.lmaj, tab.isd
+    sc = tab.scratch  # erf="tail": row 12 holds the block's terms of one occluder
     n_iso = iso_k.shape[0]
     c2 = 2.0 * clip * clip
     for m in range(n_iso):
@@ -238,15 +246,19 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, clip, ta
             al = a - lo[l]
             ah = hi[l] - a
             keep = ok[l] & (k * (abs(b) - half_d) < clip) & (k * al > -clip) & (k * ah > -clip)
-            if tail:
+            if tail:  # stored, then added below: as the rows (no fused multiply-add)
                 fa = erf_pair_tail(k * (half_d - b), k * (half_d + b))
-                v = 0.25 * fa * erf_pair_tail(k * ah, k * al)
+                sc[12, l] = 0.25 * fa * erf_pair_tail(k * ah, k * al) if keep else 0.0
             else:
                 na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
                 nc, dc = erf_sum_parts(k * ah, k * al)
                 v = 0.25 * (na * nc) / (da * dc)
-            prev = q[m, l] if add else 0.0
-            q[m, l] = prev + (v if keep else 0.0)
+                prev = q[m, l] if add else 0.0
+                q[m, l] = prev + (v if keep else 0.0)
+        if tail:
+            for l in range(nb):  # noqa: E741
+                prev = q[m, l] if add else 0.0
+                q[m, l] = prev + sc[12, l]
     for g in range(isd.shape[0]):
         m = n_iso + g
         dx = gen_dmx[i, g]
@@ -283,15 +295,19 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, clip, ta
             keep = ok[l] & ((d < 0.0) | (d * d < lim)) & ((ew > 0.0) | (ew * ew < lim))
             keep = keep & ((cw > 0.0) | (cw * cw < lim))
             k = 1.0 / math.sqrt(2.0 * sbb)
-            if tail:
+            if tail:  # stored, then added below: as the rows (no fused multiply-add)
                 fa = erf_pair_tail(k * (half_d - b), k * (half_d + b))
-                v = 0.25 * fa * erf_pair_tail(k * cw, k * ew)
+                sc[12, l] = 0.25 * fa * erf_pair_tail(k * cw, k * ew) if keep else 0.0
             else:
                 na, da = erf_sum_parts(k * (half_d - b), k * (half_d + b))
                 nc, dc = erf_sum_parts(k * cw, k * ew)
                 v = 0.25 * (na * nc) / (da * dc)
-            prev = q[m, l] if add else 0.0
-            q[m, l] = prev + (v if keep else 0.0)
+                prev = q[m, l] if add else 0.0
+                q[m, l] = prev + (v if keep else 0.0)
+        if tail:
+            for l in range(nb):  # noqa: E741
+                prev = q[m, l] if add else 0.0
+                q[m, l] = prev + sc[12, l]
 
 
 @njit(cache=True, error_model="numpy")
@@ -392,7 +408,7 @@ def prior_tables(cams, means, lam, major, iso, active, tail=False, capsule=False
     opts = np.zeros(2, dtype=np.int64)
     opts[0] = 1 if tail else 0
     opts[1] = 1 if capsule else 0
-    na = 2 * active.shape[0] if capsule else 0
+    na = max(2 * active.shape[0], CAPSULE_BLOCK_MAX) if (capsule or tail) else 0
     tables = PriorTables(
         iso_dmx,
         iso_dmy,
@@ -407,7 +423,7 @@ def prior_tables(cams, means, lam, major, iso, active, tail=False, capsule=False
         lmaj,
         isd,
         opts,
-        np.empty((10, na)),
+        np.empty((14, na)),
         np.empty(na, dtype=np.int64),
     )
     return tables, order
