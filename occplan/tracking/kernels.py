@@ -33,7 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
-from occplan.tracking.capsule_kernels import capsule_overlap
+from occplan.tracking.capsule_kernels import capsule_overlap, capsule_overlap_block
 from occplan.tracking.occlusion_kernels import (
     COS,
     CX,
@@ -191,8 +191,8 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     that see the object, Z' those that do not but whose visibility region contains x, p_i the
     detection probabilities and p^mv_S(x) = Π_m max(0, 1 - Σ_{s∈S} q_s^m(x)) (eq. 5). With every
     p_i = 1 this is the recursion of eq. 6. p = 0 (log -inf) when a camera of O cannot see x.
-    The q of the rectangle come per camera for a block of BLOCK particles (`_q_block`, SIMD over
-    particles); the capsule and `exact` per (particle, camera) row. Then `_pattern_total`."""
+    The q come per camera for a block of BLOCK particles (`_q_block`, SIMD over particles; the
+    capsule's (d) by `capsule_overlap_block`); `exact` per (particle, camera) row. Then eq. 6."""
     a = tables.iso_k.shape[0] + tables.isd.shape[0]
     n_p = points.shape[0]
     n = cams.shape[0]
@@ -219,7 +219,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     lam = np.empty(a)
     pb = np.empty(a)  # the capsule's disc B(x, D/2) (occlusion_kernels.capsule_overlap)
     log_pdet_o = log_detect_seen(seen, cams)
-    blocked = (not exact) and tables.opts[1] == 0
+    blocked = not exact
     nblk = BLOCK if blocked else 1
     slot = np.full(n, -1, dtype=np.int64)  # unseen camera i -> its block of qu
     nu = 0
@@ -243,6 +243,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     pu = np.zeros(max(nu, 1))
     tblk = np.zeros(nblk)
     pok = np.zeros(nblk, dtype=np.bool_)
+    xb = np.zeros(nblk)  # the capsule's addend to eq. 6 per particle (capsule_overlap_block)
     live = np.zeros((max(nu, 1), a), dtype=np.bool_)  # unseen camera j's q of m not all 0
     live_o = np.zeros(a, dtype=np.bool_)
     for i in range(n):
@@ -278,6 +279,8 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                 else:
                     q, add, lv = qu[slot[i]], False, live[slot[i]]
                 _q_block(rex[i], rey[i], rlo[i], rhi[i], rok[i], nb, i, tables, half_d, q, add, lv)
+            if tables.opts[1] != 0:
+                capsule_overlap_block(points, l0, nb, seen, cams, tables, half_d, qb, qu, xb)
             if by_block:
                 for i in range(n):
                     if not seen[i]:
@@ -300,7 +303,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                 out[l] = -np.inf
                 continue
             if by_block and not need[u]:
-                total = tblk[u]
+                total = tblk[u] + xb[u]
                 out[l] = math.log(total) + log_pdet_o if total > 0.0 else -np.inf
                 continue
             if blocked:
@@ -313,8 +316,8 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
             else:
                 _q_rows(points[l, 0], points[l, 1], seen, zlist, nz, cams, tables, half_d, exact,
                         base2, qz, buf, ibuf)  # fmt: skip
-            extra = 0.0
-            if tables.opts[1] != 0:  # the call alone costs ~20% of the rectangle's kernel: guard it
+            extra = xb[u]
+            if tables.opts[1] != 0 and not blocked:  # erf="exact": per particle
                 extra = capsule_overlap(
                     points[l, 0], points[l, 1], seen, cams, tables, half_d, base2, qz, nz, pb
                 )
