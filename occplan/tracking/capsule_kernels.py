@@ -27,7 +27,8 @@ from occplan.tracking.erf import FASTMATH, erf_pair_tail, erf_sum_parts, exp_neg
 
 GL_WIDE = 6  # nodes for a prior whose across spread given a is at least 1.5 r (smooth integrand)
 GL_NARROW = 16  # nodes for narrower ones (the across factor is a steep step in a)
-GL_WIDE_FAST = 5  # the wide rule with erf="fast": 5.3e-6 absolute at most (4000 random priors)
+# the wide rule with erf="fast": 5.4e-5 absolute at most (the half-disc test; 5 nodes: 4.7e-6)
+GL_WIDE_FAST = 4
 
 
 def _gl(n):
