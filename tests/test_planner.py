@@ -519,3 +519,53 @@ def test_odd_rooms_one_mount_and_only_sensor_priors():
     assert p.feasible and p.recommendation.mounts == ("c1",)
     assert p.recommendation.prior.spec == PriorSpec.sensors(4)
     assert p.neighbours.one_less is None and p.neighbours.one_more is None
+
+
+class _ScriptedRuns:
+    """Per-run RMSE_tr by prior mode (run r the r-th value), counting every run it is asked for."""
+
+    def __init__(self, values):
+        self.values, self.asked, self.computed, self.cached = values, [], 0, 0
+
+    def __call__(self, room, requests):
+        out = []
+        for r in requests:
+            self.asked.append((str(r.prior), r.runs))
+            self.computed += r.runs
+            out.append(Samples(tuple(self.values[str(r.prior)][: r.runs])))
+        return out
+
+
+def _one_set_group(ev, target=3.0):
+    from occplan.planning.candidates import CameraCandidate
+    from occplan.planning.race import _screen_group
+
+    r = room()
+    cams = CameraCandidate(("c1", "c5"), ("optimised",), 2.0, 9.0)
+    group = [Configuration(cams, p) for p in prior_options(r, True)]
+    race = Race(r, ev, FIDELITIES["standard"].planner, 0.95, target, (40,))
+    _screen_group(race, group, 2, 40, math.inf, lambda _m: None)
+    return group
+
+
+def test_perfect_priors_get_more_screening_runs_before_the_dearer_modes_are_screened():
+    """Perfect priors whose three screening runs miss the target on the mean but do not yet show it
+    by their lower bound get three more (the same seeds' next runs); when those show perfect
+    priors clearly missing, no other mode of the camera set is simulated."""
+    high = [20.0, 1.0, 18.0, 17.0, 19.0, 18.0]  # 3 runs: LCB below 3.75; 6 runs: above
+    vals = {str(p.spec): [26.0] * 6 for p in prior_options(room(), True)}
+    vals |= {"none": [30.0] * 6, "perfect": high}
+    ev = _ScriptedRuns(vals)
+    group = _one_set_group(ev)
+    perfect = next(c for c in group if c.mode is PriorMode.PERFECT)
+    limit = 3.0 * (1 + FIDELITIES["standard"].planner.screen_slack)
+    assert Samples(tuple(high[:3])).bounds(0.95)[0] <= limit < perfect.screen[40].bounds(0.95)[0]
+    assert perfect.screen[40].runs == 6
+    assert {p for p, _ in ev.asked} == {"none", "perfect"}  # no other mode simulated
+    others = [c for c in group if c.mode not in (PriorMode.NONE, PriorMode.PERFECT)]
+    assert others and all(c.status is Status.NOT_SCREENED for c in others)
+    # perfect priors near the target: no extra runs, every mode screened as before
+    ev = _ScriptedRuns({k: [2.5, 3.0, 2.8, 2.9, 2.7, 2.6] for k in vals})
+    group = _one_set_group(ev)
+    assert all(c.screen[40].runs == 3 for c in group)
+    assert sum(runs for _, runs in ev.asked) == 3 * len(group)

@@ -25,6 +25,7 @@ from occplan.planning.status import Status
 from occplan.prior_spec import PriorMode, PriorSpec
 
 __all__ = [
+    "PERFECT_SETTLING_RUNS",
     "UNDECIDED_CAP",
     "LossJudge",
     "Race",
@@ -42,6 +43,9 @@ __all__ = [
 _EXTREMES = (PriorMode.NONE, PriorMode.PERFECT)
 #: `race_by_cost` stops after this many batches of configurations undecided at their max runs.
 UNDECIDED_CAP = 1
+#: Screening runs, as a multiple of the fidelity's, that perfect priors get before the other prior
+#: modes of their camera set are screened, when their mean misses the target (`_settle_perfect`).
+PERFECT_SETTLING_RUNS = 2
 Say = Callable[[str], None]
 
 
@@ -208,6 +212,30 @@ def extremes_leave_open(
     return True
 
 
+def _settle_perfect(race: Race, extremes: Sequence[Configuration], m: int) -> None:
+    """More screening runs (`PERFECT_SETTLING_RUNS` x the screen's, the same seeds' next runs) for
+    perfect priors on a camera set whose other modes would be screened next, when its mean misses
+    the target by more than the slack but its lower bound does not show it yet: perfect runs are
+    cheap, the other modes' up to ten times dearer, and if perfect priors then clearly miss, no
+    mode can meet the target with these cameras (`extremes_leave_open`)."""
+    limit = race.target * (1.0 + race.effort.screen_slack)
+    runs = PERFECT_SETTLING_RUNS * race.effort.screen_runs
+    todo = []
+    for c in extremes:
+        s = c.screen.get(m)
+        if c.mode is not PriorMode.PERFECT or s is None or s.runs >= runs:
+            continue
+        if s.mean > limit and s.bounds(race.confidence)[0] <= limit:
+            todo.append(c)
+    f = race.effort
+    reqs = [
+        EvalRequest(c.mounts, c.prior.spec, m, f.screen_particles, f.screen_steps, runs)
+        for c in todo
+    ]
+    for c, s in zip(todo, race._eval(reqs), strict=True):
+        c.screen[m] = s
+
+
 def _screen_message(n: int, count: int, what: str, f: PlannerEffort) -> str:
     return (
         f"screening N = {n}: {count} configurations with {what} "
@@ -224,6 +252,12 @@ def _modes_between(
     race.screen(extremes)
     best = best_camera_set(extremes, m)
     best_cost = next(c.cameras.camera_cost for c in group if c.mounts == best)
+    wanted = {
+        c.mounts
+        for c in allowed
+        if c.mode not in _EXTREMES and (c.mounts == best or c.cameras.camera_cost < best_cost)
+    }
+    _settle_perfect(race, [c for c in extremes if c.mounts in wanted], m)
     rest = []
     for c in allowed:
         if c.mode in _EXTREMES:
