@@ -15,6 +15,7 @@ Gaussian-prior model), seeds 0..R-1: the same worlds for both regions, a paired 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -117,7 +118,9 @@ def main() -> None:
     if args.rounds > 0:
         sp = speed(room, args.steps, args.warm, args.rounds, args.seed)
         base = sp[("rectangle", "fast")][0]
+        load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
         print(f"n4, M = 40, sigma-v=8, L = 1000: {args.rounds} rounds x {args.steps} steps")
+        print(f"load average at the end (1, 5, 15 min): {load}")
         print("| region | erf | ms / step | lik ms / step | x rectangle/fast |")
         print("|---|---|---|---|---|")
         for (region, erf), (ms, lk) in sp.items():
