@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from occplan.engine.placement_table import PlacementTable
@@ -151,3 +152,49 @@ def test_a_repeated_plan_imports_no_cvxpy(tmp_path):
         check=True,
     )
     assert out.stdout.split() == [",".join(first.chosen.mounts), "False"]
+
+
+def _sees_calls(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    calls: list[int] = []
+    real = placement.static_visibility
+
+    def counting(room, n_grid=placement.DEFAULT_GRID_POINTS, mounts=None):
+        calls.append(n_grid)
+        return real(room, n_grid, mounts)
+
+    monkeypatch.setattr(placement, "static_visibility", counting)
+    return calls
+
+
+def test_a_repeat_reads_the_static_visibility_back_and_builds_the_same_model(tmp_path, monkeypatch):
+    """The information model's point query (the only compiled call of a repeated plan: loading
+    numba's cache for it took ~0.6 s) is kept in the store; the model read back is the same array
+    for array, and a damaged or foreign record is computed again, never used."""
+    r = paper_room()
+    fresh = placement.information_model(r, 40, n_grid=60)
+    calls = _sees_calls(monkeypatch)
+    with ResultStore(tmp_path / "s.sqlite") as st:
+        first = candidates.Placer(r, 40, 60, PlacementTable(st))
+        assert calls == [60]
+        again = candidates.Placer(r, 40, 60, PlacementTable(st))
+        assert calls == [60], "the repeat queried the visibility again"
+        for model in (first.model, again.model):
+            assert np.array_equal(model.visible, fresh.visible)
+            assert np.array_equal(model.weighted, fresh.weighted)
+        other_grid = candidates.Placer(r, 40, 200, PlacementTable(st))
+        assert calls == [60, 200]
+        assert other_grid.model.visible.shape[0] != first.model.visible.shape[0]
+        key = candidates.visibility_key(r, 60)
+        record = PlacementTable(st).get_placement(key)
+        for damaged in (
+            {**record, "bits": record["bits"][:-8]},
+            {**record, "shape": [record["shape"][0], record["shape"][1] + 1]},
+            {**record, "bits": "not base64!"},
+            {"shape": record["shape"]},
+        ):
+            PlacementTable(st).put_placement(key, damaged)
+            redone = candidates.Placer(r, 40, 60, PlacementTable(st))
+            assert np.array_equal(redone.model.visible, fresh.visible)
+        assert calls == [60, 200, 60, 60, 60, 60]
+    moved = dataclasses.replace(r, mounts=r.mounts[1:])
+    assert candidates.visibility_key(moved, 60) != key

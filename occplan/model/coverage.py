@@ -254,9 +254,11 @@ def coverage_map(
     grid: CoverageGrid | None = None,
     *,
     visibility: VisibilityMap | None = None,
+    sees: np.ndarray | None = None,
 ) -> CoverageMap:
     """Coverage of `grid` (default `coverage_grid(room)`) by `cameras` (a Cameras, mounts, mount
-    ids or a camera-set spec); `visibility`: their map when the caller has it already."""
+    ids or a camera-set spec); `visibility`: their map when the caller has it already; `sees`:
+    the grid's (G, N) static visibility when the caller has that (e.g. from a results store)."""
     if visibility is None:
         cams = _cameras(room, cameras)
     else:
@@ -264,8 +266,13 @@ def coverage_map(
         if cameras is not None and _cameras(room, cameras).ids != cams.ids:
             raise ParameterError("visibility", "the visibility map was built for other cameras")
     grid = coverage_grid(room) if grid is None else grid
-    vis = build_visibility(room, cams) if visibility is None else visibility
-    sees = vis.sees(grid.points)
+    if sees is None:
+        vis = build_visibility(room, cams) if visibility is None else visibility
+        sees = vis.sees(grid.points)
+    elif sees.shape != (len(grid.points), len(cams)):
+        raise ParameterError(
+            "sees", f"shape {sees.shape}, expected {(len(grid.points), len(cams))}"
+        )
     plan = np.hypot(
         grid.points[:, None, 0] - cams.positions[None, :, 0],
         grid.points[:, None, 1] - cams.positions[None, :, 1],

@@ -17,11 +17,12 @@ options and requirements gives exactly the candidates it gave before issue 14.
 
 from __future__ import annotations
 
+import base64
 import dataclasses
 import functools
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -29,8 +30,10 @@ from typing import Any, Protocol
 import numpy as np
 
 from occplan.errors import RoomError
-from occplan.model.coverage import CoverageMap
+from occplan.model.camera import Cameras
+from occplan.model.coverage import CoverageMap, coverage_grid
 from occplan.model.room import Mount, Room, evenly_spaced_mounts
+from occplan.model.visibility import VisibilityMap
 from occplan.planning import coverage_check, placement
 from occplan.prior_spec import PriorMode, PriorSpec
 
@@ -319,6 +322,35 @@ def placement_key(room: Room, n_occluders: int, n_grid: int, n: int) -> str:
     return hashlib.sha256(json.dumps(parts).encode()).hexdigest()
 
 
+def visibility_key(room: Room, n_grid: int | None) -> str:
+    """The store key of the static visibility of the room's mounts on the information model's
+    floor grid of about `n_grid` points (None: on the coverage map's grid, `coverage_grid(room)`):
+    SHA-256 of the room's content hash, the grid and the code fingerprint. The point query is
+    the only compiled call a repeated plan would make (loading numba's cache for it: ~0.6 s)."""
+    parts = ["sees", room.content_hash, n_grid, placement_fingerprint()]
+    return hashlib.sha256(json.dumps(parts).encode()).hexdigest()
+
+
+def _sees_record(sees: np.ndarray) -> dict[str, Any]:
+    """(G, K) bool as JSON: its shape and the bits packed row-major, base64."""
+    bits = np.packbits(np.asarray(sees, dtype=bool).ravel())
+    return {"shape": list(sees.shape), "bits": base64.b64encode(bits.tobytes()).decode("ascii")}
+
+
+def _stored_sees(record: Mapping[str, Any], shape: tuple[int, int]) -> np.ndarray | None:
+    """The (G, K) bool array of a `_sees_record`, or None when it does not fit `shape`."""
+    try:
+        if tuple(int(v) for v in record["shape"]) != shape:
+            return None
+        raw = np.frombuffer(base64.b64decode(record["bits"], validate=True), dtype=np.uint8)
+    except (KeyError, TypeError, ValueError):
+        return None
+    size = shape[0] * shape[1]
+    if len(raw) != (size + 7) // 8:
+        return None
+    return np.unpackbits(raw, count=size).astype(bool).reshape(shape)
+
+
 def _selection_record(sel: placement.Selection, cheap: tuple[str, ...] | None) -> dict[str, Any]:
     return {"selection": dataclasses.asdict(sel), "cheap": None if cheap is None else list(cheap)}
 
@@ -373,17 +405,53 @@ class Placer:
         self.room = room
         self.store = store if hasattr(store, "get_placement") else None
         self.n_grid = n_grid
-        self.model = placement.information_model(room, n_occluders, n_grid=n_grid)
+        self.model = placement.information_model(
+            room, n_occluders, n_grid=n_grid, sees=self._static_visibility()
+        )
         self.relaxation = placement.Relaxation(self.model)
         self.coverage: CoverageMap | None = None
         self.guard: placement.Guard | None = None
         if coverage_check.has_geometric_requirements(room.requirements, room.zones):
-            self.coverage = coverage_check.candidate_coverage(self.model)
-            self.guard = coverage_check.CoverageGuard.of(self.model, self.coverage)
+            self.guard = coverage_check.CoverageGuard.of(self.model, self.coverage_map())
         self._cheap = _cheap_relaxation(self.model)
         self.selections: dict[int, placement.Selection] = {}
         self.candidates: list[CameraCandidate] = []
         self.rejected: list[Rejected] = []
+
+    def _kept_sees(
+        self, n_grid: int | None, rows: int, compute: Callable[[], np.ndarray]
+    ) -> np.ndarray | None:
+        """A (rows, K) static visibility of the room's mounts, read back from the store or
+        computed and kept there (`visibility_key`); None without a store."""
+        if self.store is None:
+            return None
+        key = visibility_key(self.room, n_grid)
+        record = self.store.get_placement(key)
+        found = None if record is None else _stored_sees(record, (rows, len(self.room.mounts)))
+        if found is None:
+            found = compute()
+            self.store.put_placement(key, _sees_record(found))
+        return found
+
+    def _static_visibility(self) -> np.ndarray | None:
+        """The mounts' static visibility on the information model's grid (None without a store:
+        `information_model` computes it)."""
+        rows = len(placement.floor_grid(self.room, self.n_grid))
+        return self._kept_sees(
+            self.n_grid, rows, lambda: placement.static_visibility(self.room, self.n_grid)
+        )
+
+    def coverage_map(self) -> CoverageMap:
+        """The static coverage of every mount on `coverage_grid(room)` (built once; its point
+        query kept in the store)."""
+        if self.coverage is None:
+            grid = coverage_grid(self.room)
+            cams = Cameras.from_mounts(self.model.mounts)
+            sees = self._kept_sees(
+                None, len(grid.points), lambda: VisibilityMap(self.room, cams).sees(grid.points)
+            )
+            self.coverage = coverage_check.candidate_coverage(self.model, sees)
+        return self.coverage
 
     def add(self, n: int) -> list[CameraCandidate]:
         """The camera candidates of N = n (placed once; [] when n was placed before)."""

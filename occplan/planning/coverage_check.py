@@ -51,10 +51,11 @@ def has_geometric_requirements(requirements: Requirements, zones: Sequence[Zone]
     )
 
 
-def candidate_coverage(model: InformationModel) -> CoverageMap:
+def candidate_coverage(model: InformationModel, sees: np.ndarray | None = None) -> CoverageMap:
     """The static coverage of every candidate camera of `model` (columns in `model.mounts` order)
-    on the grid `occplan regions` uses (`occplan.model.coverage`), built once."""
-    return coverage_map(model.room, list(model.mount_ids))
+    on the grid `occplan regions` uses (`occplan.model.coverage`), built once; `sees`: that
+    grid's static visibility when known."""
+    return coverage_map(model.room, list(model.mount_ids), sees=sees)
 
 
 def _zone_k_fraction(cov: CoverageMap, columns: np.ndarray, zone: Zone, k: int) -> float:

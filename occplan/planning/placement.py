@@ -93,16 +93,25 @@ def fisher_information(cameras: Cameras, points: np.ndarray) -> np.ndarray:
 
 
 def clear_view_probability(
-    room: Room, cameras: Cameras, points: np.ndarray, n_occluders: int
+    room: Room,
+    cameras: Cameras,
+    points: np.ndarray,
+    n_occluders: int,
+    sees: np.ndarray | None = None,
 ) -> np.ndarray:
     """p_i(g), (G, N): static visibility and FOV (0/1) x p_detect x exp(-ρ D ℓ), ρ = M / free area.
 
     The visibility is the model's point query (`VisibilityMap.sees`: with mounting heights it
-    follows the vertical FOV, the blind zone below a camera and the occluders' bounded shadows).
+    follows the vertical FOV, the blind zone below a camera and the occluders' bounded shadows),
+    or `sees` when the caller has it ((G, N) bool, e.g. read back from a store: the query is the
+    only compiled call a repeated plan would make).
     ℓ is the length of the part of the sight line the people can block, (t_hi - t_lo) x the plan
     distance (`people_block_span`; the whole distance in a 2-D room, where the span is (0, 1))."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    sees = VisibilityMap(room, cameras).sees(pts)
+    if sees is None:
+        sees = VisibilityMap(room, cameras).sees(pts)
+    elif sees.shape != (len(pts), len(cameras)):
+        raise ParameterError("sees", f"shape {sees.shape}, expected {(len(pts), len(cameras))}")
     dist = np.linalg.norm(pts[:, None, :] - cameras.positions[None, :, :], axis=-1)
     t_lo, t_hi = people_block_span(cameras, room.crowd_height, room.visible_height)
     blocking = dist * np.maximum(t_hi - t_lo, 0.0)  # x 1.0 exactly in a 2-D room
@@ -214,18 +223,30 @@ class InformationModel:
         return (self.visible[:, idx] > 0).sum(axis=1)
 
 
+def static_visibility(
+    room: Room, n_grid: int = DEFAULT_GRID_POINTS, mounts: Sequence[Mount] | None = None
+) -> np.ndarray:
+    """(G, K) bool: mount k has a clear static line of sight to point g of `floor_grid(room,
+    n_grid)` (`VisibilityMap.sees`; the room's mounts unless `mounts`)."""
+    cand = tuple(room.mounts if mounts is None else mounts)
+    cams = Cameras.from_mounts(cand)
+    return VisibilityMap(room, cams).sees(floor_grid(room, n_grid))
+
+
 def information_model(
     room: Room,
     n_occluders: int | None = None,
     n_grid: int = DEFAULT_GRID_POINTS,
     mounts: Sequence[Mount] | None = None,
+    sees: np.ndarray | None = None,
 ) -> InformationModel:
-    """Build the information model of the room's mounts (or `mounts`) at crowd size M (default: the room's)."""
+    """Build the information model of the room's mounts (or `mounts`) at crowd size M (default:
+    the room's); `sees`: their static visibility on `floor_grid(room, n_grid)` if known."""
     cand = tuple(room.mounts if mounts is None else mounts)
     m = room.crowd.count if n_occluders is None else int(n_occluders)
     pts = floor_grid(room, n_grid)
     cams = Cameras.from_mounts(cand)
-    p = clear_view_probability(room, cams, pts, m)
+    p = clear_view_probability(room, cams, pts, m, sees)
     weighted = p[..., None, None] * fisher_information(cams, pts)
     rmse_max = worst_case_rmse(pts)
     prior = (2.0 / rmse_max**2) * np.eye(2)

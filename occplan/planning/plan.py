@@ -391,6 +391,10 @@ def plan(
         geometry = candidates.placements(room, m, ns, n_grid, kept)
     else:
         placer = candidates.Placer(room, m, n_grid, kept)
+    if placer is not None:  # the judge's coverage map of all mounts: the placer's (kept)
+        judge.map_source = placer.coverage_map
+    elif geometry.coverage is not None:
+        judge.map_source = lambda cov=geometry.coverage: cov
     configs: list[Configuration] = []
     supply = None
     if placer is None:

@@ -147,6 +147,9 @@ class Judge:
         self._coverage_fn = coverage
         self._coverage: dict[tuple[str, ...], Any] = {}
         self._map: CoverageMap | None = None
+        #: Where the coverage map of all the room's mounts comes from when set (the planner's
+        #: `Placer.coverage_map`, which keeps it in the results store); else it is built here.
+        self.map_source: Callable[[], CoverageMap] | None = None
 
     @property
     def required(self) -> tuple[Check, ...]:
@@ -169,7 +172,10 @@ class Judge:
             fn = self._coverage_fn
             if fn is None:
                 if self._map is None:
-                    self._map = coverage_map(self.room, self.room.mount_ids)
+                    src = self.map_source
+                    self._map = (
+                        coverage_map(self.room, self.room.mount_ids) if src is None else src()
+                    )
                 ks = sorted({c.k for c in self.checks if c.kind == "k_coverage"} | {1})
                 self._coverage[key] = self._map.summary(self._map.index(key), ks=ks)
             else:
