@@ -264,3 +264,33 @@ def test_half_disc_at_x_matches_an_independent_quadrature(erf):
         if want < 1e-4:
             assert abs(caps - rect - want) <= 3e-5, (off, cov, caps - rect, want)
     assert worst <= 1e-3, worst
+
+
+@pytest.mark.parametrize("erf", ["fast", "tail"])
+def test_disc_probability_of_isotropic_priors_is_the_noncentral_chi_square(erf):
+    """P_B = P(|c - x| <= D/2) of assumption (d): |c - x|²/σ² is noncentral χ² with 2 degrees
+    of freedom for an isotropic prior. Wide priors (σ >= 1.5 D/2) take a closed series: within
+    1e-9 relative of scipy's ncx2 down to P_B = 1e-15 (the tail erf keeps them out to 8.5 σ);
+    narrower ones the two half-discs' quadrature, within 1e-3 absolute."""
+    from scipy.stats import ncx2
+
+    from occplan.tracking.capsule_kernels import disc_probability_all
+    from occplan.tracking.likelihood import GaussianPriors
+
+    rng = np.random.default_rng(9)
+    cams = camera_table(_cameras([((0.0, 0.0), 0.0)]))
+    r = D / 2
+    sig = np.concatenate([rng.uniform(1.5 * r, 4 * r, 30), rng.uniform(0.05, 1.4 * r, 10)])
+    dist = sig * rng.uniform(0.0, 8.0, len(sig))
+    ang = rng.uniform(0, 2 * np.pi, len(sig))
+    means = X + dist[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+    covs = sig[:, None, None] ** 2 * np.eye(2)
+    pri = GaussianPriors.build(means, covs, D)
+    tables, order = pri.tables(cams, tail=erf == "tail", capsule=True)
+    pb = disc_probability_all(X[None], cams, tables, order, len(sig), r)[0]
+    want = ncx2.cdf((r / sig) ** 2, 2, (dist / sig) ** 2)
+    wide = sig >= 1.5 * r
+    kept = want > (1e-15 if erf == "tail" else 1e-4)  # the fast screen drops below ~1e-5
+    assert kept[wide].sum() >= 12
+    np.testing.assert_allclose(pb[wide & kept], want[wide & kept], rtol=1e-9)
+    assert np.abs(pb - want).max() <= 1e-3

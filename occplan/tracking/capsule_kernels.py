@@ -273,6 +273,44 @@ def _q_block_ends(ex, ey, lo, hi, ok, nb, i, tab, r, q, live):
             q[m, l] += sc[13, l]
 
 
+# P_B of an isotropic prior wide against the disc (σ² >= 2.25 r², the half-discs' wide class) in
+# closed form: |c - x|² / σ² is noncentral χ² with 2 degrees of freedom, so with λ = |μ - x|² /
+# (2σ²) and ρ = r² / (2σ²) <= 0.222, P_B = e^-(λ+ρ) Σ_{j>=1} ρ^j/j! Σ_{k<j} λ^k/k! (positive
+# terms: no cancellation). DISC_TERMS = 16 terms: 4e-14 relative at most against scipy's ncx2
+# for λ <= 42.5 (the tail screen's reach) and ρ <= 0.222.
+DISC_TERMS = 16
+_INV_J = np.array([1.0 / j for j in range(1, DISC_TERMS + 1)])
+
+
+@njit(cache=True, error_model="numpy")
+def _disc_series(dx, dy, k, r):
+    """P(|c - x| <= r) for c ~ N(μ, σ² I), σ² = 1/(2k²), μ - x = (dx, dy), when 2k²r² <= 1/2.25
+    (no fastmath: the same bits in the rows and the blocks)."""
+    lam = (dx * dx + dy * dy) * (k * k)
+    rho = (r * r) * (k * k)
+    t = 1.0
+    u = 1.0
+    acc = 1.0
+    tot = 0.0
+    for j in range(DISC_TERMS):
+        t = t * rho * _INV_J[j]
+        tot = tot + t * acc
+        u = u * lam * _INV_J[j]
+        acc = acc + u
+    y = -0.5 * (lam + rho)  # e^-(λ+ρ) = exp_neg(y)², exp_neg valid down to -37.3
+    e = exp_neg(max(y, EXP_FLOOR))
+    return (e * e) * tot if y > EXP_FLOOR else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _disc_closed(tab, m, r):
+    """True when occluder row m's P_B takes the closed form (isotropic, σ² >= 2.25 r²)."""
+    if m >= tab.iso_k.shape[0]:
+        return False
+    k = tab.iso_k[m]
+    return 2.0 * k * k * r * r <= 1.0 / 2.25
+
+
 @njit(cache=True, error_model="numpy")
 def _put_disc(sc, n, tab, m, dxc, dyc, side, col):
     """Column n: the half-disc of B(x, r) facing side * (+x) of occluder row m (dxc, dyc: camera
@@ -307,6 +345,9 @@ def disc_row(px, py, cams, tab, r, pb):
     for m in range(a):
         dx, dy = _dm(tab, 0, m)
         if _end_margin(1.0, 0.0, dx + dxc, dy + dyc, 0.0, _reach(tab, m, r, zs)) >= 0.0:
+            continue
+        if _disc_closed(tab, m, r):
+            pb[m] = _disc_series(dx + dxc, dy + dyc, tab.iso_k[m], r)
             continue
         _put_disc(sc, n, tab, m, dxc, dyc, 1.0, m)
         _put_disc(sc, n + 1, tab, m, dxc, dyc, -1.0, a + m)
@@ -343,6 +384,12 @@ def _disc_block(px, py, nb, cams, tab, r, pb):
             sc[10, l] = 1.0 if k else 0.0
             cnt += k
         if cnt == 0:
+            continue
+        if _disc_closed(tab, m, r):
+            k = tab.iso_k[m]
+            for l in range(nb):  # noqa: E741
+                v = _disc_series(dx + (cams[0, CX] - px[l]), dy + (cams[0, CY] - py[l]), k, r)
+                pb[m, l] = v if sc[10, l] != 0.0 else 0.0
             continue
         n = 0
         for l in range(nb):  # noqa: E741
