@@ -1,6 +1,6 @@
 """Where the README plan's time goes: per stage its wall, the runs it simulates (how many, of which
-length), the CPU the runs took against what the workers could give (idle cores), then the report's
-parts one by one.
+length, and per prior mode: count/CPU seconds), the CPU the runs took against what the workers
+could give (idle cores), then the report's parts one by one.
 
     python benchmarks/profile_plan.py                       # the README plan, fresh store
     python benchmarks/profile_plan.py --store s.sqlite      # again with the store (repeat)
@@ -101,6 +101,12 @@ def main() -> None:
         for r in rs:
             lengths[(r[1], r[2], r[3])] += 1
         what = ", ".join(f"{n}x{s}st L{p} M{m}" for (s, p, m), n in sorted(lengths.items()))
+        modes: dict[str, list[float]] = defaultdict(list)
+        for r in rs:
+            modes[_mode(r[5])].append(r[4])
+        what += "; " * bool(modes) + ", ".join(
+            f"{k} {len(v)}/{sum(v):.1f}s" for k, v in sorted(modes.items())
+        )
         idle = 1 - cpu / (ex.workers * wall) if rs and wall > 0 else float("nan")
         print(f"{msg[:72]:72s} {wall:6.1f} {len(rs):5d} {cpu:6.1f} {idle:5.0%}  {what}")
     total_cpu = sum(r[4] for r in rows)
@@ -112,6 +118,11 @@ def main() -> None:
         return
     out = Path(tmp) / "report"
     report_parts(result, out, CLI_WORDING)
+
+
+def _mode(prior: str) -> str:
+    """A stored run's prior mode (its spec's name without the level: sigma-v=8 -> sigma-v)."""
+    return str(prior).split("=")[0]
 
 
 def report_parts(result, out: Path, wording) -> None:
