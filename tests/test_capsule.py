@@ -71,6 +71,13 @@ PRIORS = [
     ((23.0, 8.0), 6.0, 4.0, 0.7),
     ((1.0, 1.0), 5.0, 3.5, 2.0),
     ((25.0, 6.5), 4.0, 3.4, 1.1),
+    # r/σ_min at and about the half-disc's Taylor switch (RHO_TAYLOR = 0.6; 0.5: the Kalman's)
+    ((25.5, 8.0), 3.33, 3.33, 0.0),
+    ((-1.5, -0.5), 3.33, 3.33, 0.0),
+    ((24.5, 5.0), 2.82, 2.82, 0.0),
+    ((23.0, 9.0), 2.73, 2.73, 0.0),
+    ((26.0, 7.5), 5.0, 2.8, 0.4),
+    ((0.5, -1.5), 6.0, 2.75, 1.3),
 ]
 
 
@@ -294,3 +301,43 @@ def test_disc_probability_of_isotropic_priors_is_the_noncentral_chi_square(erf):
     assert kept[wide].sum() >= 12
     np.testing.assert_allclose(pb[wide & kept], want[wide & kept], rtol=1e-9)
     assert np.abs(pb - want).max() <= 1e-3
+
+
+def _taylor_cases():
+    """Priors near x at r/σ_min = 0.3, 0.5 (the Kalman priors: σ = 3.35), 0.59 (inside the
+    Taylor switch RHO_TAYLOR = 0.6) and 0.61 (just outside: the 4-node rule), isotropic and
+    elongated (σ_maj up to 3 σ_min) and tilted, with means from the disc out to 3 σ_maj."""
+    r = D / 2
+    rng = np.random.default_rng(11)
+    out = []
+    for rho in (0.3, 0.5, 0.59, 0.61):
+        for k in range(16):
+            smin = r / rho
+            smaj = smin * (1.0 if k % 2 else rng.uniform(1.0, 3.0))
+            off = rng.uniform(-1.0, 1.0, 2) * (r + 3.0 * smaj) * (k / 16.0)
+            off[0] = abs(off[0])
+            out.append((rho, off, _cov(smaj, smin, rng.uniform(0.0, np.pi))))
+    return out
+
+
+def test_half_disc_of_wide_priors_by_the_taylor_series_within_1e_5():
+    """erf="fast": wide priors (r/σ_min <= RHO_TAYLOR) take the half-disc's Taylor series about
+    its centre: within 1e-5 of the oracle (the 4-node rule it replaced: 5.4e-5 at most); just
+    beyond the switch the 4-node rule, within 1e-4."""
+    from occplan.tracking.capsule_kernels import RHO_TAYLOR
+
+    cams = _cameras([((0.0, 0.0), 0.0)])
+    x = np.array([40.0, 0.0])
+    worst = {}
+    for rho, off, cov in _taylor_cases():
+        mu = (x + off)[None]
+        caps = occlusion_probability(
+            x[None], cams, mu, cov[None], D, erf="fast", occlusion_region="capsule"
+        )[0, 0, 0]
+        rect = occlusion_probability(x[None], cams, mu, cov[None], D, erf="fast")[0, 0, 0]
+        want = _half_disc_oracle(off, cov)
+        if want > 1e-4:  # kept by the screen
+            worst[rho] = max(worst.get(rho, 0.0), abs(caps - rect - want))
+    assert RHO_TAYLOR == 0.6 and len(worst) == 4
+    assert max(worst[0.3], worst[0.5], worst[0.59]) <= 1e-5, worst
+    assert worst[0.61] <= 1e-4, worst

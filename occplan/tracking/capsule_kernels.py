@@ -55,6 +55,10 @@ ZWIN = 5.0
 # yet within the screen's reach of its disc).
 EXP_FLOOR = -37.3
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+_INV_2PI = 0.5 / math.pi
+# erf="fast": a wide term whose prior has σ_min >= r / RHO_TAYLOR takes `_half_disc_taylor`
+# (3.1e-6 absolute at most) in place of the 4-node rule (the Kalman priors: r/σ ~ 0.5)
+RHO_TAYLOR = 0.6
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
@@ -71,20 +75,117 @@ def _half_discs(sc, n, r, tail):
         if sc[4, lo] / sc[2, lo] >= lim:
             lo += 1
         else:
-            for row in range(5):
-                v = sc[row, lo]
-                sc[row, lo] = sc[row, hi]
-                sc[row, hi] = v
-            ib = sc[9, lo]
-            sc[9, lo] = sc[9, hi]
-            sc[9, hi] = ib
+            _swap(sc, lo, hi)
             hi -= 1
     if tail:
         _half_disc_nodes(sc, 0, lo, r, _GLXW, _GLWW, True)
         _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN, True)
-    else:
-        _half_disc_nodes(sc, 0, lo, r, _GLXWF, _GLWWF, False)
-        _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN, False)
+        return
+    # the fast erf: the wide terms with σ_min >= r / RHO_TAYLOR first, by the Taylor series
+    c = r * r / (RHO_TAYLOR * RHO_TAYLOR)
+    j0 = 0
+    j1 = lo - 1
+    while j0 <= j1:
+        saa = sc[2, j0]
+        sbb = (sc[4, j0] + sc[3, j0] * sc[3, j0]) / saa
+        if saa >= c and sc[4, j0] - c * (saa + sbb) + c * c >= 0.0:  # λ_min(Σ) >= c
+            j0 += 1
+        else:
+            _swap(sc, j0, j1)
+            j1 -= 1
+    _half_disc_taylor(sc, 0, j0, r)
+    _half_disc_nodes(sc, j0, lo, r, _GLXWF, _GLWWF, False)
+    _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN, False)
+
+
+@njit(cache=True, inline="always")
+def _swap(sc, j, k):
+    for row in range(5):
+        v = sc[row, j]
+        sc[row, j] = sc[row, k]
+        sc[row, k] = v
+    ib = sc[9, j]
+    sc[9, j] = sc[9, k]
+    sc[9, k] = ib
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _half_disc_taylor(sc, j0, j1, r):
+    """Half-disc masses of the terms j0..j1-1 (columns as `_half_discs`) by the Taylor series of
+    the density about the disc's centre: with P = Σ⁻¹, g = P μ, f0 the density at the centre and
+    z = r (u, v), the mass is f0 r² ∫ exp(x u + y v - (A u² + 2B uv + C v²)/2) over the unit
+    half-disc u >= 0 (x, y = r g; A, B, C = r² P), its exponential's series to order 6 integrated
+    term by term (the half-disc's moments; even orders are half the disc's): one exp per term.
+    The remainder is of order f0 r² (r/σ_min)^7, at most 3.1e-6 absolute for r/σ_min <=
+    RHO_TAYLOR = 0.6 (worst case over σ_maj/σ_min, tilt and mean; ~ρ^9: 5.9e-7 at 0.5, 1.4e-10
+    at 0.2), against 5.4e-5 of the 4-node rule it replaces there."""
+    for j in range(j0, j1):
+        mua = sc[0, j]
+        mub = sc[1, j]
+        saa = sc[2, j]
+        sab = sc[3, j]
+        det = sc[4, j]
+        idet = 1.0 / det
+        paa = (det + sab * sab) / saa * idet
+        pab = -sab * idet
+        pbb = saa * idet
+        ga = paa * mua + pab * mub
+        gb = pab * mua + pbb * mub
+        y0 = -0.5 * (mua * ga + mub * gb)
+        e = exp_neg(max(y0, EXP_FLOOR))
+        f0 = (e if y0 > EXP_FLOOR else 0.0) * (r * r * _INV_2PI) / math.sqrt(det)
+        x = r * ga
+        y = r * gb
+        A = r * r * paa
+        B = r * r * pab
+        C = r * r * pbb
+        w0 = 3.0 * C
+        w1 = w0 - 16.0
+        w2 = B * B
+        w3 = 12.0 * w2
+        w4 = 5.0 * C
+        w5 = w0 - 32.0
+        w6 = 5.0 * A
+        w7 = 3.0 * A
+        w8 = y * y
+        w9 = 15.0 * C
+        w11 = w7 - w8
+        w12 = 6.0 * C
+        w13 = w12 - 32.0
+        w14 = 36.0 * w2 + 1152.0
+        w15 = B * y
+        w16 = 24.0 * w15
+        w17 = x * x
+        w18 = 3.0 * w8
+        w19 = 2.0 * A - 14.0
+        ev = (
+            9216.0
+            - w0 * (C * (w4 - 48.0) + 384.0)
+            - w1 * w3
+            - w7 * (A * (w0 + w6 - 48.0) + C * w5 + w3 + 384.0)
+            + w8 * (9.0 * C * (w4 - 32.0) + w14 + w7 * (w13 + w7) - w8 * (w11 + w9 - 48.0))
+            + x
+            * (
+                w16 * (w1 + w11)
+                + x
+                * (
+                    9.0 * A * (2.0 * C + w6 - 32.0)
+                    + w0 * w5
+                    + w14
+                    - w18 * (6.0 * A - w8 + w13)
+                    - x * (w16 - x * (-15.0 * A - w0 + w17 + w18 + 48.0))
+                )
+            )
+        )
+        od = 60.0 * w15 * (w0 - w8 + w19) + x * (
+            60.0 * A * (C + w19)
+            + 120.0 * w2
+            - 15.0 * w8 * (4.0 * A - w8 + w12 - 28.0)
+            + w9 * (w0 - 28.0)
+            - 4.0 * x * (30.0 * w15 - x * (-20.0 * A + 2.0 * w17 - w4 + 5.0 * w8 + 70.0))
+            + 4200.0
+        )
+        sc[8, j] = f0 * (ev * (math.pi / 18432.0) + od * (1.0 / 6300.0))
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
