@@ -569,3 +569,76 @@ def test_perfect_priors_get_more_screening_runs_before_the_dearer_modes_are_scre
     group = _one_set_group(ev)
     assert all(c.screen[40].runs == 3 for c in group)
     assert sum(runs for _, runs in ev.asked) == 3 * len(group)
+
+
+class _StagedRuns:
+    """Per-run RMSE_tr by (camera set, prior mode) and stage: screening runs (the effort's
+    `screen_steps`) and refined runs differ, as short runs can rank two configurations otherwise."""
+
+    def __init__(self, effort, screen, refined):
+        self.effort, self.screen, self.refined = effort, screen, refined
+        self.computed, self.cached = 0, 0
+
+    def __call__(self, room, requests):
+        out = []
+        for r in requests:
+            stage = self.screen if r.steps == self.effort.screen_steps else self.refined
+            self.computed += r.runs
+            out.append(Samples(tuple(stage[(r.cameras, str(r.prior))][: r.runs])))
+        return out
+
+
+def _race_two_sets(refined_b):
+    """Two 2-camera sets costing the same: A's perfect priors clearly beat B's at screening (so B is
+    dominated there), then A misses the target of 3 when refined; B's refined runs are `refined_b`."""
+    from occplan.planning.candidates import CameraCandidate
+    from occplan.planning.race import recommend, run_race
+
+    effort = FIDELITIES["quick"].planner
+    a_set = CameraCandidate(("c1", "c5"), ("optimised",), 2.0, 9.0)
+    b_set = CameraCandidate(("c3", "c7"), ("optimised",), 2.0, 9.5)
+    wiggle = [0.0, 0.05, -0.03, 0.02, -0.04, 0.01, 0.03, -0.02, 0.04, -0.01] * 3
+    screen = {
+        (a_set.mounts, "perfect"): [2.0 + w for w in wiggle],
+        (b_set.mounts, "perfect"): [2.6 + 1.5 * w for w in wiggle],
+        (a_set.mounts, "none"): [9.0 + w for w in wiggle],
+        (b_set.mounts, "none"): [9.1 + w for w in wiggle],
+    }
+    refined = {
+        (a_set.mounts, "perfect"): [4.0 + w for w in wiggle],
+        (b_set.mounts, "perfect"): [refined_b + 1.5 * w for w in wiggle],
+        (a_set.mounts, "none"): [9.0 + w for w in wiggle],
+        (b_set.mounts, "none"): [9.1 + w for w in wiggle],
+    }
+    ev = _StagedRuns(effort, screen, refined)
+    priors = [
+        p for p in prior_options(room()) if p.spec.mode in (PriorMode.NONE, PriorMode.PERFECT)
+    ]
+    configs = [Configuration(s, p) for s in (a_set, b_set) for p in priors]
+    race = Race(room(), ev, effort, 0.95, 3.0, (40,))
+    best = run_race(race, configs, [2], 4, lambda _m: None)
+    rec, _ = recommend(race, configs, best, lambda _m: None)
+    pick = {(c.mounts, c.mode): c for c in configs}
+    return rec, pick[a_set.mounts, PriorMode.PERFECT], pick[b_set.mounts, PriorMode.PERFECT]
+
+
+def test_a_configuration_dominated_by_one_that_misses_when_refined_is_raced_again():
+    """B is dominated at screening by A (costing no more, paired better on the screening runs); A
+    then misses the target when refined and B meets it: the plan recommends B (before reopening it
+    recommended nothing). The reopened B says why, and is reopened once for A."""
+    rec, a, b = _race_two_sets(refined_b=2.2)
+    assert rec is b
+    assert a.status is Status.DOMINATED and a.dominated_by is b  # B's refined runs beat A's
+    assert "reopened: " + a.label + ", which dominated it, misses the target" in b.note
+    assert b.note.startswith("screening: " + a.label)  # the first reason is kept
+    assert b.reopened_for == [a] and b.dominated_by is None
+    assert b.screen[40].runs == FIDELITIES["quick"].planner.screen_runs  # its runs kept
+
+
+def test_reopening_cannot_loop_when_the_reopened_one_misses_too():
+    """B reopened and then beaten on the refined runs by A, which dominated it: A cannot dominate it
+    again; the race ends with both judged as missing the target."""
+    rec, a, b = _race_two_sets(refined_b=4.6)
+    assert rec is None
+    assert b.reopened_for == [a]
+    assert {a.status, b.status} <= {Status.MISSES_TARGET, Status.BEST_ACHIEVABLE}

@@ -18,7 +18,10 @@ __all__ = ["Configuration"]
 class Configuration:
     """A camera set with a prior mode, its cost and its simulation results by stage and crowd size.
 
-    `status` moves only through `advance` (the legal moves are `planning.status.TRANSITIONS`)."""
+    `status` moves only through `advance` (the legal moves are `planning.status.TRANSITIONS`).
+    `dominated_by` is the configuration that dominated this one (None unless dominated);
+    `reopened_for` the dominators it was reopened for (`planning.reopen`), which never dominate
+    it again."""
 
     cameras: CameraCandidate
     prior: PriorOption
@@ -26,12 +29,34 @@ class Configuration:
     refined: dict[int, Samples] = field(default_factory=dict)
     status: Status = Status.PENDING
     note: str = ""
+    dominated_by: Configuration | None = field(default=None, repr=False)
+    reopened_for: list[Configuration] = field(default_factory=list, repr=False)
+    _before_dominated: Status | None = field(default=None, repr=False)
 
     def advance(self, status: Status, note: str | None = None) -> None:
         """Move to `status` (IllegalTransition if the move is not listed); `note` says why."""
         self.status = check_transition(self.status, status)
         if note is not None:
             self.note = note
+
+    def dominate(self, by: Configuration, note: str) -> None:
+        """Dropped as dominated by `by` (`planning.pruning`), remembering the state it had."""
+        before = self.status
+        self.advance(Status.DOMINATED, note)
+        self.dominated_by, self._before_dominated = by, before
+
+    def may_be_dominated_by(self, other: Configuration) -> bool:
+        """False for a dominator this configuration was reopened for (once per dominator)."""
+        return all(other is not d for d in self.reopened_for)
+
+    def reopen(self, note: str) -> None:
+        """Back to the state it had before it was dominated, its runs kept; `note` says why."""
+        if self.dominated_by is None or self._before_dominated is None:
+            raise RuntimeError(f"{self.label} was not dominated by a configuration")
+        self.advance(self._before_dominated)
+        self.add_note(note)
+        self.reopened_for.append(self.dominated_by)
+        self.dominated_by = self._before_dominated = None
 
     def add_note(self, text: str) -> None:
         self.note = f"{self.note}; {text}" if self.note else text

@@ -16,8 +16,9 @@ from occplan.engine.stats import t_interval
 from occplan.planning.configuration import Configuration
 from occplan.planning.evaluate import Samples
 from occplan.planning.status import Status
+from occplan.prior_spec import PriorSpec
 
-__all__ = ["paired_better", "prune_refined", "prune_screened"]
+__all__ = ["best_camera_set", "paired_better", "prune_refined", "prune_screened"]
 
 
 def paired_better(a: Samples, b: Samples, confidence: float) -> bool:
@@ -58,11 +59,11 @@ def prune_screened(
             continue
         sb = next(iter(b.screen.values()))
         for a in by_cost:
-            if a is b or a.cost > b.cost:
+            if a is b or a.cost > b.cost or not b.may_be_dominated_by(a):
                 continue
             sa = next(iter(a.screen.values()))
             if paired_better(sa, sb, confidence) and (no_worse is None or no_worse(sa, sb)):
-                b.advance(Status.DOMINATED, f"screening: {a.label} costs no more and is better")
+                b.dominate(a, f"screening: {a.label} costs no more and is better")
                 break
 
 
@@ -79,11 +80,30 @@ def prune_refined(
         for a in refined:
             if a is b or a.cost > b.cost or a.status is Status.DOMINATED:
                 continue
+            if not b.may_be_dominated_by(a):
+                continue
             if all(
                 m in a.refined
                 and paired_better(a.refined[m], s, confidence)
                 and (no_worse is None or no_worse(a.refined[m], s))
                 for m, s in b.refined.items()
             ):
-                b.advance(Status.DOMINATED, f"refined: {a.label} costs no more and is better")
+                b.dominate(a, f"refined: {a.label} costs no more and is better")
                 break
+
+
+def best_camera_set(screened: Sequence[Configuration], m: int) -> tuple[str, ...]:
+    """The camera set with the lowest mean screened RMSE_tr over the prior modes screened for every
+    camera set of the group (the predicted RMSE breaks ties and decides when none is common)."""
+    modes: dict[tuple[str, ...], dict[PriorSpec, float]] = {}
+    pred: dict[tuple[str, ...], float] = {}
+    for c in screened:
+        modes.setdefault(c.mounts, {})[c.prior.spec] = c.screen[m].mean
+        pred[c.mounts] = c.cameras.predicted_rmse
+    common = set.intersection(*(set(v) for v in modes.values()))
+
+    def score(k: tuple[str, ...]) -> tuple[float, float, tuple[str, ...]]:
+        s = float(np.mean([modes[k][p] for p in sorted(common, key=str)])) if common else 0.0
+        return (s, pred[k], k)
+
+    return min(modes, key=score)

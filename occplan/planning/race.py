@@ -13,16 +13,20 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
-import numpy as np
-
 from occplan.engine.fidelity import PlannerEffort
 from occplan.model.room import Room
 from occplan.planning.configuration import Configuration
 from occplan.planning.evaluate import EvalRequest, Evaluator, Samples
-from occplan.planning.pruning import paired_better, prune_refined, prune_screened
+from occplan.planning.pruning import (
+    best_camera_set,
+    paired_better,
+    prune_refined,
+    prune_screened,
+)
+from occplan.planning.reopen import reopen_dominated
 from occplan.planning.requirements_check import Judge
 from occplan.planning.status import Status
-from occplan.prior_spec import PriorMode, PriorSpec
+from occplan.prior_spec import PriorMode
 
 __all__ = [
     "PERFECT_SETTLING_RUNS",
@@ -176,23 +180,6 @@ class Race:
 # ---------------------------------------------------------------------------------------------
 # Screening
 # ---------------------------------------------------------------------------------------------
-
-
-def best_camera_set(screened: Sequence[Configuration], m: int) -> tuple[str, ...]:
-    """The camera set with the lowest mean screened RMSE_tr over the prior modes screened for every
-    camera set of the group (the predicted RMSE breaks ties and decides when none is common)."""
-    modes: dict[tuple[str, ...], dict[PriorSpec, float]] = {}
-    pred: dict[tuple[str, ...], float] = {}
-    for c in screened:
-        modes.setdefault(c.mounts, {})[c.prior.spec] = c.screen[m].mean
-        pred[c.mounts] = c.cameras.predicted_rmse
-    common = set.intersection(*(set(v) for v in modes.values()))
-
-    def score(k: tuple[str, ...]) -> tuple[float, float, tuple[str, ...]]:
-        s = float(np.mean([modes[k][p] for p in sorted(common, key=str)])) if common else 0.0
-        return (s, pred[k], k)
-
-    return min(modes, key=score)
 
 
 def extremes_leave_open(
@@ -403,7 +390,7 @@ def _refine_round(race: Race, chunk: Sequence[Configuration], say: Say) -> None:
 def race_by_cost(
     race: Race,
     configs: Sequence[Configuration],
-    pool: Sequence[Configuration],
+    pool: list[Configuration],
     batch: int,
     say: Say,
 ) -> Configuration | None:
@@ -411,7 +398,8 @@ def race_by_cost(
     the cheapest configurations still open (not refined yet, or refined with an interval that
     straddles the target and runs to spare) that could beat the best one found so far. When nothing
     cheaper is open, the best one is tightened (`tighten`); if it then misses the target the race
-    goes on. Returns the cheapest configuration meeting the target, or None.
+    goes on. Returns the cheapest configuration meeting the target, or None. A configuration
+    dominated by one that then fails is reopened into the pool (`planning.reopen`).
 
     With requirements beyond RMSE_tr, the race stops with None once `UNDECIDED_CAP` x `batch`
     configurations have used their max runs with some requirement still undecided (its bounds
@@ -429,6 +417,7 @@ def race_by_cost(
             )
             return None
         prune_refined(pool, race.confidence, race.no_worse)
+        reopen_dominated(race, configs, pool, say)
         open_ = [
             c
             for c in pool

@@ -9,6 +9,8 @@ table, every move the planner may make between its states.
     misses target -> best achievable
     infeasible | dominated | not refined | not screened -> meets/misses target (refined later as a
         neighbour of the recommendation, or among the best achievable)
+    dominated -> screened | refined                        (reopened: its dominator failed,
+        `planning.reopen`; back to the state it had)
 
 `sensitivity` marks the copies simulated across crowd sizes; it has no moves.
 """
@@ -52,7 +54,7 @@ TRANSITIONS: dict[Status, frozenset[Status]] = {
     Status.FINALIST: frozenset({Status.REFINED, Status.NOT_REFINED}),
     Status.REFINED: frozenset({Status.DOMINATED}) | _JUDGED,
     Status.INFEASIBLE: _JUDGED,
-    Status.DOMINATED: _JUDGED,
+    Status.DOMINATED: _JUDGED | {Status.SCREENED, Status.REFINED},
     Status.NOT_REFINED: _JUDGED,
     Status.NOT_SCREENED: _JUDGED,
     Status.MEETS_TARGET: frozenset({Status.RECOMMENDED}),
