@@ -194,3 +194,38 @@ def test_capsule_scratch_holds_a_block():
     from occplan.tracking.occlusion_kernels import CAPSULE_BLOCK_MAX
 
     assert kernels.BLOCK <= CAPSULE_BLOCK_MAX
+
+
+@pytest.mark.parametrize("n_cams,n_seen", [(4, 0), (4, 2), (6, 1)])
+def test_capsule_blocks_of_wide_priors_bit_for_bit_their_rows(n_cams, n_seen):
+    """Priors wide against the disc (the Kalman filter's: r/σ from 0.3 to 0.7, about the half-
+    disc's Taylor switch RHO_TAYLOR = 0.6; isotropic, so P_B takes its series, SIMD over the
+    block's points, and elongated ones) and particles in clusters far apart, so that whole blocks
+    are skipped per occluder by the boxes of their ends and points and others are not: every
+    log p(η | x) bit for bit the rows."""
+    rng = np.random.default_rng(40 + n_cams + n_seen)
+    cams = ring(n_cams, radius=12.0)
+    tab = camera_table(cams)
+    r = 0.5 * D
+    centres = rng.uniform(-10.0, 10.0, (6, 2))
+    pts = np.concatenate([c + rng.normal(0.0, 0.8, (kernels.BLOCK, 2)) for c in centres])
+    pts = np.ascontiguousarray(pts[rng.permutation(len(pts))[: len(pts) - 21]])
+    pts[: kernels.BLOCK * 2] = np.sort(pts[: kernels.BLOCK * 2], axis=0)  # some compact blocks
+    k = 14
+    means = np.concatenate([rng.uniform(-12.0, 12.0, (k - 3, 2)), tab[:3, :2] * 0.95])
+    sig = r / rng.uniform(0.3, 0.7, k)
+    covs = np.array([np.eye(2) * s * s for s in sig])
+    for m in range(0, k, 3):  # some elongated and turned
+        t = rng.uniform(0, np.pi)
+        rot = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+        covs[m] = rot @ np.diag([sig[m] * 1.7, sig[m]]) ** 2 @ rot.T
+    seen = np.zeros(n_cams, dtype=np.bool_)
+    seen[rng.choice(n_cams, n_seen, replace=False)] = True
+    vis = rng.random((len(pts), n_cams)) < 0.85
+    pri = GaussianPriors.build(means, covs, D)
+    tables, _ = pri.tables(tab, tail=False, capsule=True)
+    new = np.empty(len(pts))
+    kernels.log_pattern_gaussian(pts, vis, seen, tab, tables, r, False, new)
+    old = rows_oracle(pts, vis, seen, tab, tables, r)
+    assert np.isfinite(new).sum() > len(pts) // 2
+    assert np.array_equal(new, old), np.abs(new - old).max()

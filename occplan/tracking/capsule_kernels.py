@@ -11,6 +11,13 @@ import math
 import numpy as np
 from numba import njit
 
+from occplan.tracking.capsule_series import (
+    EXP_FLOOR,
+    RHO_TAYLOR,
+    disc_series,
+    disc_series_block,
+    half_disc_taylor,
+)
 from occplan.tracking.columns import CX, CY
 from occplan.tracking.erf import FASTMATH, erf_pair_tail, erf_sum_parts, exp_neg
 
@@ -50,15 +57,10 @@ Z_SCREEN = 4.265
 # of a narrow prior (up to 0.2 off; tests/test_capsule.py, the half-disc oracle).
 ZWIN = 5.0
 # A node more than sqrt(2 * 37.3) = 8.6 along deviations from the mean weighs exp(-37.3) = 6e-17
-# or less and is dropped: exp_neg holds on [-37.3, 0.3] only (beyond ~-150 it returns garbage,
-# up to 1e179 and NaN: an elongated prior narrow along the ray, several deviations from an end
-# yet within the screen's reach of its disc).
-EXP_FLOOR = -37.3
+# or less and is dropped (EXP_FLOOR, capsule_series: exp_neg's range). erf="fast": a wide term
+# whose prior has σ_min >= r / RHO_TAYLOR takes the Taylor series (`half_disc_taylor`, 3.1e-6
+# absolute at most) in place of the 4-node rule (the Kalman priors: r/σ ~ 0.5)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
-_INV_2PI = 0.5 / math.pi
-# erf="fast": a wide term whose prior has σ_min >= r / RHO_TAYLOR takes `_half_disc_taylor`
-# (3.1e-6 absolute at most) in place of the 4-node rule (the Kalman priors: r/σ ~ 0.5)
-RHO_TAYLOR = 0.6
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
@@ -93,7 +95,7 @@ def _half_discs(sc, n, r, tail):
         else:
             _swap(sc, j0, j1)
             j1 -= 1
-    _half_disc_taylor(sc, 0, j0, r)
+    half_disc_taylor(sc, 0, j0, r)
     _half_disc_nodes(sc, j0, lo, r, _GLXWF, _GLWWF, False)
     _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN, False)
 
@@ -107,85 +109,6 @@ def _swap(sc, j, k):
     ib = sc[9, j]
     sc[9, j] = sc[9, k]
     sc[9, k] = ib
-
-
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _half_disc_taylor(sc, j0, j1, r):
-    """Half-disc masses of the terms j0..j1-1 (columns as `_half_discs`) by the Taylor series of
-    the density about the disc's centre: with P = Σ⁻¹, g = P μ, f0 the density at the centre and
-    z = r (u, v), the mass is f0 r² ∫ exp(x u + y v - (A u² + 2B uv + C v²)/2) over the unit
-    half-disc u >= 0 (x, y = r g; A, B, C = r² P), its exponential's series to order 6 integrated
-    term by term (the half-disc's moments; even orders are half the disc's): one exp per term.
-    The remainder is of order f0 r² (r/σ_min)^7, at most 3.1e-6 absolute for r/σ_min <=
-    RHO_TAYLOR = 0.6 (worst case over σ_maj/σ_min, tilt and mean; ~ρ^9: 5.9e-7 at 0.5, 1.4e-10
-    at 0.2), against 5.4e-5 of the 4-node rule it replaces there."""
-    for j in range(j0, j1):
-        mua = sc[0, j]
-        mub = sc[1, j]
-        saa = sc[2, j]
-        sab = sc[3, j]
-        det = sc[4, j]
-        idet = 1.0 / det
-        paa = (det + sab * sab) / saa * idet
-        pab = -sab * idet
-        pbb = saa * idet
-        ga = paa * mua + pab * mub
-        gb = pab * mua + pbb * mub
-        y0 = -0.5 * (mua * ga + mub * gb)
-        e = exp_neg(max(y0, EXP_FLOOR))
-        f0 = (e if y0 > EXP_FLOOR else 0.0) * (r * r * _INV_2PI) / math.sqrt(det)
-        x = r * ga
-        y = r * gb
-        A = r * r * paa
-        B = r * r * pab
-        C = r * r * pbb
-        w0 = 3.0 * C
-        w1 = w0 - 16.0
-        w2 = B * B
-        w3 = 12.0 * w2
-        w4 = 5.0 * C
-        w5 = w0 - 32.0
-        w6 = 5.0 * A
-        w7 = 3.0 * A
-        w8 = y * y
-        w9 = 15.0 * C
-        w11 = w7 - w8
-        w12 = 6.0 * C
-        w13 = w12 - 32.0
-        w14 = 36.0 * w2 + 1152.0
-        w15 = B * y
-        w16 = 24.0 * w15
-        w17 = x * x
-        w18 = 3.0 * w8
-        w19 = 2.0 * A - 14.0
-        ev = (
-            9216.0
-            - w0 * (C * (w4 - 48.0) + 384.0)
-            - w1 * w3
-            - w7 * (A * (w0 + w6 - 48.0) + C * w5 + w3 + 384.0)
-            + w8 * (9.0 * C * (w4 - 32.0) + w14 + w7 * (w13 + w7) - w8 * (w11 + w9 - 48.0))
-            + x
-            * (
-                w16 * (w1 + w11)
-                + x
-                * (
-                    9.0 * A * (2.0 * C + w6 - 32.0)
-                    + w0 * w5
-                    + w14
-                    - w18 * (6.0 * A - w8 + w13)
-                    - x * (w16 - x * (-15.0 * A - w0 + w17 + w18 + 48.0))
-                )
-            )
-        )
-        od = 60.0 * w15 * (w0 - w8 + w19) + x * (
-            60.0 * A * (C + w19)
-            + 120.0 * w2
-            - 15.0 * w8 * (4.0 * A - w8 + w12 - 28.0)
-            + w9 * (w0 - 28.0)
-            - 4.0 * x * (30.0 * w15 - x * (-20.0 * A + 2.0 * w17 - w4 + 5.0 * w8 + 70.0))
-            + 4200.0
-        )
-        sc[8, j] = f0 * (ev * (math.pi / 18432.0) + od * (1.0 / 6300.0))
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
@@ -330,6 +253,30 @@ def _q_row_ends(ex, ey, lo, hi, i, tab, r, out, o, buf, ibuf):
         out[o, m] += buf[1, m]
 
 
+@njit(cache=True, error_model="numpy")
+def _box(ex, ey, t, nb):
+    """The bounding box (x0, x1, y0, y1) of the points t[l] (ex[l], ey[l]), l < nb."""
+    x0 = x1 = t[0] * ex[0]
+    y0 = y1 = t[0] * ey[0]
+    for l in range(1, nb):  # noqa: E741
+        px = t[l] * ex[l]
+        py = t[l] * ey[l]
+        x0 = min(x0, px)
+        x1 = max(x1, px)
+        y0 = min(y0, py)
+        y1 = max(y1, py)
+    return x0, x1, y0, y1
+
+
+@njit(cache=True, error_model="numpy")
+def _far(dx, dy, x0, x1, y0, y1, reach):
+    """True when (dx, dy) is clearly (by 1e-9 relative) farther than reach from the box."""
+    gx = max(x0 - dx, dx - x1, 0.0)
+    gy = max(y0 - dy, dy - y1, 0.0)
+    lim = reach * (1.0 + 1e-9) + 1e-9
+    return gx * gx + gy * gy > lim * lim
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _q_block_ends(ex, ey, lo, hi, ok, nb, i, tab, r, q, live):
     """`_q_row_ends` for the rays l < nb of a block of particles (camera i; ok[l]: the ray is
@@ -343,9 +290,15 @@ def _q_block_ends(ex, ey, lo, hi, ok, nb, i, tab, r, q, live):
     tail = tab.opts[0] != 0
     zs = ZEND if tail else Z_SCREEN
     a = tab.iso_k.shape[0] + tab.isd.shape[0]
+    # the boxes of the block's ends (relative to the camera): an occluder farther than its reach
+    # from both is skipped without the per-ray margins (all >= 0 there: the same terms kept)
+    h0, h1, h2, h3 = _box(ex, ey, hi, nb)
+    b0, b1, b2, b3 = _box(ex, ey, lo, nb)
     for m in range(a):
         dx, dy = _dm(tab, i, m)
         reach = _reach(tab, m, r, zs)
+        if _far(dx, dy, h0, h1, h2, h3, reach) and _far(dx, dy, b0, b1, b2, b3, reach):
+            continue
         cnt = 0
         for l in range(nb):  # noqa: E741
             m0 = _end_margin(ex[l], ey[l], dx, dy, hi[l], reach)
@@ -372,35 +325,6 @@ def _q_block_ends(ex, ey, lo, hi, ok, nb, i, tab, r, q, live):
         for l in range(nb):  # noqa: E741
             q[m, l] += sc[12, l]
             q[m, l] += sc[13, l]
-
-
-# P_B of an isotropic prior wide against the disc (σ² >= 2.25 r², the half-discs' wide class) in
-# closed form: |c - x|² / σ² is noncentral χ² with 2 degrees of freedom, so with λ = |μ - x|² /
-# (2σ²) and ρ = r² / (2σ²) <= 0.222, P_B = e^-(λ+ρ) Σ_{j>=1} ρ^j/j! Σ_{k<j} λ^k/k! (positive
-# terms: no cancellation). DISC_TERMS = 16 terms: 4e-14 relative at most against scipy's ncx2
-# for λ <= 42.5 (the tail screen's reach) and ρ <= 0.222.
-DISC_TERMS = 16
-_INV_J = np.array([1.0 / j for j in range(1, DISC_TERMS + 1)])
-
-
-@njit(cache=True, error_model="numpy")
-def _disc_series(dx, dy, k, r):
-    """P(|c - x| <= r) for c ~ N(μ, σ² I), σ² = 1/(2k²), μ - x = (dx, dy), when 2k²r² <= 1/2.25
-    (no fastmath: the same bits in the rows and the blocks)."""
-    lam = (dx * dx + dy * dy) * (k * k)
-    rho = (r * r) * (k * k)
-    t = 1.0
-    u = 1.0
-    acc = 1.0
-    tot = 0.0
-    for j in range(DISC_TERMS):
-        t = t * rho * _INV_J[j]
-        tot = tot + t * acc
-        u = u * lam * _INV_J[j]
-        acc = acc + u
-    y = -0.5 * (lam + rho)  # e^-(λ+ρ) = exp_neg(y)², exp_neg valid down to -37.3
-    e = exp_neg(max(y, EXP_FLOOR))
-    return (e * e) * tot if y > EXP_FLOOR else 0.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -448,7 +372,7 @@ def disc_row(px, py, cams, tab, r, pb):
         if _end_margin(1.0, 0.0, dx + dxc, dy + dyc, 0.0, _reach(tab, m, r, zs)) >= 0.0:
             continue
         if _disc_closed(tab, m, r):
-            pb[m] = _disc_series(dx + dxc, dy + dyc, tab.iso_k[m], r)
+            pb[m] = disc_series(dx + dxc, dy + dyc, tab.iso_k[m], r)
             continue
         _put_disc(sc, n, tab, m, dxc, dyc, 1.0, m)
         _put_disc(sc, n + 1, tab, m, dxc, dyc, -1.0, a + m)
@@ -474,9 +398,17 @@ def _disc_block(px, py, nb, cams, tab, r, pb):
             pb[m, l] = 0.0
     if r <= 0.0:
         return
+    cx = cams[0, CX]
+    cy = cams[0, CY]
+    x0 = x1 = px[0]
+    y0 = y1 = py[0]
+    for l in range(1, nb):  # noqa: E741
+        x0, x1, y0, y1 = min(x0, px[l]), max(x1, px[l]), min(y0, py[l]), max(y1, py[l])
     for m in range(a):
         dx, dy = _dm(tab, 0, m)
         reach = _reach(tab, m, r, zs)
+        if _far(cx + dx, cy + dy, x0, x1, y0, y1, reach):  # as in `_q_block_ends`
+            continue
         cnt = 0
         for l in range(nb):  # noqa: E741
             dxc = cams[0, CX] - px[l]
@@ -487,10 +419,7 @@ def _disc_block(px, py, nb, cams, tab, r, pb):
         if cnt == 0:
             continue
         if _disc_closed(tab, m, r):
-            k = tab.iso_k[m]
-            for l in range(nb):  # noqa: E741
-                v = _disc_series(dx + (cams[0, CX] - px[l]), dy + (cams[0, CY] - py[l]), k, r)
-                pb[m, l] = v if sc[10, l] != 0.0 else 0.0
+            disc_series_block(sc, px, py, nb, cx, cy, dx, dy, tab.iso_k[m], r, pb, m)
             continue
         n = 0
         for l in range(nb):  # noqa: E741
