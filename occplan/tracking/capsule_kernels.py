@@ -68,9 +68,40 @@ def _half_discs(sc, n, r, tail):
     """Half-disc masses P(a >= 0, a² + b² <= r²) of n Gaussians (a, b), read from the scratch
     columns 0..n-1, rows 0-4 (means mua, mub; Var a, Cov(a, b), det Σ), written to row 8. The
     terms whose across spread given a is below 1.5 r are moved to the end and get GL_NARROW
-    nodes, the others GL_WIDE (GL_WIDE_FAST with the fast erf: not tail). The node loop is outside and the term loop inside (vectorised)."""
-    # partition: wide first, narrow last (keeps each column's five inputs together)
-    lo = 0
+    nodes, the others GL_WIDE (GL_WIDE_FAST with the fast erf: not tail), and with the fast erf
+    those whose σ_min >= r / RHO_TAYLOR the Taylor series (`half_disc_taylor`) instead. The node
+    loop is outside and the term loop inside (vectorised)."""
+    j0, lo = _partition(sc, n, r, tail)
+    if tail:
+        _half_disc_nodes(sc, 0, lo, r, _GLXW, _GLWW, True)
+        _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN, True)
+        return
+    half_disc_taylor(sc, 0, j0, r)
+    _half_disc_nodes(sc, j0, lo, r, _GLXWF, _GLWWF, False)
+    _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN, False)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _partition(sc, n, r, tail):
+    """Orders `_half_discs`' columns by class: [0, j0) Taylor, [j0, lo) wide, [lo, n) narrow.
+    No fastmath: a term's class must not depend on its caller (the rows and the blocks)."""
+    # partition (keeps each column's five inputs together): with the fast erf the terms with
+    # λ_min(Σ) >= c = (r / RHO_TAYLOR)² first (Taylor; Var(b | a) >= λ_min: all are wide), then
+    # wide (Var(b | a) = det / Var a >= 2.25 r²), narrow last
+    j0 = 0
+    if not tail:
+        c = r * r / (RHO_TAYLOR * RHO_TAYLOR)
+        j1 = n - 1
+        while j0 <= j1:
+            saa = sc[2, j0]
+            det = sc[4, j0]  # (saa - c)(sbb - c) >= sab², saa >= c; times saa (no division)
+            q = saa * det - c * (saa * saa + det + sc[3, j0] * sc[3, j0]) + c * c * saa
+            if saa >= c and q >= 0.0:
+                j0 += 1
+            else:
+                _swap(sc, j0, j1)
+                j1 -= 1
+    lo = j0
     hi = n - 1
     lim = 2.25 * r * r
     while lo <= hi:
@@ -79,25 +110,7 @@ def _half_discs(sc, n, r, tail):
         else:
             _swap(sc, lo, hi)
             hi -= 1
-    if tail:
-        _half_disc_nodes(sc, 0, lo, r, _GLXW, _GLWW, True)
-        _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN, True)
-        return
-    # the fast erf: the wide terms with σ_min >= r / RHO_TAYLOR first, by the Taylor series
-    c = r * r / (RHO_TAYLOR * RHO_TAYLOR)
-    j0 = 0
-    j1 = lo - 1
-    while j0 <= j1:
-        saa = sc[2, j0]
-        sbb = (sc[4, j0] + sc[3, j0] * sc[3, j0]) / saa
-        if saa >= c and sc[4, j0] - c * (saa + sbb) + c * c >= 0.0:  # λ_min(Σ) >= c
-            j0 += 1
-        else:
-            _swap(sc, j0, j1)
-            j1 -= 1
-    half_disc_taylor(sc, 0, j0, r)
-    _half_disc_nodes(sc, j0, lo, r, _GLXWF, _GLWWF, False)
-    _half_disc_nodes(sc, lo, n, r, _GLXN, _GLWN, False)
+    return j0, lo
 
 
 @njit(cache=True, inline="always")
@@ -247,7 +260,8 @@ def _q_row_ends(ex, ey, lo, hi, i, tab, r, out, o, buf, ibuf):
     _half_discs(sc, n, r, tail)
     for j in range(n):
         c = int(sc[9, j])
-        buf[c // a, c % a] = sc[8, j]
+        e = 1 if c >= a else 0  # c = end * a + m (no integer division)
+        buf[e, c - e * a] = sc[8, j]
     for m in range(a):
         out[o, m] += buf[0, m]
         out[o, m] += buf[1, m]
@@ -321,7 +335,8 @@ def _q_block_ends(ex, ey, lo, hi, ok, nb, i, tab, r, q, live):
         _half_discs(sc, n, r, tail)
         for j in range(n):
             c = int(sc[9, j])
-            sc[12 + c // nb, c % nb] = sc[8, j]
+            e = 1 if c >= nb else 0  # c = end * nb + l
+            sc[12 + e, c - e * nb] = sc[8, j]
         for l in range(nb):  # noqa: E741
             q[m, l] += sc[12, l]
             q[m, l] += sc[13, l]
@@ -434,7 +449,8 @@ def _disc_block(px, py, nb, cams, tab, r, pb):
         _half_discs(sc, n, r, tail)
         for j in range(n):
             c = int(sc[9, j])
-            sc[12 + c // nb, c % nb] = sc[8, j]
+            e = 1 if c >= nb else 0  # c = end * nb + l
+            sc[12 + e, c - e * nb] = sc[8, j]
         for l in range(nb):  # noqa: E741
             pb[m, l] += sc[12, l]
             pb[m, l] += sc[13, l]

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-from occplan.tracking.erf import FASTMATH, exp_neg
+from occplan.tracking.erf import exp_neg
 
 # exp_neg holds on [-37.3, 0.3] only (beyond ~-150 it returns garbage, up to 1e179 and NaN: an
 # elongated prior narrow along the ray, several deviations from an end yet within the screen's
@@ -22,7 +22,7 @@ _INV_2PI = 0.5 / math.pi
 RHO_TAYLOR = 0.6
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False)
 def half_disc_taylor(sc, j0, j1, r):
     """Half-disc masses of the terms j0..j1-1 (the columns of capsule_kernels._half_discs) by
     the Taylor series of the density about the disc's centre: with P = Σ⁻¹, g = P μ, f0 the
@@ -33,7 +33,9 @@ def half_disc_taylor(sc, j0, j1, r):
     is (r g)^7 / 7! ~ ((r/σ_min) u)^7 / 7! of it, u the prior's Mahalanobis distance to the centre,
     whose f0 ∝ exp(-u²/2) bounds the product: the error is O((r/σ_min)^9), at most 3.1e-6
     absolute for r/σ_min <= RHO_TAYLOR = 0.6 (worst case searched over σ_maj/σ_min, tilt and
-    mean; 5.9e-7 at 0.5, 7e-8 at 0.4, 1.4e-10 at 0.2), against 5.4e-5 of the 4-node rule."""
+    mean; 5.9e-7 at 0.5, 7e-8 at 0.4, 1.4e-10 at 0.2), against 5.4e-5 of the 4-node rule.
+    No fastmath: with it a term's bits depended on its place (SIMD lanes or the loop's scalar
+    rest), which differs between the rows and the blocks."""
     for j in range(j0, j1):
         mua = sc[0, j]
         mub = sc[1, j]
