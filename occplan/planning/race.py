@@ -494,8 +494,9 @@ def run_race(
         if c.status is Status.PENDING:
             c.advance(Status.NOT_SCREENED, "more cameras than the recommendation needs")
     for c in pool:
-        if c.status is Status.FINALIST:
-            c.advance(Status.NOT_REFINED, "costs more than the recommendation")
+        if c.status is Status.FINALIST:  # a reopened one keeps its notes
+            c.advance(Status.NOT_REFINED)
+            c.add_note("costs more than the recommendation")
     for c in configs:
         if c.refined and c.status is Status.REFINED:
             c.advance(_judged(c, race))
