@@ -63,6 +63,19 @@ ZWIN = 5.0
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 
 
+@njit(cache=True, inline="always")
+def _scatter_add(sc, n, nb, out, m):
+    """Add the n gathered half-disc masses sc[8, :n] back to their rays: out[m, l] += the mass
+    of end 0 (then of end 1) of ray l, where sc[9, j] = end * nb + l; rows 12-13 are scratch."""
+    for j in range(n):
+        c = int(sc[9, j])
+        e = 1 if c >= nb else 0
+        sc[12 + e, c - e * nb] = sc[8, j]
+    for l in range(nb):  # noqa: E741
+        out[m, l] += sc[12, l]
+        out[m, l] += sc[13, l]
+
+
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _half_discs(sc, n, r, tail):
     """Half-disc masses P(a >= 0, a² + b² <= r²) of n Gaussians (a, b), read from the scratch
@@ -333,13 +346,7 @@ def _q_block_ends(ex, ey, lo, hi, ok, nb, i, tab, r, q, live):
                     _put_end(sc, n, tab, i, m, ex[l], ey[l], lo[l], hi[l], end, end * nb + l)
                     n += 1
         _half_discs(sc, n, r, tail)
-        for j in range(n):
-            c = int(sc[9, j])
-            e = 1 if c >= nb else 0  # c = end * nb + l
-            sc[12 + e, c - e * nb] = sc[8, j]
-        for l in range(nb):  # noqa: E741
-            q[m, l] += sc[12, l]
-            q[m, l] += sc[13, l]
+        _scatter_add(sc, n, nb, q, m)
 
 
 @njit(cache=True, error_model="numpy")
@@ -447,13 +454,7 @@ def _disc_block(px, py, nb, cams, tab, r, pb):
                 _put_disc(sc, n + 1, tab, m, dxc, dyc, -1.0, nb + l)
                 n += 2
         _half_discs(sc, n, r, tail)
-        for j in range(n):
-            c = int(sc[9, j])
-            e = 1 if c >= nb else 0  # c = end * nb + l
-            sc[12 + e, c - e * nb] = sc[8, j]
-        for l in range(nb):  # noqa: E741
-            pb[m, l] += sc[12, l]
-            pb[m, l] += sc[13, l]
+        _scatter_add(sc, n, nb, pb, m)
 
 
 @njit(cache=True, error_model="numpy")
