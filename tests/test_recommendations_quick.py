@@ -11,9 +11,10 @@ written by running this file's collecting code against that commit's tree:
 (the other tree's plans run in a subprocess from the temporary folder: `python -m` puts the working
 directory first on sys.path). The test plans every room again with today's code and asserts the
 same recommendation; a room whose entry carries a `note` may instead get a cheaper configuration
-that meets the target (the note says why it moved). The fastest room (l-shaped, 47 s at f4e4232
-under load 9) is in the default suite, the other five behind `slow` (3-21 minutes each under load
-9-11 on the 2 shared cores).
+that meets the target (the note says why it moved). Every room is behind `slow`: the fastest
+(l-shaped) took 47 s at f4e4232 under load 9; in-process today 412 s at load ~10, 58 s at load
+3-5, 18-39 s at load 1-2; the others 3-21 minutes each under load 9-11 on the 2 shared cores
+(retail-store 7 min at load 2-4).
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ ROOM_ARGS: dict[str, list[str]] = {
 }
 #: Rooms planned from the file as the fixture's commit had it (stored in the fixture).
 OLD_FILE = {"l-shaped", "airport-lounge", "retail-store"}
-FAST_ROOM = "l-shaped"
+#: The room of the check's own test (no plan is run).
+SOME_ROOM = "l-shaped"
 
 
 def recommendation_of(doc: dict) -> dict:
@@ -122,37 +124,19 @@ def _check(room: str, new: dict) -> None:
     )
 
 
-def test_the_fast_room_recommends_what_it_did_before_the_speed_work(tmp_path):
-    _check(FAST_ROOM, collect_in_process(FAST_ROOM, tmp_path / "r.sqlite"))
-
-
-#: Rooms whose recommendation is known to be lost (the fixture's note says why).
-KNOWN_LOST = {
-    "retail-store": "a set dominated at screening is not reopened when its dominator fails"
-}
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "room",
-    [
-        pytest.param(r, marks=pytest.mark.xfail(strict=True, reason=KNOWN_LOST[r]))
-        if r in KNOWN_LOST
-        else r
-        for r in sorted(set(ROOM_ARGS) - {FAST_ROOM})
-    ],
-)
+@pytest.mark.parametrize("room", sorted(ROOM_ARGS))
 def test_every_sample_room_recommends_what_it_did_before_the_speed_work(room, tmp_path):
     _check(room, collect_in_process(room, tmp_path / "r.sqlite"))
 
 
 def test_the_check_fails_on_another_recommendation():
     """A dearer or different configuration without a note is caught."""
-    entry = json.loads(FIXTURE.read_text())["rooms"][FAST_ROOM]
+    entry = json.loads(FIXTURE.read_text())["rooms"][SOME_ROOM]
     old = dict(entry["recommendation"])
     other = dict(old, mounts=old["mounts"][:-1] + ["zz"])
     with pytest.raises(AssertionError):
-        _check(FAST_ROOM, other)
+        _check(SOME_ROOM, other)
 
 
 if __name__ == "__main__":
