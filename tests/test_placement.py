@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from occplan.model.camera import Cameras, measurement_std, project
 from occplan.model.room import load_room, room_from_dict
+from occplan.model.visibility import VisibilityMap
 from occplan.planning import placement as pl
 
 ROOMS = ("rooms/paper-sim.toml", "rooms/paper-sim-open.toml")
@@ -272,7 +273,7 @@ def test_clear_view_probability_in_a_2d_room_is_the_papers_formula_bit_for_bit()
         cams = Cameras.from_mounts(room.mounts)
         pts = pl.floor_grid(room, 150)
         dist = np.linalg.norm(pts[:, None, :] - cams.positions[None, :, :], axis=-1)
-        sees = pl.VisibilityMap(room, cams).sees(pts)
+        sees = VisibilityMap(room, cams).sees(pts)
         density = 40 / room.free_floor.area
         paper = sees * cams.p_detect * np.exp(-density * room.crowd.diameter * dist)
         assert np.array_equal(pl.clear_view_probability(room, cams, pts, 40), paper)
