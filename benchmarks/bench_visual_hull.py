@@ -7,7 +7,7 @@ shapely hull on the same scan lines (side by side, in one run: read the ratio).
 
 Then one run's priors per phase (issue 17: `--run-room`, 1000 steps, M = 40, N = 4 and 8), CPU
 seconds: the scan geometry, the hull grid, the scan lines, the priors by the per-step loop of
-commit 17cbedd (`_per_step_priors`, kept here) beside the one compiled pass (`hull_run`), and
+commit 17cbedd (`_per_step_priors`, tests/test_hull_run.py's oracle) beside the one compiled pass (`hull_run`), and
 RMSE_occ by the old (T, M, K) NumPy formula beside the compiled one; `same` says whether the
 priors (means, covs, valid) and RMSE_occ are equal bit for bit.
 
@@ -18,7 +18,9 @@ priors (means, covs, valid) and RMSE_occ are equal bit for bit.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -27,36 +29,10 @@ from occplan.model.world import resolve_cameras, simulate_world
 from occplan.priors.hull_polygons import visual_hull_polygons
 from occplan.priors.hull_priors import nearest_prior_rmse, visual_hull_priors
 from occplan.priors.scanline import scan_geometry, simulate_scan_lines, trace_scan_lines
-from occplan.priors.visual_hull import HullSettings, hull_grid, hull_parts
+from occplan.priors.visual_hull import HullSettings, hull_grid
 
-
-def _per_step_priors(grid, lines, diameter, crowd):
-    """The priors loop of commit 17cbedd (one `hull_parts` per step; truth counts left out)."""
-    settings = grid.settings
-    extra = (settings.size_sigma * diameter) ** 2 * np.eye(2)
-    means, covs, prev = [], [], None
-    for t in range(lines.n_steps):
-        parts = hull_parts(grid, lines.people(t), diameter, lines.object(t), prev)
-        prev = parts.kept_mask() if settings.support == "persistent" else None
-        mk, ck = parts.centroid[parts.kept], parts.cov[parts.kept] + extra
-        if settings.count == "area" and crowd and len(mk):
-            a = parts.area[parts.kept]
-            reps = np.maximum(1, np.rint(crowd * a / a.sum())).astype(np.int64)
-            mk, ck = np.repeat(mk, reps, axis=0), np.repeat(ck, reps, axis=0)
-        if settings.catch_all:
-            mk = np.vstack([mk, np.repeat(grid.floor_mean[None], settings.catch_all, axis=0)])
-            ck = np.concatenate([ck, np.repeat(grid.floor_cov[None], settings.catch_all, axis=0)])
-        means.append(mk)
-        covs.append(ck)
-    k_max = max((len(m) for m in means), default=0)
-    out_m = np.zeros((lines.n_steps, k_max, 2))
-    out_c = np.tile(np.eye(2), (lines.n_steps, k_max, 1, 1))
-    valid = np.zeros((lines.n_steps, k_max), dtype=bool)
-    from_hull = np.zeros((lines.n_steps, k_max), dtype=bool)
-    for t, (m, c) in enumerate(zip(means, covs, strict=True)):
-        out_m[t, : len(m)], out_c[t, : len(c)], valid[t, : len(m)] = m, c, True
-        from_hull[t, : len(m) - settings.catch_all] = True
-    return out_m, out_c, valid, from_hull
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from test_hull_run import _per_step_priors  # noqa: E402  the oracle: the loop of 17cbedd
 
 
 def _old_rmse(means, valid, occ, fallback):
@@ -92,7 +68,7 @@ def run_phases(path: str, steps: int, seed: int) -> None:
         t2 = clock()
         lines = trace_scan_lines(trace, room, geom)
         t3 = clock()
-        om, oc, ov, ofh = _per_step_priors(grid, lines, trace.diameter, 40)
+        om, oc, ov, ofh, _, _ = _per_step_priors(grid, lines, trace.diameter, 40)
         t4 = clock()
         hp = visual_hull_priors(grid, lines, trace.diameter, crowd=40)
         t5 = clock()

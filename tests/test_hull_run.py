@@ -19,8 +19,10 @@ from occplan.priors.scanline import scan_geometry, trace_scan_lines
 from occplan.priors.visual_hull import HullSettings, hull_grid, hull_parts
 
 
-def _per_step_priors(grid, lines, diameter, crowd, occ, objects):
-    """The pre-17cbedd `visual_hull_priors` loop: (means, covs, valid, from_hull, counts)."""
+def _per_step_priors(grid, lines, diameter, crowd, occ=None, objects=None):
+    """The pre-17cbedd `visual_hull_priors` loop: (means, covs, valid, from_hull, counts,
+    phantoms per step); without `occ` (benchmarks/bench_visual_hull.py times the loop) the truth
+    counts are left out (counts all 0)."""
     settings = grid.settings
     extra = (settings.size_sigma * diameter) ** 2 * np.eye(2)
     means, covs, prev = [], [], None
@@ -41,6 +43,8 @@ def _per_step_priors(grid, lines, diameter, crowd, occ, objects):
         covs.append(ck)
         counts["parts"] += len(parts)
         counts["priors"] += int(parts.kept.sum())
+        if occ is None:
+            continue
         # what the hull got right (hull_priors._count_truth before the compiled pass)
         kept_label = np.concatenate(([False], parts.kept))
         idx = grid.cell_of(occ[t])
