@@ -198,3 +198,24 @@ def test_a_repeat_reads_the_static_visibility_back_and_builds_the_same_model(tmp
         assert calls == [60, 200, 60, 60, 60, 60]
     moved = dataclasses.replace(r, mounts=r.mounts[1:])
     assert candidates.visibility_key(moved, 60) != key
+
+
+def test_a_repeat_reads_the_coverage_maps_query_back(tmp_path, monkeypatch):
+    """The coverage map of all mounts (the judge's, the N-1 table's) is kept the same way: the
+    repeat's map equals a fresh one and makes no point query."""
+    from occplan.model.coverage import coverage_map
+    from occplan.model.visibility import VisibilityMap
+
+    r = paper_room()
+    fresh = coverage_map(r, r.mount_ids)
+    with ResultStore(tmp_path / "s.sqlite") as st:
+        first = candidates.Placer(r, 40, 60, PlacementTable(st)).coverage_map()
+        queries: list[int] = []
+        real = VisibilityMap.sees
+        monkeypatch.setattr(
+            VisibilityMap, "sees", lambda self, pts: queries.append(len(pts)) or real(self, pts)
+        )
+        repeat = candidates.Placer(r, 40, 60, PlacementTable(st)).coverage_map()
+    assert queries == [], "the repeat queried the visibility again"
+    for m in (first, repeat):
+        assert np.array_equal(m.sees, fresh.sees) and np.array_equal(m.density, fresh.density)

@@ -30,10 +30,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from occplan.errors import RoomError
-from occplan.model.camera import Cameras
 from occplan.model.coverage import CoverageMap, coverage_grid
 from occplan.model.room import Mount, Room, evenly_spaced_mounts
-from occplan.model.visibility import VisibilityMap
 from occplan.planning import coverage_check, placement
 from occplan.prior_spec import PriorMode, PriorSpec
 
@@ -446,11 +444,18 @@ class Placer:
         query kept in the store)."""
         if self.coverage is None:
             grid = coverage_grid(self.room)
-            cams = Cameras.from_mounts(self.model.mounts)
-            sees = self._kept_sees(
-                None, len(grid.points), lambda: VisibilityMap(self.room, cams).sees(grid.points)
+            built: list[CoverageMap] = []  # the map, when the store did not hold its query
+
+            def query() -> np.ndarray:
+                built.append(coverage_check.candidate_coverage(self.model, grid=grid))
+                return built[0].sees
+
+            sees = self._kept_sees(None, len(grid.points), query)
+            self.coverage = (
+                built[0]
+                if built
+                else coverage_check.candidate_coverage(self.model, sees, grid=grid)
             )
-            self.coverage = coverage_check.candidate_coverage(self.model, sees)
         return self.coverage
 
     def add(self, n: int) -> list[CameraCandidate]:

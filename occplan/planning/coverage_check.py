@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from occplan.model.coverage import CoverageMap, coverage_map
+from occplan.model.coverage import CoverageGrid, CoverageMap, coverage_map
 from occplan.model.requirements import Requirements, Zone
 from occplan.planning.placement import InformationModel
 
@@ -51,11 +51,13 @@ def has_geometric_requirements(requirements: Requirements, zones: Sequence[Zone]
     )
 
 
-def candidate_coverage(model: InformationModel, sees: np.ndarray | None = None) -> CoverageMap:
+def candidate_coverage(
+    model: InformationModel, sees: np.ndarray | None = None, grid: CoverageGrid | None = None
+) -> CoverageMap:
     """The static coverage of every candidate camera of `model` (columns in `model.mounts` order)
-    on the grid `occplan regions` uses (`occplan.model.coverage`), built once; `sees`: that
-    grid's static visibility when known."""
-    return coverage_map(model.room, list(model.mount_ids), sees=sees)
+    on the grid `occplan regions` uses (`grid`, default `coverage_grid(room)`), built once;
+    `sees`: that grid's static visibility when known."""
+    return coverage_map(model.room, list(model.mount_ids), grid, sees=sees)
 
 
 def _zone_k_fraction(cov: CoverageMap, columns: np.ndarray, zone: Zone, k: int) -> float:
