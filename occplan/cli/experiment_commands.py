@@ -21,17 +21,15 @@ from rich.table import Table
 from occplan.cli.app import OccplanTyper, app, console, err_console
 from occplan.cli.options import (
     STORE_HELP,
+    ErfOpt,
+    OcclusionRegionOpt,
+    PerfectSoftnessOpt,
+    RobustPriorsOpt,
     RoomArg,
     check_output_dir,
     check_output_file,
     check_store_path,
     cli_executor,
-)
-from occplan.cli.track_commands import (
-    ErfOpt,
-    OcclusionRegionOpt,
-    PerfectSoftnessOpt,
-    RobustPriorsOpt,
     tracker_options,
 )
 from occplan.errors import InputError

@@ -203,3 +203,50 @@ def cli_executor(executor: str, workers: int | None, scheduler: str | None, tls:
     elif any(tls):
         raise InputError("--tls-ca-file/--tls-cert/--tls-key: only with a tls:// --scheduler")
     return make_executor(executor, workers, scheduler, security)
+
+
+# The tracker settings of issue 16 (docs/tracker.md "Using the settings"): track, sweep, plan.
+OcclusionRegionOpt: Any = typer.Option(
+    "rectangle",
+    "--occlusion-region",
+    help="Region of occluder centres that block a view in q (eq. 4): rectangle (the paper's "
+    "A_s(x)) or capsule (A_s(x) plus half-discs of radius D/2, what the world simulates).",
+)
+RobustPriorsOpt: Any = typer.Option(
+    False,
+    "--robust-priors/--no-robust-priors",
+    help="Mix the priors' occlusion model with the no-prior model at a weight learned online.",
+)
+ErfOpt: Any = typer.Option(
+    "fast",
+    "--erf",
+    help="erf in the likelihood: fast (the default), exact (math.erf, slower) or tail "
+    "(accurate to 1e-3 relative down to p = 1e-12).",
+)
+
+PerfectSoftnessOpt: Any = typer.Option(
+    0.0,
+    "--perfect-softness",
+    help="Soft edges for perfect priors: a person blocks a view with probability "
+    "Phi((D/2 - r)/S), r its distance from the sight line, S this value in room units (0: the "
+    "paper's 0/1 model; 0.1 measured in docs/reproduction.md). Other prior modes ignore it.",
+)
+
+
+def tracker_options(
+    occlusion_region: str, robust_priors: bool, erf: str, perfect_softness: float = 0.0
+) -> dict[str, Any]:
+    """The TrackerSettings fields these options set, only those off their default, so a run with
+    the defaults keeps its store key; checked here, so a bad value is one line before any work."""
+    from occplan.tracking.filter import TrackerSettings
+
+    given = {
+        "occlusion_region": occlusion_region,
+        "robust_priors": robust_priors,
+        "erf": erf,
+        "perfect_softness": perfect_softness,
+    }
+    default = TrackerSettings()
+    options = {k: v for k, v in given.items() if v != getattr(default, k)}
+    TrackerSettings(**options)  # a bad value raises ParameterError naming its option
+    return options

@@ -16,7 +16,17 @@ from rich.markup import escape
 from rich.table import Table
 
 from occplan.cli.app import app, console, err_console
-from occplan.cli.options import RoomArg, check_output_dir, check_store_path, cli_executor
+from occplan.cli.options import (
+    ErfOpt,
+    OcclusionRegionOpt,
+    PerfectSoftnessOpt,
+    RobustPriorsOpt,
+    RoomArg,
+    check_output_dir,
+    check_store_path,
+    cli_executor,
+    tracker_options,
+)
 from occplan.output.format import (
     cost_header,
     format_cost,
@@ -261,6 +271,10 @@ def plan_command(
         "room file of the recommended cameras), placement.dxf and placement.geojson.",
     ),
     seed: int = typer.Option(0, "--seed", help="Base seed; run r uses run_seed(seed, r)."),
+    occlusion_region: str = OcclusionRegionOpt,
+    robust_priors: bool = RobustPriorsOpt,
+    erf: str = ErfOpt,
+    perfect_softness: float = PerfectSoftnessOpt,
     json_out: bool = typer.Option(False, "--json", help="Print the plan as JSON on stdout."),
 ) -> None:
     """Recommend the cheapest cameras + occluder priors meeting every requirement (--target-rmse,
@@ -272,6 +286,7 @@ def plan_command(
     """
     check_output_dir(report, "--report")  # a bad --report or --store fails now, not after hours
     check_store_path(store)
+    options = tracker_options(occlusion_region, robust_priors, erf, perfect_softness)  # keyed
     from occplan.cli.words import CLI_WORDING
     from occplan.engine.config import model_version
     from occplan.engine.fidelity import fidelity_of
@@ -302,6 +317,7 @@ def plan_command(
             executor=ex,
             progress=RichProgress("runs", console=err_console),
             base_seed=seed,
+            tracker_options=options,
         )
         try:
             with ex:

@@ -26,7 +26,7 @@ from occplan.planning.configuration import Configuration
 from occplan.planning.guarantees import CameraLoss, Guarantee, Sense
 from occplan.planning.plan import Plan
 
-__all__ = ["LEADING", "ci_cells", "money"]
+__all__ = ["LEADING", "ci_cells", "money", "tracker_sentence"]
 
 #: Guarantee kinds whose values are shares of the floor, of steps or probabilities (printed in %).
 SHARES = {"blind_fraction", "k_coverage", "track_loss", "zone_dori"}
@@ -84,6 +84,22 @@ def _margin(g: Guarantee) -> str:
     return " ".join(s for s in (format_number(m), g.unit) if s)
 
 
+def tracker_sentence(tracker: dict) -> str:
+    """What the simulated tracker was (`Plan.tracker`), in one sentence."""
+    parts = []
+    if tracker["occlusion_region"] == "capsule":
+        parts.append("occlusion over the capsule the world blocks (not the paper's rectangle)")
+    if tracker["robust_priors"]:
+        parts.append("robust priors (each prior mode mixed with the no-prior model)")
+    if tracker["erf"] != "fast":
+        parts.append(f"the {tracker['erf']} erf")
+    if tracker["perfect_softness"] > 0:
+        parts.append(f"perfect priors with soft edges ({tracker['perfect_softness']:g})")
+    if not parts:
+        return "Tracker: the paper's model (eqs. 3-6, the rectangle A_s(x))."
+    return "Tracker: the paper's model with " + ", ".join(parts) + "."
+
+
 def _title(plan: Plan, wording: Wording) -> list[Block]:
     """The heading and the question asked."""
     room = plan.room
@@ -101,7 +117,7 @@ def _title(plan: Plan, wording: Wording) -> list[Block]:
             f"Room file {room.source}. Target: tracking error RMSE_tr at most "
             f"{plan.target_rmse:g} {u} with {crowd} people in the room, judged by the "
             f"{conf} upper confidence bound of the simulated RMSE_tr (worst crowd size governs). "
-            f"Fidelity '{plan.fidelity.name}'."
+            f"Fidelity '{plan.fidelity.name}'. {tracker_sentence(plan.tracker)}"
         ),
     ]
 

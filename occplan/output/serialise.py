@@ -241,6 +241,7 @@ def plan_to_dict(plan: Plan, wording: Wording = API_WORDING) -> dict[str, Any]:
         "confidence": plan.confidence,
         "fidelity": plan.fidelity.name,
         "fidelity_settings": _fidelity_settings(plan),
+        "tracker": plan.tracker,
         "feasible": plan.feasible,
         "recommendation": _summary(plan, plan.recommendation),
         "best_achievable": _summary(plan, plan.best_achievable),

@@ -170,7 +170,10 @@ class EngineEvaluator:
     """Runs requests through `occplan.engine.sweep.run_sweep` (results store, executor, progress).
 
     Run r of every request uses the world seed `run_seed(base_seed, r)` (common random numbers).
-    `run_fn` (signature of `occplan.engine.run.run_once`) must return a `RunResult`."""
+    `run_fn` (signature of `occplan.engine.run.run_once`) must return a `RunResult`.
+    `tracker_options`: `TrackerSettings` fields off their default (issue 16's tracker: the
+    occlusion region, robust priors, the erf, soft perfect priors) for every run; they are part of
+    each run's store key, so a plan with them never reuses runs made without them."""
 
     def __init__(
         self,
@@ -180,8 +183,12 @@ class EngineEvaluator:
         progress: Any = False,
         base_seed: int = 0,
         run_fn: Any = None,
+        tracker_options: Mapping[str, Any] | None = None,
     ) -> None:
         self.store, self.executor, self.workers = store, executor, workers
+        self.tracker_options: tuple[tuple[str, Any], ...] = tuple(
+            sorted((tracker_options or {}).items())
+        )
         self.progress, self.base_seed, self.run_fn = progress, base_seed, run_fn
         self.computed = 0
         self.cached = 0
@@ -199,6 +206,7 @@ class EngineEvaluator:
                 steps=req.steps,
                 particles=req.particles,
                 base_seed=self.base_seed,
+                tracker_options=self.tracker_options,
             ).configs()
             spans.append((len(configs), len(configs) + len(c)))
             configs.extend(c)

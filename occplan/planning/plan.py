@@ -29,6 +29,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from occplan.engine.fidelity import Fidelity, fidelity_of
 from occplan.engine.placement_table import placement_table
@@ -172,6 +173,10 @@ def goal_of(
     return Goal(req.target_rmse, levels, confidence, kmax, ns, req)
 
 
+# the tracker settings a plan can set (`occplan plan --occlusion-region ...`), in report order
+TRACKER_FIELDS = ("occlusion_region", "robust_priors", "erf", "perfect_softness")
+
+
 @dataclass
 class Plan:
     """Everything `plan` found (`occplan.output.serialise.plan_to_dict` is its JSON)."""
@@ -191,10 +196,21 @@ class Plan:
     guarantees: tuple[Guarantee, ...] = ()
     camera_loss: tuple[CameraLoss, ...] = ()
     site_room: Room | None = None  # the room file's room (mounts with options); None: `room`
+    # the TrackerSettings fields off their default that every run used (); the paper's model)
+    tracker_options: tuple[tuple[str, Any], ...] = ()
 
     @property
     def requirements(self) -> Requirements:
         return self.goal.requirements
+
+    @property
+    def tracker(self) -> dict[str, Any]:
+        """The tracker model every run simulated: issue 16's settings with their values
+        (docs/tracker.md, "Using the settings"; all at their default: the paper's model)."""
+        from occplan.tracking.filter import TrackerSettings
+
+        settings = TrackerSettings(**dict(self.tracker_options))
+        return {k: getattr(settings, k) for k in TRACKER_FIELDS}
 
     @property
     def binding(self) -> Guarantee | None:
@@ -461,4 +477,5 @@ def plan(
         guarantees=guarantees,
         camera_loss=table,
         site_room=site_room,
+        tracker_options=tuple(getattr(evaluator, "tracker_options", ())),
     )
