@@ -3,7 +3,10 @@
 Speed: one tracker per variant (occlusion_region x erf: rectangle/fast is today's default) on
 rooms/paper-sim-open.toml, N = 4 (n4), M = 40, sigma-v=8, L = 1000, the same world and seed; the
 variants' steps are interleaved in rounds so that they share the machine's load, and the CPU time
-per step (time.process_time) is printed with its ratio to rectangle/fast.
+per step (time.process_time) is printed with its ratio to rectangle/fast and to f4e4232 (the same
+filter on the kernel of f4e4232, benchmarks/reference_kernel_f4e4232.py: "today's" step of issue
+16, whose step with all of its settings must be at most 1.2x it). The "+ robust" rows add robust
+priors (the mixture with the no-prior model, `robust_priors=True`).
 
 RMSE_tr (--runs R --track-steps T): `run_once` with each region (erf fast) on Fig. 10's N = 4
 sets (n4 and n4-mid), M = 40, prior sigma-v=8 (--priors: more; the region changes only the
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -33,6 +37,9 @@ from occplan.tracking.likelihood import occlusion_model_for
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = [("rectangle", "fast"), ("rectangle", "tail"), ("capsule", "fast"), ("capsule", "tail")]
+# (region, erf, robust priors): issue 16's settings together, beside the four above
+ALL_ON = [("capsule", "fast", True), ("capsule", "tail", True)]
+F4E = ("f4e4232", "fast")  # the rectangle on f4e4232's kernel (bench_tracker's TodayGaussian)
 
 
 def speed(room, steps: int, warm: int, rounds: int, seed: int) -> dict:
@@ -41,9 +48,16 @@ def speed(room, steps: int, warm: int, rounds: int, seed: int) -> dict:
     trace = simulate_world(room, scene.cameras, 40, T, seed, scene=scene)
     pri = make_priors(trace, "sigma-v=8", room, stream(seed, "priors"), scene=scene)
     model = occlusion_model_for(pri.spec)
-    trackers = {}
-    for region, erf in VARIANTS:
-        settings = TrackerSettings(erf=erf, occlusion_region=region)
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    sys.path.insert(0, str(ROOT / "tests"))
+    from bench_tracker import as_today
+
+    trackers, occ = {}, {}
+    keys = [*VARIANTS, F4E, *ALL_ON]
+    for key in keys:
+        region, erf = ("rectangle", "fast") if key == F4E else key[:2]
+        robust = len(key) == 3 and key[2]
+        settings = TrackerSettings(erf=erf, occlusion_region=region, robust_priors=robust)
         tr = Tracker(
             room,
             scene.cameras,
@@ -52,22 +66,23 @@ def speed(room, steps: int, warm: int, rounds: int, seed: int) -> dict:
             diameter=trace.diameter,
             scene=scene,
         )
-        trackers[(region, erf)] = tr
-    cpu = {v: 0.0 for v in VARIANTS}
-    lik = {v: 0.0 for v in VARIANTS}
+        trackers[key] = tr
+        occ[key] = as_today if key == F4E else (lambda o: o)
+    cpu = {v: 0.0 for v in keys}
+    lik = {v: 0.0 for v in keys}
     for t in range(warm):
-        for tr in trackers.values():
-            tr.step(trace.measurements[t], tr.like.occlusion(model, *pri.at(t)))
+        for v, tr in trackers.items():
+            tr.step(trace.measurements[t], occ[v](tr.like.occlusion(model, *pri.at(t))))
     for r in range(rounds):
         for v, tr in trackers.items():
             lik0 = tr.likelihood_seconds
             c0 = time.process_time()
             for t in range(warm + r * steps, warm + (r + 1) * steps):
-                tr.step(trace.measurements[t], tr.like.occlusion(model, *pri.at(t)))
+                tr.step(trace.measurements[t], occ[v](tr.like.occlusion(model, *pri.at(t))))
             cpu[v] += time.process_time() - c0
             lik[v] += tr.likelihood_seconds - lik0
     n = steps * rounds
-    return {v: (1000.0 * cpu[v] / n, 1000.0 * lik[v] / n) for v in VARIANTS}
+    return {v: (1000.0 * cpu[v] / n, 1000.0 * lik[v] / n) for v in keys}
 
 
 def accuracy(room, camsets, priors, runs: int, steps: int) -> list[dict]:
@@ -117,14 +132,16 @@ def main() -> None:
     room = load_room(ROOT / "rooms" / "paper-sim-open.toml")
     if args.rounds > 0:
         sp = speed(room, args.steps, args.warm, args.rounds, args.seed)
-        base = sp[("rectangle", "fast")][0]
+        base, f4e = sp[("rectangle", "fast")][0], sp[F4E][0]
         load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
         print(f"n4, M = 40, sigma-v=8, L = 1000: {args.rounds} rounds x {args.steps} steps")
         print(f"load average at the end (1, 5, 15 min): {load}")
-        print("| region | erf | ms / step | lik ms / step | x rectangle/fast |")
-        print("|---|---|---|---|---|")
-        for (region, erf), (ms, lk) in sp.items():
-            print(f"| {region} | {erf} | {ms:.2f} | {lk:.2f} | {ms / base:.2f} |")
+        print("| region | erf | ms / step | lik ms / step | x rectangle/fast | x f4e4232 |")
+        print("|---|---|---|---|---|---|")
+        for key, (ms, lk) in sp.items():
+            name = "rectangle, f4e4232's kernel" if key == F4E else key[0]
+            erf = key[1] + (" + robust" if len(key) == 3 and key[2] else "")
+            print(f"| {name} | {erf} | {ms:.2f} | {lk:.2f} | {ms / base:.2f} | {ms / f4e:.2f} |")
     if args.runs > 0:
         rows = accuracy(
             room, args.sets.split(","), args.priors.split(","), args.runs, args.track_steps
