@@ -246,6 +246,7 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
     xb = np.zeros(nblk)  # the capsule's addend to eq. 6 per particle (capsule_overlap_block)
     live = np.zeros((max(nu, 1), a), dtype=np.bool_)  # unseen camera j's q of m not all 0
     live_o = np.zeros(a, dtype=np.bool_)
+    hint = np.zeros((n, a), dtype=np.bool_)  # camera i's rectangle of m live in its last block
     for i in range(n):
         if not seen[i]:
             pu[slot[i]] = cams[i, PDET]
@@ -278,7 +279,8 @@ def log_pattern_gaussian(points, visible, seen, cams, tables, half_d, exact, out
                     q, add, lv = qb, True, live_o
                 else:
                     q, add, lv = qu[slot[i]], False, live[slot[i]]
-                _q_block(rex[i], rey[i], rlo[i], rhi[i], rok[i], nb, i, tables, half_d, q, add, lv)
+                _q_block(rex[i], rey[i], rlo[i], rhi[i], rok[i], nb, i, tables, half_d, q, add, lv,
+                         hint[i])  # fmt: skip
             if tables.opts[1] != 0:
                 capsule_overlap_block(points, l0, nb, seen, cams, tables, half_d, qb, qu, xb)
             if by_block:

@@ -184,16 +184,20 @@ def _q_row_rect(ex, ey, lo, hi, i, tab, half_d, out, o, add, buf, ibuf, clip, ta
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _q_block(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live):
+def _q_block(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, hint):
     """q[m, l] (add: q[m, l] += ...) of camera i for the block's rays l < nb (unit vector ex, ey,
     blockable span [lo, hi], ok: nonempty and wanted) and every active occluder m; the rectangle
     by the fast erf, or the tail-accurate one when tab.opts[0]; with tab.opts[1] plus the
     capsule's half-discs (`capsule_kernels._q_block_ends`), bit for bit `_q_row_fast`'s rows.
-    live[m]: False when the screen dropped the whole block for m (its q are all 0)."""
+    live[m]: False when the screen dropped the whole block for m (its q are all 0).
+    hint[m] (in and out): the rectangle of m was live in camera i's previous block. Then the
+    block's terms are computed at once, screened in the same pass (a live pair mostly stays live
+    from block to block: its screening pass would be spent work); otherwise the screening pass
+    runs first and skips a dead block. Either way every q is the same, bit for bit."""
     if tab.opts[0] != 0:
-        _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, TAIL_CLIP, True)
+        _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, hint, TAIL_CLIP, True)
     else:
-        _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, ERF_CLIP, False)
+        _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, hint, ERF_CLIP, False)
     if tab.opts[1] != 0:
         _q_block_ends(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, live)
 
@@ -215,7 +219,7 @@ def _keep_gen(exl, eyl, lo, hi, ok, dx, dy, w0, w1, vxg, vyg, lj, ln, sd, half_d
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, clip, tail):
+def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, hint, clip, tail):
     iso_dmx, iso_dmy, iso_k = tab.iso_dmx, tab.iso_dmy, tab.iso_k
     gen_dmx, gen_dmy, gen_w0, gen_w1 = tab.gen_dmx, tab.gen_dmy, tab.gen_w0, tab.gen_w1
     vx, vy, lmin, lmaj, isd = tab.vx, tab.vy, tab.lmin, tab.lmaj, tab.isd
@@ -226,6 +230,22 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, clip, ta
         dx = iso_dmx[i, m]
         dy = iso_dmy[i, m]
         k = iso_k[m]
+        if not hint[m]:  # dead in the previous block: screen first, skip a dead block
+            cnt = 0
+            for l in range(nb):  # noqa: E741
+                b = ex[l] * dy - ey[l] * dx
+                a = ex[l] * dx + ey[l] * dy
+                al = a - lo[l]
+                ah = hi[l] - a
+                keep = ok[l] & (k * (abs(b) - half_d) < clip) & (k * al > -clip) & (k * ah > -clip)
+                cnt += keep
+            live[m] = cnt > 0
+            hint[m] = cnt > 0
+            if cnt == 0:  # the whole block screened out: q = 0 (nothing to add)
+                if not add:
+                    for l in range(nb):  # noqa: E741
+                        q[m, l] = 0.0
+                continue
         cnt = 0
         for l in range(nb):  # noqa: E741
             b = ex[l] * dy - ey[l] * dx
@@ -234,18 +254,6 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, clip, ta
             ah = hi[l] - a
             keep = ok[l] & (k * (abs(b) - half_d) < clip) & (k * al > -clip) & (k * ah > -clip)
             cnt += keep
-        live[m] = cnt > 0
-        if cnt == 0:  # the whole block screened out: q = 0 (nothing to add)
-            if not add:
-                for l in range(nb):  # noqa: E741
-                    q[m, l] = 0.0
-            continue
-        for l in range(nb):  # noqa: E741
-            b = ex[l] * dy - ey[l] * dx
-            a = ex[l] * dx + ey[l] * dy
-            al = a - lo[l]
-            ah = hi[l] - a
-            keep = ok[l] & (k * (abs(b) - half_d) < clip) & (k * al > -clip) & (k * ah > -clip)
             if tail:  # stored, then added below: as the rows (no fused multiply-add)
                 fa = erf_pair_tail(k * (half_d - b), k * (half_d + b))
                 sc[12, l] = 0.25 * fa * erf_pair_tail(k * ah, k * al) if keep else 0.0
@@ -255,6 +263,8 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, clip, ta
                 v = 0.25 * (na * nc) / (da * dc)
                 prev = q[m, l] if add else 0.0
                 q[m, l] = prev + (v if keep else 0.0)
+        live[m] = cnt > 0  # a dead block computed at once adds exact zeros: q as if skipped
+        hint[m] = cnt > 0
         if tail:
             for l in range(nb):  # noqa: E741
                 prev = q[m, l] if add else 0.0
@@ -270,16 +280,19 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, clip, ta
         lj = lmaj[g]
         ln = lmin[g]
         sd = isd[g]
+        if not hint[m]:
+            cnt = 0
+            for l in range(nb):  # noqa: E741
+                cnt += _keep_gen(ex[l], ey[l], lo[l], hi[l], ok[l], dx, dy, w0, w1, vxg, vyg, lj,
+                                 ln, sd, half_d, c2)  # fmt: skip
+            live[m] = cnt > 0
+            hint[m] = cnt > 0
+            if cnt == 0:
+                if not add:
+                    for l in range(nb):  # noqa: E741
+                        q[m, l] = 0.0
+                continue
         cnt = 0
-        for l in range(nb):  # noqa: E741
-            cnt += _keep_gen(ex[l], ey[l], lo[l], hi[l], ok[l], dx, dy, w0, w1, vxg, vyg, lj, ln,
-                             sd, half_d, c2)  # fmt: skip
-        live[m] = cnt > 0
-        if cnt == 0:
-            if not add:
-                for l in range(nb):  # noqa: E741
-                    q[m, l] = 0.0
-            continue
         for l in range(nb):  # noqa: E741
             exl = ex[l]
             eyl = ey[l]
@@ -294,6 +307,7 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, clip, ta
             lim = c2 * sbb
             keep = ok[l] & ((d < 0.0) | (d * d < lim)) & ((ew > 0.0) | (ew * ew < lim))
             keep = keep & ((cw > 0.0) | (cw * cw < lim))
+            cnt += keep
             k = 1.0 / math.sqrt(2.0 * sbb)
             if tail:  # stored, then added below: as the rows (no fused multiply-add)
                 fa = erf_pair_tail(k * (half_d - b), k * (half_d + b))
@@ -304,6 +318,8 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, clip, ta
                 v = 0.25 * (na * nc) / (da * dc)
                 prev = q[m, l] if add else 0.0
                 q[m, l] = prev + (v if keep else 0.0)
+        live[m] = cnt > 0
+        hint[m] = cnt > 0
         if tail:
             for l in range(nb):  # noqa: E741
                 prev = q[m, l] if add else 0.0
