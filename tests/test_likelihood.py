@@ -30,6 +30,7 @@ from occplan.tracking import kernels
 from occplan.tracking.erf import ERF_FAST_MAX_ERROR, erf_fast_array
 from occplan.tracking.likelihood import (
     GaussianOccluders,
+    GaussianPriors,
     KnownPositions,
     Likelihood,
     NoInformation,
@@ -704,3 +705,27 @@ def test_each_prior_mode_has_its_occlusion_model():
     assert occlusion_model_for(PriorSpec(PriorMode.PERFECT)) is KnownPositions
     assert occlusion_model_for(PriorSpec.sensors(8.0)) is GaussianOccluders
     assert occlusion_model_for(PriorSpec(PriorMode.VISUAL_HULL)) is GaussianOccluders
+
+
+def test_isotropic_priors_are_decomposed_as_the_eigen_decomposition_would_bit_for_bit():
+    """`GaussianPriors.build`'s path for priors that are all exactly σ² I (the sensors' Kalman
+    priors) gives every field the general path (numpy's eigh) gives the same priors, bit for bit:
+    compared against a batch forced onto the general path by one tilted prior appended."""
+    rng = np.random.default_rng(5)
+    D = 3.33
+    var = np.concatenate(
+        [
+            10.0 ** rng.uniform(-14, 6, 200),  # far below the floor to far above it
+            [0.0, -1.0, (1e-6 * D) ** 2, 1.0, 11.642810770001],
+        ]
+    )
+    means = rng.uniform(-50, 150, (len(var), 2))
+    covs = var[:, None, None] * np.eye(2)
+    fast = GaussianPriors.build(means, covs, D)
+    tilted = np.array([[[2.0, 0.7], [0.7, 1.0]]])
+    general = GaussianPriors.build(np.vstack([means, [[1.0, 2.0]]]), np.vstack([covs, tilted]), D)
+    assert not general.iso[-1] and fast.iso.all()
+    for name in ("means", "covs", "lam", "major", "det", "sigma_major", "sqrt_alpha", "iso"):
+        a, b = getattr(fast, name), getattr(general, name)[: len(var)]
+        assert a.dtype == b.dtype and a.shape == b.shape, name
+        assert np.array_equal(a, b), name

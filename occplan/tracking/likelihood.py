@@ -136,8 +136,10 @@ class GaussianPriors:
         if not (np.all(np.isfinite(mu)) and np.all(np.isfinite(cv))):
             raise ParameterError("prior_means", "occluder priors must be finite")
         cv = 0.5 * (cv + np.swapaxes(cv, 1, 2))
-        lam, vec = np.linalg.eigh(cv)  # ascending
         floor = (SIGMA_FLOOR * max(float(diameter), 1e-12)) ** 2
+        if len(cv) and np.all((cv[:, 0, 1] == 0.0) & (cv[:, 0, 0] == cv[:, 1, 1])):
+            return cls._isotropic(mu, cv[:, 0, 0], floor)  # the sensors' Kalman priors
+        lam, vec = np.linalg.eigh(cv)  # ascending
         lam = np.maximum(lam, floor)
         iso = lam[:, 1] - lam[:, 0] <= ISO_RTOL * lam[:, 1]
         lam[iso] = lam[iso].mean(axis=1, keepdims=True)
@@ -154,6 +156,27 @@ class GaussianPriors:
             sigma_major=np.sqrt(lam[:, 1]),
             sqrt_alpha=np.sqrt(lam[:, 1] / lam[:, 0]),
             iso=iso,
+        )
+
+    @classmethod
+    def _isotropic(cls, mu: np.ndarray, var: np.ndarray, floor: float) -> GaussianPriors:
+        """`build` of priors that are all exactly σ² I: what the eigen-decomposition gives them
+        (eigenvalues (σ², σ²) exactly, then floored; isotropic, so the major axis (1, 0)) without
+        it (tests/test_likelihood.py checks it against the general path bit for bit)."""
+        v = np.maximum(var, floor)
+        lam = np.ascontiguousarray(np.stack((v, v), axis=1))
+        cv = v[:, None, None] * np.eye(2)
+        major = np.zeros((len(v), 2))
+        major[:, 0] = 1.0
+        return cls(
+            means=mu,
+            covs=cv,
+            lam=lam,
+            major=major,
+            det=v * v,
+            sigma_major=np.sqrt(v),
+            sqrt_alpha=np.sqrt(v / v),
+            iso=np.ones(len(v), dtype=bool),
         )
 
     def __len__(self) -> int:
