@@ -1,6 +1,6 @@
 """The house keeps its layers: read from the code's own import statements (docs/architecture.md).
 
-base (errors, seeding, prior_spec) -> model -> priors -> tracking -> engine -> planning -> output -> cli:
+base (errors, seeding, prior_spec, compiled) -> model -> priors -> tracking -> engine -> planning -> output -> cli:
 a module imports only from its own layer or layers before it; no import circle; no module over 600
 lines; nothing below cli/ names a command-line flag; nothing loads our own modules through importlib.
 """

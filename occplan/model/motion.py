@@ -28,10 +28,10 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
-import numba
 import numpy as np
 import shapely
 
+from occplan.compiled import numba
 from occplan.errors import RoomError
 from occplan.model.room import Room
 

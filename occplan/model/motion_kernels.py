@@ -15,12 +15,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
-from numba import njit
 from numba.core import types
 from numba.experimental import structref
 
+from occplan.compiled import njit, numba
 from occplan.model.motion import draw_target, step_free
 
 __all__ = ["GeneratorBox", "predict_positions", "propagate_boxed", "propagate_particles"]

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.model.camera import Cameras
 
 __all__ = [

@@ -11,8 +11,8 @@ from typing import NamedTuple
 
 import numpy as np
 import shapely
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.model.sightline import segment_hits_polygon
 
 

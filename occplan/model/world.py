@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
 
-import numba
 import numpy as np
 
+from occplan.compiled import numba
 from occplan.errors import InputError, ParameterError
 from occplan.model.camera import Cameras, in_field_of_view, measurement_std, project
 from occplan.model.motion import FreeSpace, walk

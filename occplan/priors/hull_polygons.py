@@ -13,8 +13,8 @@ from collections.abc import Sequence
 
 import numpy as np
 import shapely
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.model.room import Room
 from occplan.model.visibility import build_visibility
 from occplan.priors.scanline import ScanGeometry, find_blobs

@@ -16,8 +16,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.errors import ParameterError
 from occplan.model.scene import Scene
 from occplan.model.world import WorldTrace

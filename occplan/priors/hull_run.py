@@ -14,8 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.priors.scanline import ScanLines
 from occplan.priors.visual_hull import (
     OBJECT_BLOB_MODES,

@@ -14,9 +14,9 @@ leg length between waypoints in this room (`mean_leg_length` of the people's fre
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from occplan.compiled import numba
 from occplan.errors import ParameterError
 from occplan.model.motion import FreeSpace
 from occplan.model.room import Crowd, Room

@@ -37,8 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras, camera_frame, measurement_std
 from occplan.model.room import Room

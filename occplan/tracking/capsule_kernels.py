@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.tracking.capsule_series import (
     EXP_FLOOR,
     RHO_TAYLOR,

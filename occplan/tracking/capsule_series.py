@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.tracking.erf import exp_neg
 
 # exp_neg holds on [-37.3, 0.3] only (beyond ~-150 it returns garbage, up to 1e179 and NaN: an

@@ -19,7 +19,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from occplan.compiled import njit
 
 __all__ = [
     "ERF_CLIP",

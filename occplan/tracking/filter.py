@@ -32,8 +32,8 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.errors import ParameterError
 from occplan.model.camera import Cameras
 from occplan.model.motion import MotionParams

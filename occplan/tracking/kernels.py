@@ -31,8 +31,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.tracking.capsule_kernels import capsule_overlap, capsule_overlap_block
 from occplan.tracking.occlusion_kernels import (
     COS,

@@ -12,8 +12,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.tracking.capsule_kernels import _q_block_ends, _q_row_ends
 
 # Camera table columns (one row per camera): occplan.tracking.columns.

@@ -11,8 +11,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.tracking.columns import PDET
 
 # Eq. 6's subset sum is exact while at most NZ_EXACT cameras that could see x report a miss (2^8

@@ -27,8 +27,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.tracking.columns import CX, CY, PDET, THI, TLO
 from occplan.tracking.kernels import _point_segment_distance, log_detect_seen
 from occplan.tracking.likelihood import KnownPositions

@@ -23,8 +23,8 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.errors import ParameterError
 from occplan.model.motion import FreeSpace, MotionParams
 from occplan.model.motion_kernels import (

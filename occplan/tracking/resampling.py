@@ -16,8 +16,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numba import njit
 
+from occplan.compiled import njit
 from occplan.errors import ParameterError
 
 __all__ = [

@@ -1,0 +1,48 @@
+"""occplan.compiled: numba compiles the kernels for the host's full vector width (AVX-512 without
+LLVM's 256-bit preference), and only that changes: tests/test_golden.py's stored runs, made with
+256-bit vectors, are reproduced to the last digit by the wider build."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numba
+import pytest
+from llvmlite import binding
+
+import occplan.compiled  # noqa: F401 (the set-up under test)
+from occplan.compiled import vector_features
+
+HOST = binding.get_host_cpu_features().flatten()
+
+
+def test_only_an_avx512_host_gets_the_wide_vectors():
+    assert vector_features("+sse2,+avx2,-avx512f,+fma") is None
+    assert (
+        vector_features("+sse2,+avx2,+avx512f,+fma") == "+sse2,+avx2,+avx512f,+fma,-prefer-256-bit"
+    )
+
+
+@pytest.mark.skipif("+avx512f" not in HOST.split(","), reason="the host has no AVX-512")
+def test_the_package_compiles_with_the_hosts_full_vector_width():
+    if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("NUMBA_CPU_NAME"):
+        pytest.skip("the user's own numba CPU settings")
+    assert numba.config.CPU_FEATURES == HOST + ",-prefer-256-bit"
+
+
+def test_a_users_numba_settings_and_the_256_bit_opt_out_are_kept():
+    code = "import occplan.compiled, numba; print(numba.config.CPU_FEATURES)"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_CPU")}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env={**env, "OCCPLAN_VECTOR_WIDTH": "256"},
+        capture_output=True, text=True, check=True,
+    ).stdout.strip()  # fmt: skip
+    assert out == "None"
+    own = "+sse2,+avx2"
+    out = subprocess.run(
+        [sys.executable, "-c", code], env={**env, "NUMBA_CPU_FEATURES": own},
+        capture_output=True, text=True, check=True,
+    ).stdout.strip()  # fmt: skip
+    assert out == own
