@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+import occplan.compiled  # noqa: F401 (numba's features, before the reference kernel is decorated)
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "benchmarks"))

@@ -7,7 +7,9 @@ the same IEEE operations per lane, only wider, so every result is bit for bit th
 (tests/test_golden.py, tests/test_kernels_block.py and the bench's `same` column under both), and
 the tracker's step is about 15-20% faster (docs/performance.md, "Wider vectors"). numba's cache
 is keyed by the features, so the two builds never mix. A user's own `NUMBA_CPU_NAME` or
-`NUMBA_CPU_FEATURES` is left alone, and `OCCPLAN_VECTOR_WIDTH=256` keeps LLVM's preference.
+`NUMBA_CPU_FEATURES` is left alone, and `OCCPLAN_VECTOR_WIDTH=256` keeps LLVM's preference. numba
+fixes the features when its first function is decorated, so a program that decorates its own
+numba functions before importing occplan keeps the default build (the same results, narrower).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import os
 
 import numba
+import numba.core.registry
 from numba import njit
 
 __all__ = ["njit", "numba", "vector_features"]
@@ -34,6 +37,8 @@ def _set_up() -> None:
         return  # the user's NUMBA_CPU_NAME / NUMBA_CPU_FEATURES
     if os.environ.get("OCCPLAN_VECTOR_WIDTH", "").strip() == "256":
         return
+    if "_toplevel_target_context" in numba.core.registry.cpu_target.__dict__:
+        return  # numba code compiled before this import fixed the features: keep them
     from llvmlite import binding
 
     features = vector_features(binding.get_host_cpu_features().flatten())

@@ -32,6 +32,50 @@ def test_the_package_compiles_with_the_hosts_full_vector_width():
     assert numba.config.CPU_FEATURES == HOST + ",-prefer-256-bit"
 
 
+WIDE = """
+import re
+import numpy as np
+from occplan.compiled import njit
+
+@njit(fastmath=True, cache=False)
+def axpy(x, y, out):
+    for i in range(x.shape[0]):
+        out[i] = x[i] * y[i] + 2.0
+
+a = np.ones(1000)
+axpy(a, a.copy(), np.empty(1000))
+asm = list(axpy.inspect_asm().values())[0]
+print(len(re.findall("zmm", asm)))
+"""
+
+
+def _zmm(env: dict) -> int:
+    clean = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_CPU", "OCCPLAN_V"))}
+    run = subprocess.run(
+        [sys.executable, "-c", WIDE], env={**clean, **env}, capture_output=True, text=True,
+        check=True,
+    )  # fmt: skip
+    return int(run.stdout.strip())
+
+
+@pytest.mark.skipif("+avx512f" not in HOST.split(","), reason="the host has no AVX-512")
+def test_a_kernel_compiled_through_occplan_uses_512_bit_vectors_unless_opted_out():
+    assert _zmm({}) > 0
+    assert _zmm({"OCCPLAN_VECTOR_WIDTH": "256"}) == 0
+
+
+def test_numba_code_compiled_before_occplan_keeps_the_features_it_fixed():
+    code = (
+        "import numba\n@numba.njit\ndef f(x):\n    return x\nf(1)\n"
+        "import occplan.compiled\nprint(numba.config.CPU_FEATURES)"
+    )
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_CPU", "OCCPLAN_V"))}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    ).stdout.strip()
+    assert out == "None"
+
+
 def test_a_users_numba_settings_and_the_256_bit_opt_out_are_kept():
     code = "import occplan.compiled, numba; print(numba.config.CPU_FEATURES)"
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_CPU")}
