@@ -134,3 +134,28 @@ def test_a_bad_tracker_option_of_plan_is_one_line_before_any_work(tmp_path, caps
     err = cap.err.strip()
     assert line in err and len(err.splitlines()) == 1 and cap.out == ""
     assert not store.exists()
+
+
+def test_the_plan_command_says_which_tracker_it_simulated(monkeypatch, tmp_path, capsys):
+    real = evaluate.EngineEvaluator
+
+    def in_process(**kwargs):  # the command's evaluator, on the fake runs, in this process
+        return real(**{**kwargs, "executor": None, "workers": 1, "run_fn": fake_run})
+
+    monkeypatch.setattr(evaluate, "EngineEvaluator", in_process)
+    args = ["plan", "paper-sim", "--target-rmse", "3", "--occluders", "40", "--max-cameras", "5"]
+    args += ["--fidelity", "quick", "--workers", "1", "--store", str(tmp_path / "s.sqlite")]
+    for extra, line in (
+        (["--robust-priors"], "Tracker: the paper's model with robust priors"),
+        ([], None),
+    ):
+        SEEN.clear()
+        with pytest.raises(SystemExit) as exc:
+            main([*args, *extra])
+        assert exc.value.code in (0, 3)
+        out = " ".join(capsys.readouterr().out.split())
+        assert SEEN and set(SEEN) == {(bool(extra), 0.0, "rectangle")}
+        if line is None:
+            assert "Tracker:" not in out  # the paper's model: the summary says nothing more
+        else:
+            assert line in out

@@ -212,6 +212,10 @@ def _refined_table(plan: Any) -> None:
         f"simulated, {plan.runs_cached} from the store; {plan.seconds:.1f} s[/]",
         highlight=False,
     )
+    if plan.tracker_options:  # not the paper's model: say which tracker every run simulated
+        from occplan.output.report_sections import tracker_sentence
+
+        console.print(f"[dim]{escape(tracker_sentence(plan.tracker))}[/]", highlight=False)
 
 
 @app.command("plan")

@@ -203,6 +203,18 @@ def _q_block(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, hint):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _keep_iso(exl, eyl, lo, hi, ok, dx, dy, k, half_d, clip):
+    """`_q_row_rect`'s screen of an isotropic prior (keep: the term may not be 0) and the
+    term's across offset b and along distances a - lo, hi - a."""
+    b = exl * dy - eyl * dx
+    a = exl * dx + eyl * dy
+    al = a - lo
+    ah = hi - a
+    keep = ok & (k * (abs(b) - half_d) < clip) & (k * al > -clip) & (k * ah > -clip)
+    return keep, b, al, ah
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def _keep_gen(exl, eyl, lo, hi, ok, dx, dy, w0, w1, vxg, vyg, lj, ln, sd, half_d, c2):
     """`_q_row_rect`'s screen of a general prior (True: the term may not be 0)."""
     b = exl * dy - eyl * dx
@@ -233,12 +245,7 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, hint, cl
         if not hint[m]:  # dead in the previous block: screen first, skip a dead block
             cnt = 0
             for l in range(nb):  # noqa: E741
-                b = ex[l] * dy - ey[l] * dx
-                a = ex[l] * dx + ey[l] * dy
-                al = a - lo[l]
-                ah = hi[l] - a
-                keep = ok[l] & (k * (abs(b) - half_d) < clip) & (k * al > -clip) & (k * ah > -clip)
-                cnt += keep
+                cnt += _keep_iso(ex[l], ey[l], lo[l], hi[l], ok[l], dx, dy, k, half_d, clip)[0]
             live[m] = cnt > 0
             hint[m] = cnt > 0
             if cnt == 0:  # the whole block screened out: q = 0 (nothing to add)
@@ -248,11 +255,7 @@ def _q_block_rect(ex, ey, lo, hi, ok, nb, i, tab, half_d, q, add, live, hint, cl
                 continue
         cnt = 0
         for l in range(nb):  # noqa: E741
-            b = ex[l] * dy - ey[l] * dx
-            a = ex[l] * dx + ey[l] * dy
-            al = a - lo[l]
-            ah = hi[l] - a
-            keep = ok[l] & (k * (abs(b) - half_d) < clip) & (k * al > -clip) & (k * ah > -clip)
+            keep, b, al, ah = _keep_iso(ex[l], ey[l], lo[l], hi[l], ok[l], dx, dy, k, half_d, clip)
             cnt += keep
             if tail:  # stored, then added below: as the rows (no fused multiply-add)
                 fa = erf_pair_tail(k * (half_d - b), k * (half_d + b))
