@@ -159,3 +159,18 @@ def test_the_plan_command_says_which_tracker_it_simulated(monkeypatch, tmp_path,
             assert "Tracker:" not in out  # the paper's model: the summary says nothing more
         else:
             assert line in out
+
+
+def test_the_reports_resimulate_command_carries_the_plans_tracker(tmp_path):
+    from occplan.cli.words import CLI_WORDING
+
+    with open_store(tmp_path / "s.sqlite") as st:
+        p = _plan(st, robust_priors=True, perfect_softness=0.1, occlusion_region="capsule")
+    c = p.chosen
+    cmd = CLI_WORDING.rerun(p, c)
+    assert cmd.endswith("--occlusion-region capsule --perfect-softness 0.1 --robust-priors"), (
+        cmd
+    )  # the options in name order, each as `occplan track` takes it
+    with open_store(tmp_path / "t.sqlite") as st:
+        plain = _plan(st)
+    assert CLI_WORDING.rerun(plain, plain.chosen).endswith(f"--occluders {plain.design_occluders}")

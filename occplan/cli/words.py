@@ -22,10 +22,20 @@ class CliWording(Wording):
         return flag_for(parameter)
 
     def rerun(self, plan: Plan, c: Configuration) -> str:
+        """The `occplan track` command of a configuration, with the plan's tracker settings."""
+        tracker = "".join(_tracker_flag(k, v) for k, v in plan.tracker_options)
         return (
             f"occplan track {plan.room.source} --cameras {','.join(c.mounts)} "
-            f"--prior {c.prior.spec} --occluders {plan.design_occluders}"
+            f"--prior {c.prior.spec} --occluders {plan.design_occluders}{tracker}"
         )
+
+
+def _tracker_flag(parameter: str, value: object) -> str:
+    """' --flag value' of one TrackerSettings field (a bool as its --x / --no-x switch)."""
+    flag = flag_for(parameter)
+    if isinstance(value, bool):
+        return f" {flag}" if value else f" --no-{flag[2:]}"
+    return f" {flag} {value}"
 
 
 CLI_WORDING = CliWording()
