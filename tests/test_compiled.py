@@ -90,3 +90,19 @@ def test_a_users_numba_settings_and_the_256_bit_opt_out_are_kept():
         capture_output=True, text=True, check=True,
     ).stdout.strip()  # fmt: skip
     assert out == own
+
+
+def test_every_kernel_module_takes_numba_from_occplan_compiled():
+    """A module that decorated its kernels with numba's own `njit` before `occplan.compiled` ran
+    would fix numba's features at the narrower default for the whole process."""
+    import re
+    from pathlib import Path
+
+    root = Path(occplan.compiled.__file__).parent
+    direct = re.compile(r"^\s*(from numba import |import numba\s*$)", re.M)
+    offenders = [
+        str(p.relative_to(root.parent))
+        for p in sorted(root.rglob("*.py"))
+        if p.name != "compiled.py" and direct.search(p.read_text())
+    ]
+    assert offenders == []
