@@ -238,14 +238,11 @@ def tracker_options(
 ) -> dict[str, Any]:
     """The TrackerSettings fields these options set, only those off their default, so a run with
     the defaults keeps its store key; checked here, so a bad value is one line before any work."""
-    from occplan.tracking.filter import TrackerSettings
+    from occplan.tracking.filter import MODEL_FIELDS, TrackerSettings
 
-    given = {
-        "occlusion_region": occlusion_region,
-        "robust_priors": robust_priors,
-        "erf": erf,
-        "perfect_softness": perfect_softness,
-    }
+    given = dict(
+        zip(MODEL_FIELDS, (occlusion_region, robust_priors, erf, perfect_softness), strict=True)
+    )
     default = TrackerSettings()
     options = {k: v for k, v in given.items() if v != getattr(default, k)}
     TrackerSettings(**options)  # a bad value raises ParameterError naming its option

@@ -60,7 +60,7 @@ def track_command(
     from occplan.model.bundled import resolve_room_path
     from occplan.model.room import load_room
     from occplan.output.progress import TrackBars
-    from occplan.tracking.filter import TrackerSettings
+    from occplan.tracking.filter import MODEL_FIELDS, TrackerSettings
 
     room = load_room(resolve_room_path(room_path))
     settings = TrackerSettings(n_particles=particles, resampler=resampler, **options)
@@ -82,10 +82,7 @@ def track_command(
         "steps": steps,
         "runs": runs,
         "seed": seed,
-        "occlusion_region": settings.occlusion_region,
-        "robust_priors": settings.robust_priors,
-        "erf": settings.erf,
-        "perfect_softness": settings.perfect_softness,
+        **{k: getattr(settings, k) for k in MODEL_FIELDS},  # the tracker's model (issue 16)
         "derived_seeds": [int(s) for s in summary.seeds],  # run r's world seed, run_seed(seed, r)
         "recoveries": summary.recoveries,
         "seconds": summary.seconds,

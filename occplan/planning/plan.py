@@ -173,10 +173,6 @@ def goal_of(
     return Goal(req.target_rmse, levels, confidence, kmax, ns, req)
 
 
-# the tracker settings a plan can set (`occplan plan --occlusion-region ...`), in report order
-TRACKER_FIELDS = ("occlusion_region", "robust_priors", "erf", "perfect_softness")
-
-
 @dataclass
 class Plan:
     """Everything `plan` found (`occplan.output.serialise.plan_to_dict` is its JSON)."""
@@ -207,10 +203,10 @@ class Plan:
     def tracker(self) -> dict[str, Any]:
         """The tracker model every run simulated: issue 16's settings with their values
         (docs/tracker.md, "Using the settings"; all at their default: the paper's model)."""
-        from occplan.tracking.filter import TrackerSettings
+        from occplan.tracking.filter import MODEL_FIELDS, TrackerSettings
 
         settings = TrackerSettings(**dict(self.tracker_options))
-        return {k: getattr(settings, k) for k in TRACKER_FIELDS}
+        return {k: getattr(settings, k) for k in MODEL_FIELDS}
 
     @property
     def binding(self) -> Guarantee | None:

@@ -63,7 +63,11 @@ from occplan.tracking.proposal import (
 from occplan.tracking.resampling import get_resampler, shift_by_max
 from occplan.tracking.robust import PriorReliability, RobustOccluders
 
-__all__ = ["Tracker", "TrackerSettings", "TrackResult", "track"]
+__all__ = ["MODEL_FIELDS", "Tracker", "TrackerSettings", "TrackResult", "track"]
+
+# The settings that choose the tracker's model (issue 16) rather than its effort: what `occplan
+# track`, `sweep` and `plan` take as options and a plan reports (the paper's model at defaults).
+MODEL_FIELDS = ("occlusion_region", "robust_priors", "erf", "perfect_softness")
 
 _PROGRESS_EVERY = 50  # steps between progress callbacks
 
